@@ -1,0 +1,264 @@
+"""The built-in vocabulary of the language, as plain data.
+
+Environments with their parameters, predicate constructors, region and
+distribution constructors, math functions and learning settings.  The
+checker validates a spec against this table, the compiler reads defaults from
+it, and ``spectrl_dsl.envs`` implements what it names.  No numpy, no torch:
+the compile stage imports this module.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+__all__ = [
+    "ParamSpec",
+    "EnvSignature",
+    "FunctionSignature",
+    "ENVIRONMENTS",
+    "GYM_ENV",
+    "PREDICATES",
+    "REGIONS",
+    "DISTRIBUTIONS",
+    "MATH_FUNCTIONS",
+    "MATH_CONSTANTS",
+    "LEARN_SETTINGS",
+    "BUILTIN_PREDICATE_NAMES",
+]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A named parameter: its default and the range it must lie in.
+
+    ``constraint`` is one of ``"any"``, ``"positive"`` (> 0),
+    ``"nonnegative"`` (>= 0), ``"int>=0"``, ``"int>=1"``, ``"unit"`` (in (0, 1]),
+    ``"prob"`` (in [0, 1]).
+    """
+
+    name: str
+    default: object
+    constraint: str = "any"
+    doc: str = ""
+
+
+def check_constraint(value: float, constraint: str) -> str | None:
+    """Why ``value`` violates ``constraint``, or None when it is fine."""
+    if not math.isfinite(value):
+        return "must be a finite number"
+    if constraint == "positive" and not value > 0:
+        return "must be > 0"
+    if constraint == "nonnegative" and not value >= 0:
+        return "must be >= 0"
+    if constraint in ("int>=0", "int>=1"):
+        if value != int(value):
+            return "must be an integer"
+        low = 0 if constraint == "int>=0" else 1
+        if value < low:
+            return f"must be >= {low}"
+    if constraint == "unit" and not 0 < value <= 1:
+        return "must be in (0, 1]"
+    if constraint == "prob" and not 0 <= value <= 1:
+        return "must be in [0, 1]"
+    return None
+
+
+@dataclass(frozen=True)
+class EnvSignature:
+    """A built-in environment: parameters and the state quantities predicates read.
+
+    ``quantities`` names what the environment exposes to predicates:
+    ``position`` (a 2-D point: the car, the arm's end effector), ``pole_angle``
+    (cartpole), ``angle`` (pendulum), ``tip_height`` (acrobot); every
+    environment exposes ``obs`` (the observation vector).  ``init_dim`` is the
+    dimension of the space an ``init`` distribution is written in (``None``:
+    only the environment's default initial distribution).
+    """
+
+    name: str
+    params: tuple[ParamSpec, ...]
+    quantities: tuple[str, ...]
+    obs_dim: int
+    action_dim: int
+    init_dim: int | None
+    doc: str
+    gym_id: str | None = None  # the gymnasium environment it reproduces
+
+    def param(self, name: str) -> ParamSpec | None:
+        return next((p for p in self.params if p.name == name), None)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.params)
+
+
+P = ParamSpec
+
+ENVIRONMENTS: dict[str, EnvSignature] = {
+    "car2d": EnvSignature(
+        "car2d",
+        (P("noise", 0.05, "nonnegative", "std of the truncated-normal step noise"),
+         P("max_speed", 1.0, "positive", "distance covered per step at full speed")),
+        ("position", "obs"), obs_dim=2, action_dim=2, init_dim=2,
+        doc="DiRL's 2-D car: speed = max_speed * (0.5 a0 + 0.5), heading = pi a1"),
+    "arm2link": EnvSignature(
+        "arm2link",
+        (P("l1", 10.0, "positive", "length of the first link"),
+         P("l2", 10.0, "positive", "length of the second link"),
+         P("max_step", 0.2, "positive", "largest joint-angle change per step (radians)")),
+        ("position", "obs"), obs_dim=4, action_dim=2, init_dim=2,
+        doc="two-link planar arm; actions move the joint angles, predicates read the "
+            "end effector; init is written in end-effector coordinates"),
+    "cartpole": EnvSignature(
+        "cartpole",
+        (P("gravity", 9.8, "positive"), P("masscart", 1.0, "positive"),
+         P("masspole", 0.1, "positive"), P("length", 0.5, "positive", "half the pole length"),
+         P("force_mag", 10.0, "positive"), P("tau", 0.02, "positive")),
+        ("pole_angle", "obs"), obs_dim=4, action_dim=1, init_dim=None,
+        doc="batched CartPole-v1 (no termination; action > 0 pushes right)",
+        gym_id="CartPole-v1"),
+    "pendulum": EnvSignature(
+        "pendulum",
+        (P("g", 10.0, "positive"), P("m", 1.0, "positive"), P("l", 1.0, "positive"),
+         P("max_speed", 8.0, "positive"), P("max_torque", 2.0, "positive"),
+         P("dt", 0.05, "positive")),
+        ("angle", "obs"), obs_dim=3, action_dim=1, init_dim=None,
+        doc="batched Pendulum-v1", gym_id="Pendulum-v1"),
+    "acrobot": EnvSignature(
+        "acrobot",
+        (P("link_mass_1", 1.0, "positive"), P("link_mass_2", 1.0, "positive"),
+         P("link_length_1", 1.0, "positive"), P("link_length_2", 1.0, "positive"),
+         P("link_com_pos_1", 0.5, "positive"), P("link_com_pos_2", 0.5, "positive"),
+         P("link_moi", 1.0, "positive")),
+        ("tip_height", "obs"), obs_dim=6, action_dim=1, init_dim=None,
+        doc="batched Acrobot-v1 (action in [-1, 1] is rounded to the torque -1, 0 or +1)",
+        gym_id="Acrobot-v1"),
+}
+
+#: ``env gym("Id-v0", param = value, ...)``: any gymnasium environment by id.
+#: Its parameters are checked when the environment is made (they depend on the id).
+GYM_ENV = "gym"
+
+
+@dataclass(frozen=True)
+class FunctionSignature:
+    """A built-in function: positional/keyword parameters with kinds.
+
+    ``kinds`` per parameter: ``number``, ``vector``, ``point``, ``region``,
+    ``box``, ``ball``, ``pred``; ``returns`` is the kind of the result.
+    ``needs`` is the environment quantity a predicate reads.
+    """
+
+    name: str
+    params: tuple[tuple[str, str, object], ...]  # (name, kind, default or REQUIRED)
+    returns: str
+    doc: str
+    needs: str | None = None
+
+
+REQUIRED = object()
+
+PREDICATES: dict[str, FunctionSignature] = {
+    "reach": FunctionSignature(
+        "reach", (("target", "point|ball", REQUIRED), ("eps", "number", None)), "pred",
+        "within eps of a point (Euclidean), or inside a ball: eps - ||s - target||",
+        needs="position"),
+    "inside": FunctionSignature(
+        "inside", (("region", "region", REQUIRED),), "pred",
+        "inside a box or ball: signed distance to the boundary, > 0 inside",
+        needs="position"),
+    "avoid": FunctionSignature(
+        "avoid", (("region", "region", REQUIRED),), "pred",
+        "outside a box or ball: signed distance to the region, > 0 outside",
+        needs="position"),
+    "hold_angle": FunctionSignature(
+        "hold_angle", (("target", "number", REQUIRED), ("eps", "number", REQUIRED),
+                       ("steps", "number", 1)), "pred",
+        "the pole angle has stayed within eps of target for the last `steps` states",
+        needs="pole_angle"),
+    "reach_angle": FunctionSignature(
+        "reach_angle", (("target", "number", REQUIRED), ("eps", "number", REQUIRED)), "pred",
+        "the pendulum angle (wrapped to [-pi, pi)) is within eps of target",
+        needs="angle"),
+    "tip_above": FunctionSignature(
+        "tip_above", (("height", "number", REQUIRED),), "pred",
+        "the acrobot's tip, -cos(t1) - cos(t1 + t2), is above height",
+        needs="tip_height"),
+    "above": FunctionSignature(
+        "above", (("dim", "number", REQUIRED), ("value", "number", REQUIRED)), "pred",
+        "observation component dim is above value: obs[dim] - value", needs="obs"),
+    "below": FunctionSignature(
+        "below", (("dim", "number", REQUIRED), ("value", "number", REQUIRED)), "pred",
+        "observation component dim is below value: value - obs[dim]", needs="obs"),
+}
+
+#: Predicates available as plain names.
+BUILTIN_PREDICATE_NAMES = ("true",)
+
+REGIONS: dict[str, FunctionSignature] = {
+    "box": FunctionSignature("box", (("lo", "point", REQUIRED), ("hi", "point", REQUIRED)),
+                             "box", "the axis-aligned box [lo, hi]"),
+    "ball": FunctionSignature("ball", (("center", "point", REQUIRED),
+                                       ("radius", "number", REQUIRED)),
+                              "ball", "the closed ball of radius around center"),
+    "center": FunctionSignature("center", (("of", "region|pred", REQUIRED),), "point",
+                                "the centre of a region, or of the region of a predicate"),
+}
+
+DISTRIBUTIONS: dict[str, FunctionSignature] = {
+    "uniform": FunctionSignature("uniform", (("region", "box", REQUIRED),), "dist",
+                                 "uniform over a box"),
+    "normal": FunctionSignature("normal", (("mean", "point", REQUIRED),
+                                           ("std", "number", REQUIRED),
+                                           ("trunc", "number", 1.0)), "dist",
+                                "normal around mean, truncated at +-trunc standard deviations"),
+}
+
+MATH_FUNCTIONS: dict[str, FunctionSignature] = {
+    name: FunctionSignature(name, (("x", "number", REQUIRED),), "number", f"math.{name}")
+    for name in ("sqrt", "sin", "cos", "abs")
+}
+
+MATH_CONSTANTS: dict[str, float] = {"pi": math.pi}
+
+
+@dataclass(frozen=True)
+class LearnSetting:
+    name: str
+    default: object
+    kind: str  # "int" | "number" | "ints" | "word"
+    constraint: str
+    doc: str
+    choices: tuple[str, ...] = field(default=())
+
+
+L = LearnSetting
+
+#: ``learn { ... }`` keys, with the paper's settings as defaults (appendix,
+#: "Implementation Level Details"); where the paper is silent, the public
+#: GenRL code's value (see docs/algorithm.md).
+LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
+    L("degree", 1, "int", "int>=0", "degree m of the kappa-polynomial"),
+    L("directions", 30, "int", "int>=1", "ARS directions sampled per iteration"),
+    L("top_directions", 8, "int", "int>=1", "ARS directions kept for the update"),
+    L("step_size", 1.0, "number", "positive", "initial ARS learning rate"),
+    L("final_step_size", 0.1, "number", "positive", "learning rate after step decay"),
+    L("exploration_noise", 0.05, "number", "positive", "ARS perturbation scale nu"),
+    L("iterations", 200, "int", "int>=1", "ARS iterations for each base edge policy"),
+    L("kappa_iterations", 200, "int", "int>=1", "ARS iterations for each edge's kappa"),
+    L("hidden", (30, 30), "ints", "int>=1", "hidden layer widths of each edge policy"),
+    L("horizon", 15, "int", "int>=1", "steps per training episode of an edge"),
+    L("test_horizon", 60, "int", "int>=1", "steps per test episode of a whole task"),
+    L("rollouts", 1000, "int", "int>=1", "rollouts per success-probability estimate"),
+    L("train_rollouts", 5, "int", "int>=1", "rollouts per perturbed policy during ARS"),
+    L("edge_rollouts", 100, "int", "int>=1", "rollouts per edge-success estimate"),
+    L("threshold", 0.9, "number", "prob", "success iff probability > threshold"),
+    L("feasibility", 0.1, "number", "prob",
+      "a training instance is dropped from an edge whose success stays below this"),
+    L("temperature", 1.0, "number", "positive", "softmin temperature over instances"),
+    L("max_failures", 5, "int", "int>=1", "open test ranges stop after this many failures"),
+    L("guard_features", "index", "word", "any", "features of the guards",
+      ("index", "env")),
+    L("seed", 0, "int", "int>=0", "seed of every random choice"),
+)}

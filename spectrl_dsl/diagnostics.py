@@ -1,0 +1,155 @@
+"""Source spans and diagnostics: one type, one renderer, for every phase.
+
+A diagnostic renders as::
+
+    tower.spec:12:17: error[E103]: unknown predicate 'sourse'
+       12 |     spec achieve sourse[h - 1]
+          |                  ^^^^^^
+       = help: did you mean 'source'?
+
+Lines and columns are 1-based; a span's end column is exclusive.  Codes are
+catalogued in docs/diagnostics.md.  This module imports nothing else of the
+package, so every layer can use it.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+__all__ = [
+    "Span",
+    "Diagnostic",
+    "SpecError",
+    "render",
+    "render_all",
+    "did_you_mean",
+    "NO_SPAN",
+]
+
+
+@dataclass(frozen=True, order=True)
+class Span:
+    """A region of source text: 1-based line and column, end column exclusive."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+    @staticmethod
+    def point(line: int, column: int) -> "Span":
+        return Span(line, column, line, column + 1)
+
+    def merge(self, other: "Span") -> "Span":
+        """The smallest span that covers both."""
+        start = min((self.line, self.column), (other.line, other.column))
+        end = max((self.end_line, self.end_column), (other.end_line, other.end_column))
+        return Span(start[0], start[1], end[0], end[1])
+
+    def __str__(self) -> str:
+        return f"{self.line}:{self.column}"
+
+
+#: The span of something that has no place in the source (built-ins, defaults).
+NO_SPAN = Span(0, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One error (or warning) with its place in the source."""
+
+    code: str
+    message: str
+    span: Span = NO_SPAN
+    help: str | None = None
+    severity: str = "error"
+    notes: tuple[str, ...] = field(default=())
+
+    def sort_key(self) -> tuple:
+        return (self.span.line, self.span.column, self.code, self.message)
+
+
+class SpecError(Exception):
+    """Raised by a phase that found errors in the user's spec.
+
+    Carries every diagnostic the phase collected, sorted by position.
+    """
+
+    def __init__(self, diagnostics: Iterable[Diagnostic], source: str | None = None,
+                 filename: str | None = None):
+        self.diagnostics = sorted(diagnostics, key=Diagnostic.sort_key)
+        self.source = source
+        self.filename = filename
+        super().__init__(self.summary())
+
+    def summary(self) -> str:
+        if not self.diagnostics:
+            return "specification error"
+        first = self.diagnostics[0]
+        more = len(self.diagnostics) - 1
+        text = f"error[{first.code}]: {first.message}"
+        return text + (f" (and {more} more)" if more else "")
+
+    def render(self, source: str | None = None, filename: str | None = None,
+               color: bool = False) -> str:
+        return render_all(self.diagnostics, source if source is not None else self.source or "",
+                          filename or self.filename or "<input>", color=color)
+
+
+def _caret_line(text: str, span: Span) -> tuple[int, int]:
+    """Start (0-based) and width of the caret run under one source line."""
+    start = max(span.column - 1, 0)
+    if span.end_line == span.line:
+        width = max(span.end_column - span.column, 1)
+    else:
+        width = max(len(text) - start, 1)
+    start = min(start, len(text))
+    return start, width
+
+
+def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
+           color: bool = False) -> str:
+    """Render one diagnostic with its source line and caret run."""
+    span = diagnostic.span
+    bold = (lambda s: f"\x1b[1m{s}\x1b[0m") if color else (lambda s: s)
+    red = (lambda s: f"\x1b[1;31m{s}\x1b[0m") if color else (lambda s: s)
+    sev = red(f"{diagnostic.severity}[{diagnostic.code}]")
+    if span.line > 0:
+        head = f"{bold(f'{filename}:{span.line}:{span.column}:')} {sev}: {diagnostic.message}"
+    else:
+        head = f"{bold(f'{filename}:')} {sev}: {diagnostic.message}"
+    out = [head]
+    lines = source.splitlines()
+    if 0 < span.line <= len(lines):
+        text = lines[span.line - 1].expandtabs(1)
+        gutter = " " * len(str(span.line))
+        start, width = _caret_line(text, span)
+        out.append(f" {span.line} | {text}")
+        out.append(f" {gutter} | {' ' * start}{red('^' * width)}")
+        pad = f" {gutter} "
+    else:
+        pad = " "
+    for note in diagnostic.notes:
+        out.append(f"{pad}= note: {note}")
+    if diagnostic.help:
+        out.append(f"{pad}= help: {diagnostic.help}")
+    return "\n".join(out)
+
+
+def render_all(diagnostics: Sequence[Diagnostic], source: str, filename: str = "<input>",
+               color: bool = False) -> str:
+    """Render every diagnostic, sorted by position, followed by a count."""
+    ordered = sorted(diagnostics, key=Diagnostic.sort_key)
+    parts = [render(d, source, filename, color) for d in ordered]
+    errors = sum(1 for d in ordered if d.severity == "error")
+    if errors:
+        parts.append(f"{errors} error{'s' if errors != 1 else ''} found in {filename}")
+    return "\n".join(parts)
+
+
+def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
+    """A 'did you mean' help text, or None when nothing is close."""
+    close = difflib.get_close_matches(name, sorted(set(candidates)), n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else None
