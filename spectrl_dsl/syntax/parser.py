@@ -1,0 +1,380 @@
+"""Parse .spec text into the typed AST (``spectrl_dsl.syntax.ast``).
+
+The grammar is ``grammar/spectrl.lark``, shipped inside the wheel as
+``spectrl_dsl/grammar/spectrl.lark`` and found from an installed package as
+well as from a checkout.  The parser is LALR(1), built with ``strict=True``
+so a grammar conflict is an error.  Syntax errors become diagnostics
+(E001-E006) in the one format of ``spectrl_dsl.diagnostics``.
+"""
+
+from __future__ import annotations
+
+import functools
+from importlib import resources
+from pathlib import Path
+
+from lark import Lark, Token, Transformer, v_args
+from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInput,
+                             UnexpectedToken, VisitError)
+
+from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
+from . import ast
+
+__all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING"]
+
+#: Deeper nesting of brackets than this is refused (E006) instead of
+#: exhausting Python's stack in later phases.
+MAX_NESTING = 100
+
+_GRAMMAR_FILE = "spectrl.lark"
+
+
+def _grammar_locations() -> list:
+    here = Path(__file__).resolve()
+    places = []
+    try:  # installed wheel: spectrl_dsl/grammar/spectrl.lark
+        places.append(resources.files("spectrl_dsl") / "grammar" / _GRAMMAR_FILE)
+    except (ModuleNotFoundError, TypeError):  # pragma: no cover
+        pass
+    places.append(here.parents[2] / "grammar" / _GRAMMAR_FILE)  # checkout / editable install
+    return places
+
+
+@functools.lru_cache(maxsize=1)
+def grammar_text() -> str:
+    """The text of the grammar, from the installed package or the checkout."""
+    for place in _grammar_locations():
+        try:
+            if place.is_file():
+                return place.read_text(encoding="utf-8")
+        except OSError:  # pragma: no cover
+            continue
+    raise FileNotFoundError(
+        "grammar file spectrl.lark not found; looked in: "
+        + ", ".join(str(p) for p in _grammar_locations()))
+
+
+@functools.lru_cache(maxsize=1)
+def get_parser() -> Lark:
+    """The LALR parser, built once (strict: conflicts are errors)."""
+    return Lark(grammar_text(), parser="lalr", strict=True, propagate_positions=True,
+                maybe_placeholders=True)
+
+
+# --------------------------------------------------------------------------- lowering
+
+
+def _tok_span(tok: Token) -> Span:
+    return Span(tok.line, tok.column, tok.end_line, tok.end_column)
+
+
+def _meta_span(meta) -> Span:
+    if getattr(meta, "empty", True):
+        return NO_SPAN
+    return Span(meta.line, meta.column, meta.end_line, meta.end_column)
+
+
+@v_args(meta=True)
+class _ToAst(Transformer):
+    """Lark parse tree -> AST. One method per rule alias."""
+
+    # ---- declarations
+    def module(self, meta, children):
+        return ast.Module(tuple(children), span=_meta_span(meta))
+
+    def env_decl(self, meta, children):
+        name, args = children
+        return ast.EnvDecl(str(name), args or (), span=_meta_span(meta))
+
+    def const_def(self, meta, children):
+        name, value = children
+        return ast.ConstDef(str(name), value, span=_meta_span(meta))
+
+    def region_def(self, meta, children):
+        name, params, value = children
+        return ast.RegionDef(str(name), params or (), value, span=_meta_span(meta))
+
+    def pred_def(self, meta, children):
+        name, params, value = children
+        return ast.PredDef(str(name), params or (), value, span=_meta_span(meta))
+
+    def spec_def(self, meta, children):
+        name, params, body = children
+        return ast.SpecDef(str(name), params or (), body, span=_meta_span(meta))
+
+    def params(self, meta, children):
+        return tuple(str(c) for c in children)
+
+    def task_decl(self, meta, children):
+        name, *items = children
+        return ast.TaskDecl(str(name), tuple(items), span=_meta_span(meta))
+
+    def init_item(self, meta, children):
+        return ast.InitItem(children[0], span=_meta_span(meta))
+
+    def spec_item(self, meta, children):
+        return ast.SpecItem(children[0], span=_meta_span(meta))
+
+    def pred_rewrite(self, meta, children):
+        name, params, result = children
+        return ast.PredRewrite(str(name), params, result, span=_meta_span(meta))
+
+    def pred_transform(self, meta, children):
+        name, op, amount = children
+        return ast.PredTransform(str(name), op, amount, span=_meta_span(meta))
+
+    def init_transform(self, meta, children):
+        op, amount = children
+        return ast.InitTransform(op, amount, span=_meta_span(meta))
+
+    def env_update(self, meta, children):
+        name, op, value = children
+        return ast.EnvUpdate(str(name), op, value, span=_meta_span(meta))
+
+    def transform_op(self, meta, children):
+        return str(children[0])
+
+    def assign_op(self, meta, children):
+        return str(children[0])
+
+    def train_decl(self, meta, children):
+        return ast.TrainDecl(children[0], span=_meta_span(meta))
+
+    def test_decl(self, meta, children):
+        return ast.TestDecl(children[0], span=_meta_span(meta))
+
+    def instance_ranges(self, meta, children):
+        return tuple(children)
+
+    def single_instance(self, meta, children):
+        return ast.InstanceRange(children[0], None, False, span=_meta_span(meta))
+
+    def closed_range(self, meta, children):
+        return ast.InstanceRange(children[0], children[1], False, span=_meta_span(meta))
+
+    def open_range(self, meta, children):
+        return ast.InstanceRange(children[0], None, True, span=_meta_span(meta))
+
+    def learn_decl(self, meta, children):
+        return ast.LearnDecl(tuple(children), span=_meta_span(meta))
+
+    def setting(self, meta, children):
+        key, value = children
+        return ast.Setting(str(key), value, span=_meta_span(meta))
+
+    # ---- specifications
+    def ensuring(self, meta, children):
+        spec, pred = children
+        return ast.Ensuring(spec, pred, span=_meta_span(meta))
+
+    def choice(self, meta, children):
+        return ast.Choice(children[0], children[1], span=_meta_span(meta))
+
+    def sequence(self, meta, children):
+        return ast.Sequence(children[0], children[1], span=_meta_span(meta))
+
+    def achieve(self, meta, children):
+        return ast.Achieve(children[0], span=_meta_span(meta))
+
+    def spec_ref(self, meta, children):
+        name, indices = children
+        return ast.SpecRef(str(name), indices or (), span=_meta_span(meta))
+
+    def repeat_count(self, meta, children):
+        count, body = children
+        return ast.RepeatCount(count, body, span=_meta_span(meta))
+
+    def repeat_range(self, meta, children):
+        var, start, stop, body = children
+        return ast.RepeatRange(str(var), start, stop, body, span=_meta_span(meta))
+
+    # ---- expressions
+    def or_(self, meta, children):
+        return ast.Or(children[0], children[1], span=_meta_span(meta))
+
+    def and_(self, meta, children):
+        return ast.And(children[0], children[1], span=_meta_span(meta))
+
+    def _binop(op):  # noqa: N805 - a method factory used in the class body
+        def method(self, meta, children):
+            return ast.BinOp(op, children[0], children[1], span=_meta_span(meta))
+        return method
+
+    add = _binop("+")
+    sub = _binop("-")
+    mul = _binop("*")
+    div = _binop("/")
+    del _binop
+
+    def neg(self, meta, children):
+        (operand,) = children
+        span = _meta_span(meta)
+        if isinstance(operand, ast.Number):
+            return ast.Number(-operand.value, span=span)
+        return ast.Neg(operand, span=span)
+
+    def number(self, meta, children):
+        (tok,) = children
+        text = str(tok)
+        if any(c in text for c in ".eE"):
+            value: int | float = float(text)
+        else:
+            value = int(text)
+        return ast.Number(value, span=_tok_span(tok))
+
+    def string(self, meta, children):
+        (tok,) = children
+        return ast.String(str(tok)[1:-1], span=_tok_span(tok))
+
+    def name(self, meta, children):
+        (tok,) = children
+        return ast.Name(str(tok), span=_tok_span(tok))
+
+    def index(self, meta, children):
+        name, indices = children
+        return ast.Index(str(name), indices, span=_meta_span(meta))
+
+    def call(self, meta, children):
+        name, args = children
+        return ast.Call(str(name), args or (), span=_meta_span(meta))
+
+    def tuple(self, meta, children):
+        return ast.Tuple(tuple(children), span=_meta_span(meta))
+
+    def exprs(self, meta, children):
+        return tuple(children)
+
+    def args(self, meta, children):
+        return tuple(children)
+
+    def keyword_arg(self, meta, children):
+        name, value = children
+        return ast.Arg(str(name), value, span=_meta_span(meta))
+
+    def positional_arg(self, meta, children):
+        return ast.Arg(None, children[0], span=_meta_span(meta))
+
+
+_TRANSFORMER = _ToAst()
+
+# --------------------------------------------------------------------------- syntax errors
+
+_FRIENDLY = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "$END": "end of file",
+}
+
+
+def _describe_terminal(name: str) -> str:
+    if name in _FRIENDLY:
+        return _FRIENDLY[name]
+    try:
+        term = get_parser().get_terminal(name)
+    except KeyError:
+        return name
+    pattern = term.pattern
+    if pattern.type == "str":
+        return f"'{pattern.value}'"
+    return name.lower()
+
+
+def _expected(expected) -> str:
+    names = sorted({_describe_terminal(e) for e in expected})
+    keywords = [n for n in names if n.startswith("'")]
+    others = [n for n in names if not n.startswith("'")]
+    ordered = others + keywords
+    if len(ordered) > 8:
+        ordered = ordered[:8] + ["..."]
+    return ", ".join(ordered)
+
+
+def _check_nesting(source: str) -> Diagnostic | None:
+    depth = 0
+    line, col = 1, 1
+    in_comment = in_string = False
+    for ch in source:
+        if ch == "\n":
+            line, col = line + 1, 1
+            in_comment = in_string = False
+            continue
+        if not in_comment and not in_string:
+            if ch == "#":
+                in_comment = True
+            elif ch == '"':
+                in_string = True
+            elif ch in "([{":
+                depth += 1
+                if depth > MAX_NESTING:
+                    return Diagnostic(
+                        "E006", f"brackets nested more than {MAX_NESTING} deep",
+                        Span.point(line, col),
+                        help="split the expression into named constants or predicates")
+            elif ch in ")]}":
+                depth = max(depth - 1, 0)
+        elif in_string and ch == '"':
+            in_string = False
+        col += 1
+    return None
+
+
+def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
+    if isinstance(err, UnexpectedToken):
+        tok = err.token
+        expected = _expected(err.accepts or err.expected)
+        if tok.type == "$END":
+            lines = source.splitlines() or [""]
+            line = len(lines)
+            col = len(lines[-1]) + 1
+            return Diagnostic("E003", "unexpected end of file", Span.point(line, col),
+                              help=f"expected {expected}" if expected else None)
+        span = _tok_span(tok)
+        what = f"'{tok}'" if tok.type not in ("NAME", "NUMBER", "STRING") else \
+            f"{_FRIENDLY[tok.type]} '{tok}'"
+        return Diagnostic("E001", f"unexpected {what}", span,
+                          help=f"expected {expected}" if expected else None)
+    if isinstance(err, UnexpectedCharacters):
+        ch = source[err.pos_in_stream] if 0 <= err.pos_in_stream < len(source) else "?"
+        shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
+        allowed = _expected(err.allowed) if err.allowed else ""
+        help_text = None
+        if ch == '"':
+            help_text = "strings end on the same line they start"
+        elif allowed:
+            help_text = f"expected {allowed}"
+        return Diagnostic("E002", f"unexpected character '{shown}'",
+                          Span.point(err.line, err.column), help=help_text)
+    if isinstance(err, UnexpectedEOF):
+        lines = source.splitlines() or [""]
+        return Diagnostic("E003", "unexpected end of file",
+                          Span.point(len(lines), len(lines[-1]) + 1),
+                          help=f"expected {_expected(err.expected)}" if err.expected else None)
+    return Diagnostic("E001", str(err).splitlines()[0], NO_SPAN)  # pragma: no cover
+
+
+def parse(source: str, filename: str = "<input>") -> ast.Module:
+    """Parse .spec text into an ``ast.Module``.
+
+    Raises ``SpecError`` with one syntax diagnostic (the first error; LALR
+    parsing stops there).
+    """
+    nesting = _check_nesting(source)
+    if nesting is not None:
+        raise SpecError([nesting], source, filename)
+    try:
+        tree = get_parser().parse(source)
+    except UnexpectedInput as err:
+        raise SpecError([_syntax_diagnostic(err, source)], source, filename) from None
+    except RecursionError:
+        raise SpecError([Diagnostic("E006", "specification nested too deeply to parse",
+                                    Span.point(1, 1))], source, filename) from None
+    try:
+        return _TRANSFORMER.transform(tree)
+    except RecursionError:
+        raise SpecError([Diagnostic(
+            "E006", "expression nested too deeply", Span.point(1, 1),
+            help="split long expressions into named constants or predicates")],
+            source, filename) from None
+    except VisitError as err:  # pragma: no cover - lowering has no failure modes
+        raise err.orig_exc from None
