@@ -20,13 +20,20 @@ from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInpu
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from . import ast
 
-__all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING"]
+__all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING", "RESERVED_WORDS"]
 
 #: Deeper nesting of brackets than this is refused (E006) instead of
 #: exhausting Python's stack in later phases.
 MAX_NESTING = 100
 
 _GRAMMAR_FILE = "spectrl.lark"
+
+#: The keywords of the grammar; none of them can be used as a name.
+RESERVED_WORDS = frozenset({
+    "env", "const", "region", "pred", "spec", "task", "init", "update_pred", "update_init",
+    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "ensuring", "or",
+    "and", "repeat", "in",
+})
 
 
 def _grammar_locations() -> list:
@@ -56,9 +63,15 @@ def grammar_text() -> str:
 
 @functools.lru_cache(maxsize=1)
 def get_parser() -> Lark:
-    """The LALR parser, built once (strict: conflicts are errors)."""
-    return Lark(grammar_text(), parser="lalr", strict=True, propagate_positions=True,
-                maybe_placeholders=True)
+    """The LALR parser, built once (strict: conflicts are errors).
+
+    The lexer is the basic (context-free) one, so a keyword is always a
+    keyword: Lark's contextual lexer would lex ``env`` as a NAME wherever only
+    a name can follow (``const env = 1``), making reserved words usable as
+    names.
+    """
+    return Lark(grammar_text(), parser="lalr", lexer="basic", strict=True,
+                propagate_positions=True, maybe_placeholders=True)
 
 
 # --------------------------------------------------------------------------- lowering
@@ -330,19 +343,23 @@ def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
             return Diagnostic("E003", "unexpected end of file", Span.point(line, col),
                               help=f"expected {expected}" if expected else None)
         span = _tok_span(tok)
+        if str(tok) in RESERVED_WORDS and "NAME" in (err.accepts or err.expected or ()):
+            return Diagnostic("E001", f"unexpected keyword '{tok}'", span,
+                              help=f"'{tok}' is a reserved word and cannot be used as a name"
+                              + (f"; expected {expected}" if expected != "a name" else ""))
         what = f"'{tok}'" if tok.type not in ("NAME", "NUMBER", "STRING") else \
-            f"{_FRIENDLY[tok.type]} '{tok}'"
+            f"{_FRIENDLY[tok.type].removeprefix('a ')} '{tok}'"
         return Diagnostic("E001", f"unexpected {what}", span,
                           help=f"expected {expected}" if expected else None)
     if isinstance(err, UnexpectedCharacters):
         ch = source[err.pos_in_stream] if 0 <= err.pos_in_stream < len(source) else "?"
         shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
-        allowed = _expected(err.allowed) if err.allowed else ""
+        # The basic lexer allows every terminal here, so listing them would not help.
         help_text = None
         if ch == '"':
             help_text = "strings end on the same line they start"
-        elif allowed:
-            help_text = f"expected {allowed}"
+        elif ch.isprintable() and not ch.isspace():
+            help_text = f"'{shown}' is not part of the language"
         return Diagnostic("E002", f"unexpected character '{shown}'",
                           Span.point(err.line, err.column), help=help_text)
     if isinstance(err, UnexpectedEOF):
