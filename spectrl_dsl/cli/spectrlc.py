@@ -1,0 +1,124 @@
+"""``spectrlc``: the compiler's command line (check, fmt, compile).
+
+A thin shell over the library: ``pipeline.check_source``,
+``syntax.format.format_source`` and the compile command of
+``cli/compile_cmd.py``.  Exit codes: 0 ok, 1 spec errors, 2 usage errors,
+70 internal error (see ``cli/common.py``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import click
+
+from .. import __version__
+from ..diagnostics import SpecError
+from ..pipeline import check_source, read_source
+from .common import EXIT_OK, EXIT_SPEC, report_spec_error, run, traceback_option
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="spectrlc")
+@traceback_option
+def cli() -> None:
+    """Check, format and compile .spec files (inductive RL tasks in SPECTRL)."""
+
+
+@cli.command("check")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True, path_type=Path))
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing for files without errors.")
+@traceback_option
+def check_command(files: tuple[Path, ...], quiet: bool) -> int:
+    """Parse and check FILES; print every error found, sorted by position."""
+    failed = 0
+    for path in files:
+        try:
+            check_source(read_source(path), str(path))
+        except SpecError as err:
+            report_spec_error(err)
+            failed += 1
+            continue
+        if not quiet:
+            click.echo(f"{path}: ok")
+    if failed and len(files) > 1:
+        click.echo(f"{failed} of {len(files)} files have errors", err=True)
+    return EXIT_SPEC if failed else EXIT_OK
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` so that a crash never leaves half a file."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        try:
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        except OSError:  # pragma: no cover
+            pass
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@cli.command("fmt")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True, path_type=Path))
+@click.option("--check", "check_only", is_flag=True,
+              help="Do not write; exit 1 and show a diff if a file is not formatted.")
+@click.option("--stdout", "to_stdout", is_flag=True, help="Print the formatted text instead "
+              "of rewriting the file.")
+@traceback_option
+def fmt_command(files: tuple[Path, ...], check_only: bool, to_stdout: bool) -> int:
+    """Format FILES in the canonical style (rewrites them in place)."""
+    from ..syntax.format import format_source
+
+    status = EXIT_OK
+    for path in files:
+        try:
+            source = read_source(path)
+            formatted = format_source(source, str(path))
+        except SpecError as err:
+            report_spec_error(err)
+            status = EXIT_SPEC
+            continue
+        if to_stdout:
+            click.echo(formatted, nl=False)
+        elif check_only:
+            if formatted != source:
+                diff = difflib.unified_diff(source.splitlines(keepends=True),
+                                            formatted.splitlines(keepends=True),
+                                            f"{path}", f"{path} (formatted)")
+                click.echo("".join(diff), nl=False)
+                click.echo(f"{path}: would be reformatted", err=True)
+                status = EXIT_SPEC
+        elif formatted != source:
+            _write_atomic(path, formatted)
+            click.echo(f"{path}: reformatted", err=True)
+    return status
+
+
+def _register_compile() -> None:
+    try:
+        from .compile_cmd import compile_command
+    except ImportError:  # pragma: no cover - only while the compiler is not installed
+        return
+    cli.add_command(compile_command, "compile")
+
+
+_register_compile()
+
+
+def main(argv: list[str] | None = None) -> None:
+    sys.exit(run(cli, argv, prog_name="spectrlc"))
+
+
+if __name__ == "__main__":
+    main()
