@@ -1,0 +1,59 @@
+"""DiRL's 2-D car (REFERENCE section 5), batched.
+
+State ``(x, y)``; action ``a`` in [-1, 1]^2; per step
+
+    speed   = max_speed * (0.5 * a0 + 0.5)
+    heading = pi * a1
+    s'      = s + speed * (cos heading, sin heading) + noise * z,
+
+with ``z`` two independent standard normals truncated at +-1 (DiRL's
+``truncnorm.rvs(-1, 1, 0, std)``), drawn for the whole batch at once.
+Observation = position = the state.  Default initial distribution: a normal
+of std 0.3 around the origin truncated at +-1 std (DiRL's start noise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spectrl_dsl.envs.base import BuiltinEnv, Params
+from spectrl_dsl.envs.distributions import truncated_standard_normal
+
+__all__ = ["Car2D"]
+
+_START_STD = 0.3
+
+
+class Car2D(BuiltinEnv):
+    """Batched Car2D; parameters ``noise`` and ``max_speed`` (per row or scalar)."""
+
+    name = "car2d"
+    state_dim = 2
+
+    def _default_init(self, n, rng):
+        return _START_STD * truncated_standard_normal((n, 2), 1.0, rng)
+
+    def step(self, states: np.ndarray, actions: np.ndarray,
+             rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        a = self._actions(actions, n, 2)
+        speed = p["max_speed"] * (0.5 * a[:, 0] + 0.5)
+        heading = np.pi * a[:, 1]
+        out = np.empty_like(states, dtype=np.float64)
+        out[:, 0] = states[:, 0] + speed * np.cos(heading)
+        out[:, 1] = states[:, 1] + speed * np.sin(heading)
+        noise = p["noise"]
+        if np.any(noise != 0):
+            if rng is None:
+                raise ValueError("car2d with noise > 0 needs a random generator")
+            z = truncated_standard_normal((n, 2), 1.0, rng)
+            out += (noise[:, None] if np.ndim(noise) else noise) * z
+        return out
+
+    def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
+        return np.asarray(states, dtype=np.float64)
+
+    def quantities(self, states: np.ndarray, params: Params | None = None) -> dict[str, np.ndarray]:
+        s = np.asarray(states, dtype=np.float64)
+        return {"position": s, "obs": s}

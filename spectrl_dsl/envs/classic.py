@@ -1,0 +1,177 @@
+"""Gymnasium's classic-control physics, batched: CartPole-v1, Pendulum-v1, Acrobot-v1.
+
+Each ``step`` performs exactly gymnasium 1.x's arithmetic, in the same order,
+on a whole batch, with every physical parameter optionally given per row
+(derived quantities such as CartPole's ``total_mass`` are recomputed per row).
+Differences from gymnasium, on purpose:
+
+* no episode termination or truncation: the horizon is the caller's;
+* states and observations stay float64 (gymnasium casts observations to float32);
+* actions are in [-1, 1]: CartPole pushes right iff ``a > 0`` (gym action 1);
+  Pendulum applies torque ``max_torque * a``; Acrobot applies the torque
+  ``round(a)`` in {-1, 0, +1} (gym action ``round(a) + 1``; numpy rounds
+  half to even, so +-0.5 give torque 0).
+
+Default initial distributions (``values.EnvDefault``) are gymnasium's reset
+distributions: CartPole U(-0.05, 0.05)^4; Pendulum angle U(-pi, pi), velocity
+U(-1, 1); Acrobot U(-0.1, 0.1)^4 rounded to float32 as gymnasium does.
+A Uniform/Normal over the full state (dimension 4, 2, 4) is also accepted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spectrl_dsl.envs.base import BuiltinEnv, Params
+
+__all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
+
+#: Acrobot-v1's integration step and gravity (not parameters in gymnasium's API).
+ACROBOT_DT = 0.2
+_ACROBOT_G = 9.8
+_ACROBOT_MAX_VEL_1 = 4 * np.pi
+_ACROBOT_MAX_VEL_2 = 9 * np.pi
+
+
+class CartPole(BuiltinEnv):
+    """Batched CartPole-v1. State ``(x, x_dot, theta, theta_dot)``."""
+
+    name = "cartpole"
+    state_dim = 4
+
+    def _default_init(self, n, rng):
+        return rng.uniform(low=-0.05, high=0.05, size=(n, 4))
+
+    def step(self, states, actions, rng=None, params: Params | None = None):
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        a = self._actions(actions, n, 1)[:, 0]
+        gravity, masscart, masspole = p["gravity"], p["masscart"], p["masspole"]
+        length, force_mag, tau = p["length"], p["force_mag"], p["tau"]
+        total_mass = masspole + masscart
+        polemass_length = masspole * length
+        x, x_dot, theta, theta_dot = states[:, 0], states[:, 1], states[:, 2], states[:, 3]
+        force = np.where(a > 0, force_mag, -force_mag)
+        costheta = np.cos(theta)
+        sintheta = np.sin(theta)
+        temp = (force + polemass_length * np.square(theta_dot) * sintheta) / total_mass
+        thetaacc = (gravity * sintheta - costheta * temp) / (
+            length * (4.0 / 3.0 - masspole * np.square(costheta) / total_mass))
+        xacc = temp - polemass_length * thetaacc * costheta / total_mass
+        out = np.empty((n, 4))
+        out[:, 0] = x + tau * x_dot
+        out[:, 1] = x_dot + tau * xacc
+        out[:, 2] = theta + tau * theta_dot
+        out[:, 3] = theta_dot + tau * thetaacc
+        return out
+
+    def observe(self, states, params: Params | None = None):
+        return np.asarray(states, dtype=np.float64)
+
+    def quantities(self, states, params: Params | None = None):
+        s = np.asarray(states, dtype=np.float64)
+        return {"pole_angle": s[..., 2], "obs": s}
+
+
+class Pendulum(BuiltinEnv):
+    """Batched Pendulum-v1. State ``(theta, theta_dot)``; obs ``(cos, sin, theta_dot)``."""
+
+    name = "pendulum"
+    state_dim = 2
+
+    def _default_init(self, n, rng):
+        high = np.array([np.pi, 1.0])
+        return rng.uniform(low=-high, high=high, size=(n, 2))
+
+    def step(self, states, actions, rng=None, params: Params | None = None):
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        g, m, l, dt = p["g"], p["m"], p["l"], p["dt"]
+        max_torque, max_speed = p["max_torque"], p["max_speed"]
+        u = np.clip(max_torque * self._actions(actions, n, 1)[:, 0], -max_torque, max_torque)
+        th, thdot = states[:, 0], states[:, 1]
+        newthdot = thdot + (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt
+        newthdot = np.clip(newthdot, -max_speed, max_speed)
+        newth = th + newthdot * dt
+        return np.stack([newth, newthdot], axis=1)
+
+    def observe(self, states, params: Params | None = None):
+        s = np.asarray(states, dtype=np.float64)
+        return np.stack([np.cos(s[..., 0]), np.sin(s[..., 0]), s[..., 1]], axis=-1)
+
+    def quantities(self, states, params: Params | None = None):
+        s = np.asarray(states, dtype=np.float64)
+        return {"angle": s[..., 0], "obs": self.observe(s)}
+
+
+def _wrap(x, m, M):
+    """gymnasium's acrobot ``wrap`` (repeated shifts by M - m), vectorised exactly."""
+    diff = M - m
+    while np.any(x > M):
+        x = np.where(x > M, x - diff, x)
+    while np.any(x < m):
+        x = np.where(x < m, x + diff, x)
+    return x
+
+
+class Acrobot(BuiltinEnv):
+    """Batched Acrobot-v1 ("book" dynamics, rk4 over one step of 0.2 s).
+
+    State ``(theta1, theta2, dtheta1, dtheta2)``; obs ``(cos t1, sin t1,
+    cos t2, sin t2, dt1, dt2)``; ``tip_height = -cos t1 - cos(t1 + t2)``.
+    """
+
+    name = "acrobot"
+    state_dim = 4
+
+    def _default_init(self, n, rng):
+        return rng.uniform(low=-0.1, high=0.1, size=(n, 4)).astype(np.float32).astype(np.float64)
+
+    @staticmethod
+    def _dsdt(s, a, p):
+        m1, m2 = p["link_mass_1"], p["link_mass_2"]
+        l1 = p["link_length_1"]
+        lc1, lc2 = p["link_com_pos_1"], p["link_com_pos_2"]
+        I1 = I2 = p["link_moi"]
+        g = _ACROBOT_G
+        theta1, theta2, dtheta1, dtheta2 = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+        cos_t2, sin_t2 = np.cos(theta2), np.sin(theta2)
+        d1 = m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * cos_t2) + I1 + I2
+        d2 = m2 * (lc2**2 + l1 * lc2 * cos_t2) + I2
+        phi2 = m2 * lc2 * g * np.cos(theta1 + theta2 - np.pi / 2.0)
+        phi1 = (-m2 * l1 * lc2 * dtheta2**2 * sin_t2
+                - 2 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
+                + (m1 * lc1 + m2 * l1) * g * np.cos(theta1 - np.pi / 2)
+                + phi2)
+        ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1**2 * sin_t2 - phi2) / (
+            m2 * lc2**2 + I2 - d2**2 / d1)
+        ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
+        return np.stack([dtheta1, dtheta2, ddtheta1, ddtheta2], axis=1)
+
+    def step(self, states, actions, rng=None, params: Params | None = None):
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        torque = np.round(self._actions(actions, n, 1)[:, 0])
+        dt = ACROBOT_DT
+        dt2 = dt / 2.0
+        y0 = np.asarray(states, dtype=np.float64)
+        k1 = self._dsdt(y0, torque, p)
+        k2 = self._dsdt(y0 + dt2 * k1, torque, p)
+        k3 = self._dsdt(y0 + dt2 * k2, torque, p)
+        k4 = self._dsdt(y0 + dt * k3, torque, p)
+        ns = y0 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        ns[:, 0] = _wrap(ns[:, 0], -np.pi, np.pi)
+        ns[:, 1] = _wrap(ns[:, 1], -np.pi, np.pi)
+        ns[:, 2] = np.clip(ns[:, 2], -_ACROBOT_MAX_VEL_1, _ACROBOT_MAX_VEL_1)
+        ns[:, 3] = np.clip(ns[:, 3], -_ACROBOT_MAX_VEL_2, _ACROBOT_MAX_VEL_2)
+        return ns
+
+    def observe(self, states, params: Params | None = None):
+        s = np.asarray(states, dtype=np.float64)
+        return np.stack([np.cos(s[..., 0]), np.sin(s[..., 0]), np.cos(s[..., 1]),
+                         np.sin(s[..., 1]), s[..., 2], s[..., 3]], axis=-1)
+
+    def quantities(self, states, params: Params | None = None):
+        s = np.asarray(states, dtype=np.float64)
+        tip = -np.cos(s[..., 0]) - np.cos(s[..., 1] + s[..., 0])
+        return {"tip_height": tip, "obs": self.observe(s)}
