@@ -73,6 +73,9 @@ BUILTIN_NAMES = {**{n: "a built-in constant" for n in catalog.MATH_CONSTANTS},
 SORTS = {ast.ConstDef: "constant", ast.RegionDef: "region", ast.PredDef: "predicate",
          ast.SpecDef: "spec"}
 
+#: The keyword that declares each sort of definition.
+KEYWORDS = {"constant": "const", "region": "region", "predicate": "pred", "spec": "spec"}
+
 Value = object  # float | tuple[float, ...] | ("box", lo, hi) | ("ball", c, r) | None
 
 
@@ -502,9 +505,9 @@ class _Checker:
             if not info.params:
                 self.error("E205", f"'{name}' is {info.describe()}, not a family; it cannot be "
                            "indexed", span,
-                           help=f"write '{name}' without brackets, or give its definition "
-                                f"parameters: {info.sort if info.sort != 'constant' else 'pred'}"
-                                f" {name}[j] = ...")
+                           help=f"write '{name}' without brackets" if info.sort == "constant"
+                           else f"write '{name}' without brackets, or give its definition "
+                                f"parameters: {KEYWORDS[info.sort]} {name}[j] = ...")
                 return None
             if len(info.params) != n:
                 self.error("E204", f"'{name}' takes {plural(len(info.params), 'index')}, "

@@ -1,0 +1,5 @@
+env car2d()
+pred goal = reach((5, 5), 1, eps = 2)
+task t {
+    spec achieve goal
+}

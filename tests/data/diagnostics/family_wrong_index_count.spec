@@ -1,0 +1,5 @@
+env car2d()
+pred goal[j] = reach((j, 0), 1)
+task t {
+    spec achieve goal[1, 2]
+}

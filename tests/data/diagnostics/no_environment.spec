@@ -1,0 +1,4 @@
+pred goal = reach((5, 5), 1)
+task t {
+    spec achieve goal
+}

@@ -1,0 +1,5 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+task t {
+    init normal((0, 0), 0.3)
+}

@@ -1,0 +1,2 @@
+env car2d()
+pred goal = reach((5, 5), 1)

@@ -1,0 +1,5 @@
+env car2d()
+pred goal = reach((5, 5))
+task t {
+    spec achieve goal
+}

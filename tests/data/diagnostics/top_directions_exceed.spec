@@ -1,0 +1,9 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+task t {
+    spec achieve goal
+}
+learn {
+    directions = 10
+    top_directions = 12
+}

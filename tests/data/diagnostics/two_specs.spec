@@ -1,0 +1,6 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+task t {
+    spec achieve goal
+    spec achieve goal
+}

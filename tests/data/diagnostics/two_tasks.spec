@@ -1,0 +1,8 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+task t {
+    spec achieve goal
+}
+task u {
+    spec achieve goal
+}

@@ -1,0 +1,6 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+spec leg = achieve goal
+task t {
+    spec achieve goal; lge
+}

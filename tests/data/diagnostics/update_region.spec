@@ -1,0 +1,7 @@
+env car2d()
+pred goal = reach((5, 5), 1)
+region obs = box((2, 2), (3, 3))
+task t {
+    spec achieve goal ensuring avoid(obs)
+    update_pred obs shift (1, 0)
+}
