@@ -1,0 +1,44 @@
+# Choice: visit g1 or g2, then the goal, always avoiding the wall; the start moves.
+#
+# Reproduces: GenRL paper, Fig. 2 ("Choice: visit either g1 or g2, then visit goal;
+# task instances differ in initial state distribution"), Table 2 (first row) and
+# appendix Table 6 (first row).
+#
+# A wall [1.5, 7.5] x [5, 7] stands between the start (near (i, 0) in instance i) and
+# the goal (4.5, 12).  The car passes it on the left, through g1 (the disc of radius 1
+# around (0, 6)), or on the right, through g2 (around (9, 6)).  The start moves 1 to
+# the right per instance; the geometry is symmetric about x = 4.5, so g1 is the closer
+# way for instances 0..4 and g2 from instance 5 on: the policy generator must learn
+# the guard (i <= 4) at the branching vertex.
+#
+# `(achieve g1 or achieve g2); achieve goal ensuring avoid(wall)` reads
+# ((achieve g1 or achieve g2); achieve goal) ensuring avoid(wall) (`ensuring` binds
+# loosest, `;` tighter than `or`): the abstract graph is the paper's diamond
+# 0 -> 1 (g1), 0 -> 2 (g2), 1 -> 3, 2 -> 3 (goal), every edge avoiding the wall.
+#
+# Paper's numbers (GenRL, |T| = 6): all training instances, 7 unseen, learned guard
+# (i <= 4) (Table 2); appendix Table 6: best 7 unseen (600-1000 iterations), guard
+# (i <= 5).  Here: train 0..5, open test range (until five consecutive failures).
+#
+# Feasibility (speed <= 1, 15 steps per training edge, 60 per test episode): along the
+# shorter branch the legs leave 5.4-6.6 and 7.5 to the next disc in instances 0..13
+# (whole path 12.9-14.1); in training the longer branch is 0.6-4.9 longer.  The start
+# passes under the wall (y = 0 against y >= 5); the path through g2 stays under 54
+# (0.9 x 60 steps) through instance 55.
+
+env car2d
+
+region wall = box((1.5, 5), (7.5, 7))
+
+pred g1 = reach((0, 6), 1)
+pred g2 = reach((9, 6), 1)
+pred goal = reach((4.5, 12), 1)
+
+task choice {
+    init normal((0, 0), 0.3)
+    spec (achieve g1 or achieve g2); achieve goal ensuring avoid(wall)
+    update_init shift (1, 0)
+}
+
+train 0..5
+test 6..

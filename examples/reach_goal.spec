@@ -1,0 +1,29 @@
+# 1-reach with a moving goal, initial distribution stationary.
+#
+# Reproduces: GenRL paper, appendix Fig. 19a ("1-Reachability Inductive Task with
+# moving goal point: a) without obstacle") and appendix Table 3 (second row).
+#
+# The car starts near the origin and must come within 1 of the goal, which starts at
+# (4, 8) and moves 0.5 to the right per instance:
+# update_pred(reach(g)) = reach(g + (0.5, 0)).  One edge in the abstract graph.
+#
+# Paper's numbers (GenRL, appendix Table 3, |T| = 6): all training instances,
+# best 21 unseen (after 200 iterations; 10 after 1000).
+# Here: train 0..5, open test range (until five consecutive failures).
+#
+# Feasibility (speed <= 1 per step, 15 steps per training edge, 60 per test episode):
+# the distance left to the goal's disc is 8.4-9.7 in training and stays under 54
+# through instance 99 (goal at (53.5, 8)).
+
+env car2d
+
+pred goal = reach((4, 8), 1)
+
+task reach_goal {
+    init normal((0, 0), 0.3)
+    spec achieve goal
+    update_pred goal shift (0.5, 0)
+}
+
+train 0..5
+test 6..
