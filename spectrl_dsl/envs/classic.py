@@ -50,20 +50,34 @@ class CartPole(BuiltinEnv):
         length, force_mag, tau = p["length"], p["force_mag"], p["tau"]
         total_mass = masspole + masscart
         polemass_length = masspole * length
-        x, x_dot, theta, theta_dot = states[:, 0], states[:, 1], states[:, 2], states[:, 3]
+        x, x_dot, theta, theta_dot = np.asarray(states, dtype=np.float64).T
         force = np.where(a > 0, force_mag, -force_mag)
         costheta = np.cos(theta)
         sintheta = np.sin(theta)
-        temp = (force + polemass_length * np.square(theta_dot) * sintheta) / total_mass
-        thetaacc = (gravity * sintheta - costheta * temp) / (
-            length * (4.0 / 3.0 - masspole * np.square(costheta) / total_mass))
-        xacc = temp - polemass_length * thetaacc * costheta / total_mass
-        out = np.empty((n, 4))
-        out[:, 0] = x + tau * x_dot
-        out[:, 1] = x_dot + tau * xacc
-        out[:, 2] = theta + tau * theta_dot
-        out[:, 3] = theta_dot + tau * thetaacc
-        return out
+        # gymnasium's expressions, evaluated in place (same operations, same order)
+        temp = np.square(theta_dot)
+        temp *= polemass_length
+        temp *= sintheta
+        temp += force
+        temp /= total_mass  # (force + polemass_length * theta_dot^2 * sin) / total_mass
+        den = np.square(costheta)
+        den *= masspole
+        den /= total_mass
+        np.subtract(4.0 / 3.0, den, out=den)
+        den *= length
+        thetaacc = gravity * sintheta
+        thetaacc -= costheta * temp
+        thetaacc /= den
+        xacc = polemass_length * thetaacc
+        xacc *= costheta
+        xacc /= total_mass
+        np.subtract(temp, xacc, out=xacc)
+        out = np.empty((4, n))
+        np.multiply(tau, x_dot, out=out[0]); out[0] += x
+        np.multiply(tau, xacc, out=out[1]); out[1] += x_dot
+        np.multiply(tau, theta_dot, out=out[2]); out[2] += theta
+        np.multiply(tau, thetaacc, out=out[3]); out[3] += theta_dot
+        return out.T
 
     def observe(self, states, params: Params | None = None):
         return np.asarray(states, dtype=np.float64)
