@@ -1277,18 +1277,23 @@ class _Checker:
         return result.value
 
     def check_word(self, setting: ast.Setting, spec: catalog.LearnSetting) -> object:
+        """A word setting: a bare name or a string (``"env"`` must be quoted: a keyword)."""
         node = setting.value
         choices = ", ".join(spec.choices)
-        if not isinstance(node, ast.Name):
+        if isinstance(node, ast.Name):
+            word = node.id
+        elif isinstance(node, ast.String):
+            word = node.value
+        else:
+            self.expr(node, {})
             self.error("E702", f"'{setting.key}' must be one of: {choices}", node.span,
-                       help=f"write the word without quotes: {setting.key} = {spec.default}"
-                       if isinstance(node, ast.String) else None)
+                       help=f"write e.g. {setting.key} = {spec.default}")
             return None
-        if spec.choices and node.id not in spec.choices:
-            self.error("E703", f"'{setting.key}' must be one of: {choices}; found '{node.id}'",
-                       node.span, help=did_you_mean(node.id, spec.choices))
+        if spec.choices and word not in spec.choices:
+            self.error("E703", f"'{setting.key}' must be one of: {choices}; found '{word}'",
+                       node.span, help=did_you_mean(word, spec.choices))
             return None
-        return node.id
+        return word
 
 
 # --------------------------------------------------------------------------- tables and help
