@@ -1,0 +1,12 @@
+"""The GenRL backend: ARS, edge policies, kappa-polynomials, best paths and guards.
+
+Modules (docs/algorithm.md describes the algorithm as implemented):
+
+* ``policy``: edge-policy MLP as a flat parameter vector, batched forward, observation normaliser
+* ``ars``: Augmented Random Search over a batched objective
+* ``kappa``: kappa-polynomial templates, batched unrolling, softmin
+* ``paths``: P(u, i), bestIn(u, i), best paths, Algorithm 2's datasets (numpy/networkx only)
+* ``guards``: decision-tree guards as plain data
+
+Nothing is imported here, so ``spectrl_dsl.learn.paths`` works without torch.
+"""

@@ -1,0 +1,285 @@
+"""Edge policies: an MLP stored as one flat parameter vector, evaluated in batches.
+
+GenRL's kappa-polynomials act on the *flattened* parameters of an edge policy
+(paper, eq. 1), and ARS perturbs that same flat vector, so the policy is never
+an ``nn.Module``: a :class:`PolicyShape` says how a vector of length
+``num_params`` is cut into layers, and :meth:`PolicyShape.forward` evaluates
+``K`` parameter vectors on ``K x B`` observations in one call
+(``torch.baddbmm`` per layer, no Python loop over candidates or states).
+
+Layout of the flat vector, layer after layer: the weight matrix ``W`` of shape
+``(out, in)`` in row-major order, then the bias ``b`` of shape ``(out,)``.
+Hidden layers use ReLU, the output layer tanh (paper, appendix
+"Implementation Level Details"), so actions lie in ``[-1, 1]^action_dim``.
+
+Observations are normalised per dimension before the network
+(:class:`ObsNormalizer`, ARS V2): running mean and standard deviation merged
+from batch statistics (Chan et al.'s parallel form of Welford's algorithm),
+updated by the trainer *between* ARS iterations and frozen while the
+candidates of one iteration are evaluated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["PolicyShape", "ObsNormalizer", "EdgePolicy"]
+
+
+@dataclass(frozen=True)
+class PolicyShape:
+    """The architecture of an edge policy: ``obs_dim -> hidden... -> action_dim``."""
+
+    obs_dim: int
+    action_dim: int
+    hidden: tuple[int, ...] = (30, 30)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        for name, value in (("obs_dim", self.obs_dim), ("action_dim", self.action_dim)):
+            if int(value) != value or value < 1:
+                raise ValueError(f"PolicyShape.{name} must be a positive integer, got {value!r}")
+        if any(h < 1 for h in self.hidden):
+            raise ValueError(f"PolicyShape.hidden widths must be positive, got {self.hidden!r}")
+
+    @property
+    def layer_sizes(self) -> tuple[int, ...]:
+        """Widths from input to output, e.g. ``(2, 30, 30, 2)``."""
+        return (self.obs_dim, *self.hidden, self.action_dim)
+
+    @property
+    def layers(self) -> tuple[tuple[int, int, int], ...]:
+        """Per layer ``(offset, out, in)``: ``W`` occupies ``[offset, offset + out*in)``,
+        then ``b`` the next ``out`` entries."""
+        out, offset = [], 0
+        sizes = self.layer_sizes
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            out.append((offset, fan_out, fan_in))
+            offset += fan_out * fan_in + fan_out
+        return tuple(out)
+
+    @property
+    def num_params(self) -> int:
+        sizes = self.layer_sizes
+        return sum(o * i + o for i, o in zip(sizes[:-1], sizes[1:]))
+
+    # -- (un)flattening -------------------------------------------------------------
+
+    def unflatten(self, params: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """``(..., P)`` -> per layer ``(W (..., out, in), b (..., out))`` (views, no copy)."""
+        self._check_params(params)
+        lead = params.shape[:-1]
+        result = []
+        for offset, fan_out, fan_in in self.layers:
+            w = params[..., offset:offset + fan_out * fan_in].reshape(*lead, fan_out, fan_in)
+            b = params[..., offset + fan_out * fan_in:offset + fan_out * fan_in + fan_out]
+            result.append((w, b))
+        return result
+
+    def flatten(self, layers: Sequence[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+        """Inverse of :meth:`unflatten`: per layer ``(W, b)`` with any common leading shape."""
+        if len(layers) != len(self.layers):
+            raise ValueError(f"expected {len(self.layers)} layers, got {len(layers)}")
+        parts = []
+        for (w, b), (_, fan_out, fan_in) in zip(layers, self.layers):
+            if tuple(w.shape[-2:]) != (fan_out, fan_in) or b.shape[-1] != fan_out:
+                raise ValueError(
+                    f"layer shapes {tuple(w.shape)}, {tuple(b.shape)} do not match "
+                    f"({fan_out}, {fan_in}) and ({fan_out},)")
+            parts.append(w.reshape(*w.shape[:-2], fan_out * fan_in))
+            parts.append(b)
+        return torch.cat(parts, dim=-1)
+
+    def init_params(self, generator: torch.Generator, dtype: torch.dtype = torch.float32,
+                    scale: float = 1.0) -> torch.Tensor:
+        """A seeded initial parameter vector ``(P,)``.
+
+        Every weight and bias of a layer with fan-in ``n`` is drawn from
+        ``U(-scale/sqrt(n), scale/sqrt(n))``, torch's default for ``nn.Linear``.
+        (The ARS reference starts its *linear* policies at zero; an MLP started
+        at zero has a flat landscape to first order, hence the random start.)
+        """
+        parts = []
+        for _, fan_out, fan_in in self.layers:
+            bound = scale / math.sqrt(fan_in)
+            n = fan_out * fan_in + fan_out
+            parts.append((torch.rand(n, generator=generator, dtype=dtype) * 2 - 1) * bound)
+        return torch.cat(parts)
+
+    # -- evaluation -------------------------------------------------------------------
+
+    def forward(self, params: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """Actions of ``K`` policies on ``K x B`` observations.
+
+        ``params``: ``(K, P)``; ``obs``: ``(K, B, obs_dim)`` (or ``(B, obs_dim)``,
+        shared by all ``K``). Returns ``(K, B, action_dim)`` in ``[-1, 1]``.
+        A single policy may be given as ``params (P,)`` with ``obs (B, obs_dim)``;
+        the result is then ``(B, action_dim)``.
+        """
+        single = params.dim() == 1
+        if single:
+            if obs.dim() != 2:
+                raise ValueError(f"one policy (P,) needs obs of shape (B, obs_dim), got {tuple(obs.shape)}")
+            params, obs = params.unsqueeze(0), obs.unsqueeze(0)
+        if params.dim() != 2:
+            raise ValueError(f"params must be (K, P) or (P,), got {tuple(params.shape)}")
+        k = params.shape[0]
+        if obs.dim() == 2:
+            obs = obs.unsqueeze(0).expand(k, -1, -1)
+        if obs.dim() != 3 or obs.shape[0] != k or obs.shape[2] != self.obs_dim:
+            raise ValueError(
+                f"obs must be (K={k}, B, obs_dim={self.obs_dim}), got {tuple(obs.shape)}")
+        h = obs.to(params.dtype)
+        layers = self.unflatten(params)
+        for index, (w, b) in enumerate(layers):
+            # h (K, B, in) @ W^T (K, in, out) + b (K, 1, out)
+            h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+            h = torch.tanh(h) if index == len(layers) - 1 else torch.relu(h)
+        return h[0] if single else h
+
+    # -- plain data ---------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        return {"kind": "mlp", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                "hidden": list(self.hidden), "hidden_activation": "relu",
+                "output_activation": "tanh", "num_params": self.num_params,
+                "layout": "per layer: W (out, in) row-major, then b (out)"}
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "PolicyShape":
+        if data.get("kind", "mlp") != "mlp":
+            raise ValueError(f"unknown policy kind {data.get('kind')!r}")
+        shape = cls(int(data["obs_dim"]), int(data["action_dim"]),
+                    tuple(int(h) for h in data["hidden"]))
+        if "num_params" in data and int(data["num_params"]) != shape.num_params:
+            raise ValueError(f"num_params {data['num_params']} does not match the architecture "
+                             f"({shape.num_params})")
+        return shape
+
+    def _check_params(self, params: torch.Tensor) -> None:
+        if params.shape[-1] != self.num_params:
+            raise ValueError(f"expected {self.num_params} parameters in the last dimension, "
+                             f"got {params.shape[-1]}")
+
+
+class ObsNormalizer:
+    """Per-dimension running mean / standard deviation of observations.
+
+    State: ``count`` (a 0-d float64 tensor), ``mean`` and ``m2`` (sum of squared
+    deviations), both ``(dim,)`` float64. :meth:`update` merges a batch's own
+    statistics in one vectorised step (Chan et al.): with batch count ``n_b``,
+    mean ``mu_b`` and ``M2_b``, ``delta = mu_b - mu``,
+    ``mu += delta * n_b / n``, ``M2 += M2_b + delta^2 * n_a * n_b / n``.
+
+    ``std`` is the sample standard deviation (``M2 / (n - 1)``, as the ARS
+    reference's RunningStat); it is 1 while fewer than two observations were
+    seen, and a dimension whose variance is below ``min_var`` (a constant
+    observation) gets std 1, so it is only centred and never blown up by a
+    division by ~0. Normalising never changes the state: the statistics are
+    frozen during evaluation and only :meth:`update` moves them.
+    """
+
+    def __init__(self, dim: int, min_var: float = 1e-8):
+        if dim < 1:
+            raise ValueError(f"ObsNormalizer dim must be positive, got {dim}")
+        self.dim = int(dim)
+        self.min_var = float(min_var)
+        self.count = torch.zeros((), dtype=torch.float64)
+        self.mean = torch.zeros(self.dim, dtype=torch.float64)
+        self.m2 = torch.zeros(self.dim, dtype=torch.float64)
+
+    def update(self, batch: torch.Tensor) -> None:
+        """Merge the observations ``(..., dim)`` of a batch (non-finite rows are ignored)."""
+        x = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.dim)
+        x = x[torch.isfinite(x).all(dim=1)]
+        n_b = x.shape[0]
+        if n_b == 0:
+            return
+        mean_b = x.mean(dim=0)
+        m2_b = ((x - mean_b) ** 2).sum(dim=0)
+        n_a = self.count
+        n = n_a + n_b
+        delta = mean_b - self.mean
+        self.mean = self.mean + delta * (n_b / n)
+        self.m2 = self.m2 + m2_b + delta ** 2 * (n_a * n_b / n)
+        self.count = n
+
+    def merge(self, other: "ObsNormalizer") -> None:
+        """Merge another normaliser's statistics (e.g. from a parallel worker)."""
+        if other.dim != self.dim:
+            raise ValueError(f"cannot merge normalisers of dims {self.dim} and {other.dim}")
+        if other.count == 0:
+            return
+        n_a, n_b = self.count, other.count
+        n = n_a + n_b
+        delta = other.mean - self.mean
+        self.mean = self.mean + delta * (n_b / n)
+        self.m2 = self.m2 + other.m2 + delta ** 2 * (n_a * n_b / n)
+        self.count = n
+
+    @property
+    def std(self) -> torch.Tensor:
+        if self.count < 2:
+            return torch.ones(self.dim, dtype=torch.float64)
+        var = self.m2 / (self.count - 1)
+        return torch.where(var < self.min_var, torch.ones_like(var), var.sqrt())
+
+    def normalize(self, obs: torch.Tensor, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """``(obs - mean) / std`` per dimension, in ``dtype``."""
+        obs = torch.as_tensor(obs)
+        return ((obs.to(torch.float64) - self.mean) / self.std).to(dtype)
+
+    def frozen(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Copies of ``(mean, std)``: the statistics an evaluation uses."""
+        return self.mean.clone(), self.std.clone()
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {"count": self.count.clone(), "mean": self.mean.clone(), "m2": self.m2.clone()}
+
+    @classmethod
+    def from_state_dict(cls, state: Mapping[str, torch.Tensor], min_var: float = 1e-8) -> "ObsNormalizer":
+        mean = torch.as_tensor(state["mean"], dtype=torch.float64)
+        norm = cls(mean.shape[0], min_var=min_var)
+        norm.mean = mean.clone()
+        norm.m2 = torch.as_tensor(state["m2"], dtype=torch.float64).clone()
+        norm.count = torch.as_tensor(state["count"], dtype=torch.float64).reshape(()).clone()
+        if norm.m2.shape != norm.mean.shape:
+            raise ValueError("normaliser state: mean and m2 have different shapes")
+        return norm
+
+    def copy(self) -> "ObsNormalizer":
+        return ObsNormalizer.from_state_dict(self.state_dict(), self.min_var)
+
+
+class EdgePolicy:
+    """A runnable edge policy: architecture, one parameter vector, frozen normalisation.
+
+    ``policy(obs)`` maps ``(B, obs_dim)`` (numpy or torch) to actions
+    ``(B, action_dim)`` as a float32 tensor.
+    """
+
+    def __init__(self, shape: PolicyShape, params: torch.Tensor,
+                 mean: torch.Tensor | None = None, std: torch.Tensor | None = None):
+        params = torch.as_tensor(params, dtype=torch.float32)
+        if params.shape != (shape.num_params,):
+            raise ValueError(f"EdgePolicy params must be ({shape.num_params},), got {tuple(params.shape)}")
+        self.shape = shape
+        self.params = params.clone()
+        self.mean = (torch.zeros(shape.obs_dim, dtype=torch.float64) if mean is None
+                     else torch.as_tensor(mean, dtype=torch.float64).clone())
+        self.std = (torch.ones(shape.obs_dim, dtype=torch.float64) if std is None
+                    else torch.as_tensor(std, dtype=torch.float64).clone())
+
+    def __call__(self, obs) -> torch.Tensor:
+        x = torch.as_tensor(obs, dtype=torch.float64)
+        squeeze = x.dim() == 1
+        if squeeze:
+            x = x.unsqueeze(0)
+        x = ((x - self.mean) / self.std).to(torch.float32)
+        with torch.no_grad():
+            act = self.shape.forward(self.params, x)
+        return act[0] if squeeze else act

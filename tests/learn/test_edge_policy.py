@@ -1,0 +1,115 @@
+"""The flat-vector MLP edge policy and the per-dimension observation normaliser."""
+
+import numpy as np
+import pytest
+import torch
+
+from spectrl_dsl.learn.policy import EdgePolicy, ObsNormalizer, PolicyShape
+
+
+def reference_forward(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+    """One policy, one state at a time, with plain matrix-vector products."""
+    layers = shape.unflatten(params)
+    h = obs
+    for index, (w, b) in enumerate(layers):
+        h = w @ h + b
+        h = torch.tanh(h) if index == len(layers) - 1 else torch.relu(h)
+    return h
+
+
+def test_parameter_count_and_layout():
+    shape = PolicyShape(4, 2, (30, 30))
+    assert shape.num_params == 4 * 30 + 30 + 30 * 30 + 30 + 30 * 2 + 2
+    assert shape.layer_sizes == (4, 30, 30, 2)
+    flat = torch.arange(shape.num_params, dtype=torch.float32)
+    layers = shape.unflatten(flat)
+    assert [tuple(w.shape) for w, _ in layers] == [(30, 4), (30, 30), (2, 30)]
+    assert layers[0][0][0, 1].item() == 1  # row-major W first
+    assert layers[0][1][0].item() == 120   # then the bias
+    assert torch.equal(shape.flatten(layers), flat)
+
+
+def test_batched_forward_matches_per_state_loop():
+    shape = PolicyShape(3, 2, (8, 5))
+    g = torch.Generator().manual_seed(1)
+    params = torch.stack([shape.init_params(g, scale=3.0) for _ in range(4)])
+    obs = torch.randn(4, 6, 3, generator=g)
+    out = shape.forward(params, obs)
+    assert out.shape == (4, 6, 2)
+    for k in range(4):
+        for b in range(6):
+            torch.testing.assert_close(out[k, b], reference_forward(shape, params[k], obs[k, b]))
+    assert out.abs().max() <= 1
+    # Shared observations and a single policy.
+    shared = shape.forward(params, obs[0])
+    torch.testing.assert_close(shared[2], shape.forward(params[2], obs[0]))
+
+
+def test_forward_rejects_bad_shapes():
+    shape = PolicyShape(3, 2, (4, 4))
+    with pytest.raises(ValueError, match="parameters"):
+        shape.forward(torch.zeros(2, 5), torch.zeros(2, 1, 3))
+    with pytest.raises(ValueError, match="obs"):
+        shape.forward(torch.zeros(2, shape.num_params), torch.zeros(3, 1, 3))
+
+
+def test_init_is_seeded_and_shape_round_trips():
+    shape = PolicyShape(2, 2, (30, 30))
+    a = shape.init_params(torch.Generator().manual_seed(5))
+    b = shape.init_params(torch.Generator().manual_seed(5))
+    assert torch.equal(a, b) and a.dtype == torch.float32
+    assert PolicyShape.from_dict(shape.to_dict()) == shape
+
+
+def test_normaliser_matches_numpy_per_dimension():
+    rng = np.random.default_rng(0)
+    data = rng.normal([1.0, -20.0, 300.0], [0.1, 5.0, 50.0], size=(500, 3))
+    norm = ObsNormalizer(3)
+    for chunk in np.array_split(data, 7):  # batches of unequal sizes
+        norm.update(torch.from_numpy(chunk))
+    np.testing.assert_allclose(norm.mean.numpy(), data.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(norm.std.numpy(), data.std(axis=0, ddof=1), rtol=1e-10)
+    z = norm.normalize(torch.from_numpy(data), dtype=torch.float64).numpy()
+    np.testing.assert_allclose(z.mean(axis=0), 0, atol=1e-10)
+    np.testing.assert_allclose(z.std(axis=0, ddof=1), 1, atol=1e-10)
+
+
+def test_normaliser_merge_state_and_frozen():
+    rng = np.random.default_rng(1)
+    a_data, b_data = rng.normal(size=(40, 2)), rng.normal(3, 2, size=(60, 2))
+    a, b = ObsNormalizer(2), ObsNormalizer(2)
+    a.update(torch.from_numpy(a_data))
+    b.update(torch.from_numpy(b_data))
+    a.merge(b)
+    both = np.concatenate([a_data, b_data])
+    np.testing.assert_allclose(a.mean.numpy(), both.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(a.std.numpy(), both.std(axis=0, ddof=1), rtol=1e-12)
+    restored = ObsNormalizer.from_state_dict(a.state_dict())
+    assert torch.equal(restored.mean, a.mean) and torch.equal(restored.std, a.std)
+    mean, std = a.frozen()
+    a.normalize(torch.ones(5, 2))
+    assert torch.equal(mean, a.mean)  # normalising never moves the statistics
+    a.update(torch.full((10, 2), 100.0))
+    assert not torch.equal(mean, a.mean) and torch.equal(mean, restored.mean)
+
+
+def test_normaliser_constant_dimension_and_empty():
+    norm = ObsNormalizer(2)
+    assert torch.equal(norm.std, torch.ones(2))
+    norm.update(torch.tensor([[5.0, 1.0], [5.0, 2.0], [5.0, 3.0]]))
+    assert norm.std[0] == 1 and norm.std[1] == 1  # constant dim: std 1, sample std of 1,2,3 is 1
+    out = norm.normalize(torch.tensor([[5.0, 2.0]]))
+    assert torch.equal(out, torch.zeros(1, 2))
+    norm.update(torch.tensor([[float("nan"), 0.0]]))  # non-finite rows are ignored
+    assert norm.count == 3
+
+
+def test_edge_policy_applies_frozen_normalisation():
+    shape = PolicyShape(2, 1, (4, 4))
+    params = shape.init_params(torch.Generator().manual_seed(0), scale=2.0)
+    mean, std = torch.tensor([1.0, 2.0]), torch.tensor([2.0, 4.0])
+    policy = EdgePolicy(shape, params, mean, std)
+    obs = np.array([[3.0, 6.0], [1.0, 2.0]])
+    expected = shape.forward(params, torch.tensor([[1.0, 1.0], [0.0, 0.0]]))
+    torch.testing.assert_close(policy(obs), expected)
+    torch.testing.assert_close(policy(obs[0]), expected[0])
