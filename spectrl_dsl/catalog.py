@@ -258,7 +258,8 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "a training instance is dropped from an edge whose success stays below this"),
     L("temperature", 1.0, "number", "positive", "softmin temperature over instances"),
     L("max_failures", 5, "int", "int>=1", "open test ranges stop after this many failures"),
-    L("guard_features", "index", "word", "any", "features of the guards",
-      ("index", "env")),
+    L("guard_features", "index", "word", "any",
+      "features of the guards: the instance index, or the environment inputs "
+      "(the parameters of the instance's initial distribution)", ("index", "inputs")),
     L("seed", 0, "int", "int>=0", "seed of every random choice"),
 )}

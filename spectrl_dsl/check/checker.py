@@ -1277,7 +1277,7 @@ class _Checker:
         return result.value
 
     def check_word(self, setting: ast.Setting, spec: catalog.LearnSetting) -> object:
-        """A word setting: a bare name or a string (``"env"`` must be quoted: a keyword)."""
+        """A word setting: a bare name or a string (``index`` or ``"index"``)."""
         node = setting.value
         choices = ", ".join(spec.choices)
         if isinstance(node, ast.Name):

@@ -77,7 +77,7 @@ MORE_VALID = [
     train 0, 2, 4..6
     test 7..9, 12
     learn { degree = 2 directions = 20 top_directions = 20 hidden = (30, 30)
-            guard_features = "env" threshold = 0.9 horizon = 2 * 10 }
+            guard_features = inputs threshold = 0.9 horizon = 2 * 10 }
     """,
     # predicates defined after use, disjunctive predicates, center of a predicate
     """
