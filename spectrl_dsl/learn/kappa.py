@@ -1,0 +1,194 @@
+"""Kappa-polynomials: the inductive relation between an edge's policies (paper, eq. 1).
+
+For an edge with base parameters ``[pi_0]`` (the flat vector of
+:class:`~spectrl_dsl.learn.policy.PolicyShape`), instance ``i`` uses
+``[pi_i] = Omega^i([pi_0])`` where one step of the *degree-m template* is the
+Hadamard polynomial
+
+    [pi_{i+1}] = kappa_m ⊙ [pi_i]^m + ... + kappa_1 ⊙ [pi_i] + kappa_0     (m >= 1)
+
+evaluated by Horner's rule. Degree 0 is **not** the degree-0 case of that
+formula (which would forget ``pi_i`` and make every instance ``i >= 1`` the
+same constant policy): it is the paper's *constant-update template*
+(appendix "Template Complexity Analysis")
+
+    [pi_{i+1}] = [pi_i] + kappa_0                                            (m = 0)
+
+so ``[pi_i] = [pi_0] + i kappa_0``. Degree 1 is the paper's *linear template*
+``kappa_1 ⊙ [pi_i] + kappa_0``.
+
+Coefficients are stored as ``(m + 1, P)`` (row ``k`` multiplies ``[pi_i]^k``)
+and handed to ARS flattened to ``((m + 1) P,)``. :meth:`KappaTemplate.identity`
+starts training from the base policy (``kappa_1 = 1``, the rest 0, plus
+optional small noise), where the paper starts from a normal random vector.
+
+Numerical guard: an unroll whose parameters leave ``[-max_abs, max_abs]`` or
+become non-finite is marked *diverged* from that step on (its parameters are
+replaced by zeros so that nothing downstream sees NaN/inf);
+:func:`kappa_objective` turns a diverged (candidate, instance) into reward
+``-inf``, which :func:`softmin` propagates and ARS treats as the worst reward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["KappaTemplate", "Unrolled", "softmin", "kappa_objective"]
+
+
+@dataclass(frozen=True)
+class Unrolled:
+    params: torch.Tensor    # (K, n_instances, P)
+    diverged: torch.Tensor  # (K, n_instances) bool
+
+
+@dataclass(frozen=True)
+class KappaTemplate:
+    """The degree-``degree`` kappa template on parameter vectors of length ``num_params``."""
+
+    degree: int
+    num_params: int
+    max_abs: float = 1e6
+
+    def __post_init__(self) -> None:
+        if int(self.degree) != self.degree or self.degree < 0:
+            raise ValueError(f"kappa degree must be an integer >= 0, got {self.degree!r}")
+        if self.num_params < 1:
+            raise ValueError("num_params must be positive")
+
+    @property
+    def name(self) -> str:
+        return {0: "constant", 1: "linear"}.get(self.degree, f"polynomial-{self.degree}")
+
+    @property
+    def n_coefficients(self) -> int:
+        return self.degree + 1
+
+    @property
+    def flat_size(self) -> int:
+        return self.n_coefficients * self.num_params
+
+    def identity(self, generator: torch.Generator | None = None, noise: float = 0.0,
+                 dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """Coefficients ``(m + 1, P)`` whose step is the identity, plus ``noise * N(0, 1)``."""
+        kappa = torch.zeros(self.n_coefficients, self.num_params, dtype=dtype)
+        if self.degree >= 1:
+            kappa[1] = 1
+        if noise:
+            if generator is None:
+                raise ValueError("identity(noise > 0) needs a seeded generator")
+            kappa = kappa + noise * torch.randn(kappa.shape, generator=generator, dtype=dtype)
+        return kappa
+
+    def reshape(self, flat: torch.Tensor) -> torch.Tensor:
+        """``(K, (m+1) P)`` or ``((m+1) P,)`` -> ``(K, m+1, P)`` or ``(m+1, P)``."""
+        if flat.shape[-1] != self.flat_size:
+            raise ValueError(f"expected {self.flat_size} kappa entries, got {flat.shape[-1]}")
+        return flat.reshape(*flat.shape[:-1], self.n_coefficients, self.num_params)
+
+    def step(self, kappa: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        """One application of the template: ``kappa (K, m+1, P)``, ``params (K, ..., P)``."""
+        if self.degree == 0:
+            return params + _expand_like(kappa[:, 0], params)
+        acc = _expand_like(kappa[:, self.degree], params)
+        for k in range(self.degree - 1, -1, -1):
+            acc = acc * params + _expand_like(kappa[:, k], params)
+        return acc
+
+    def unroll(self, base: torch.Tensor, kappa: torch.Tensor, instances: Sequence[int] | torch.Tensor) -> Unrolled:
+        """``[pi_i]`` for every candidate and instance in one pass over ``i = 0..max(i)``.
+
+        ``base (P,)``; ``kappa (K, m+1, P)`` (or ``(m+1, P)`` for one candidate,
+        giving ``K = 1``); ``instances``: indices ``>= 0`` in any order, repeats
+        allowed. Returns :class:`Unrolled` with ``params (K, n, P)`` in the order
+        of ``instances``.
+        """
+        if kappa.dim() == 2:
+            kappa = kappa.unsqueeze(0)
+        if kappa.dim() != 3 or tuple(kappa.shape[1:]) != (self.n_coefficients, self.num_params):
+            raise ValueError(f"kappa must be (K, {self.n_coefficients}, {self.num_params}), "
+                             f"got {tuple(kappa.shape)}")
+        if base.shape != (self.num_params,):
+            raise ValueError(f"base parameters must be ({self.num_params},), got {tuple(base.shape)}")
+        index = torch.as_tensor(list(instances) if not isinstance(instances, torch.Tensor) else instances,
+                                dtype=torch.long).reshape(-1)
+        if index.numel() and int(index.min()) < 0:
+            raise ValueError("instance indices must be >= 0")
+        k = kappa.shape[0]
+        n = index.numel()
+        out = torch.zeros(k, n, self.num_params, dtype=kappa.dtype)
+        diverged_out = torch.zeros(k, n, dtype=torch.bool)
+        if n == 0:
+            return Unrolled(out, diverged_out)
+        params = base.to(kappa.dtype).unsqueeze(0).expand(k, -1).clone()
+        diverged = torch.zeros(k, dtype=torch.bool)
+        for i in range(int(index.max()) + 1):
+            if i > 0:
+                params = self.step(kappa, params)
+                bad = ~torch.isfinite(params).all(dim=1) | (params.abs() > self.max_abs).any(dim=1)
+                diverged = diverged | bad
+                params = torch.where(diverged.unsqueeze(1), torch.zeros_like(params), params)
+            columns = (index == i).nonzero().flatten()
+            if columns.numel():
+                out[:, columns] = params.unsqueeze(1)
+                diverged_out[:, columns] = diverged.unsqueeze(1)
+        return Unrolled(out, diverged_out)
+
+
+def _expand_like(coefficient: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+    # coefficient (K, P) against params (K, ..., P)
+    return coefficient.reshape(coefficient.shape[0], *([1] * (params.dim() - 2)), coefficient.shape[-1])
+
+
+def softmin(rewards: torch.Tensor, temperature: float = 1.0, dim: int = -1,
+            mode: str = "logsumexp") -> torch.Tensor:
+    """The softmin of rewards over ``dim`` (over training instances for kappa).
+
+    ``mode="logsumexp"`` (default): ``-T log sum_i exp(-r_i / T)``, a smooth
+    lower bound of the minimum: ``min r - T log n <= softmin <= min r``, and
+    ``-> min r`` as ``T -> 0``. ``mode="weighted"``: ``sum_i w_i r_i`` with
+    ``w = softmax(-r / T)``, which lies between the minimum and the mean.
+    NaN counts as ``-inf``; any ``-inf`` reward makes the result ``-inf``.
+    """
+    if not temperature > 0:
+        raise ValueError(f"softmin temperature must be positive, got {temperature}")
+    r = torch.as_tensor(rewards)
+    if not r.is_floating_point():
+        r = r.to(torch.float64)
+    r = torch.where(torch.isnan(r), float("-inf"), r)
+    if mode == "logsumexp":
+        return -temperature * torch.logsumexp(-r / temperature, dim=dim)
+    if mode == "weighted":
+        has_neg_inf = torch.isneginf(r).any(dim=dim)
+        safe = torch.where(torch.isneginf(r), torch.zeros_like(r), r)
+        weights = torch.softmax(-safe / temperature, dim=dim)
+        value = (weights * safe).sum(dim=dim)
+        return torch.where(has_neg_inf, torch.full_like(value, float("-inf")), value)
+    raise ValueError(f"unknown softmin mode {mode!r} (expected 'logsumexp' or 'weighted')")
+
+
+def kappa_objective(template: KappaTemplate, base: torch.Tensor, instances: Sequence[int],
+                    evaluate_params: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:
+    """An ARS objective over flat kappa candidates ``(C, (m+1) P)``.
+
+    Unrolls every candidate for every instance in one pass, calls
+    ``evaluate_params(params (C, n, P)) -> rewards (C, n)`` once, and sets the
+    reward of every diverged (candidate, instance) to ``-inf``. Combine the
+    per-instance rewards with ``aggregate=functools.partial(softmin, temperature=T)``.
+    """
+    instances = list(instances)
+
+    def evaluate(candidates: torch.Tensor) -> torch.Tensor:
+        unrolled = template.unroll(base, template.reshape(candidates), instances)
+        rewards = torch.as_tensor(evaluate_params(unrolled.params))
+        if tuple(rewards.shape) != tuple(unrolled.diverged.shape):
+            raise ValueError(f"evaluate_params must return {tuple(unrolled.diverged.shape)} rewards, "
+                             f"got {tuple(rewards.shape)}")
+        rewards = rewards.to(torch.float64)
+        return torch.where(unrolled.diverged | torch.isnan(rewards),
+                           torch.full_like(rewards, float("-inf")), rewards)
+
+    return evaluate
