@@ -213,7 +213,7 @@ def _run_checks(ev: _Eval) -> None:
         rule = c.rules[0] if c.rules else None
         span = rule.span if rule is not None else c.span
         notes = tuple(f"rule: {r.text}" for r in c.rules)
-        if c.span.line > 0 and rule is not None:
+        if c.span.line > 0 and rule is not None and c.span != rule.span:
             notes += (f"used at line {c.span.line}, column {c.span.column}",)
         try:
             value = ev.num(c.expr)
@@ -247,8 +247,8 @@ def _range_help(ev: _Eval, c) -> str:
             if bad:
                 if k == 0:
                     break
-                last = "0" if k == 1 else f"0..{k - 1}"
-                return (f"the rules keep it valid for instances {last} only: limit "
+                last = "instance 0" if k == 1 else f"instances 0..{k - 1}"
+                return (f"the rules keep it valid for {last} only: limit "
                         f"`train` / `test` to those")
     return "limit the instances with `train` / `test`, or change the update rule"
 
