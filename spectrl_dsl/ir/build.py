@@ -303,6 +303,10 @@ class _Builder:
     # ---- source text of a node (for rule descriptions)
 
     def text(self, node: ast.Node) -> str:
+        """The node's source text, whitespace collapsed (falls back to a rendering)."""
+        return " ".join(self._text(node).split())
+
+    def _text(self, node: ast.Node) -> str:
         span = node.span
         if self.source and span.line > 0:
             lines = self.source.splitlines()

@@ -1,0 +1,93 @@
+"""The compiler's own diagnostics (E6xx) on small bad specs."""
+
+from __future__ import annotations
+
+import pytest
+
+from spectrl_dsl.diagnostics import SpecError
+
+from .helpers import compile_text, task
+
+
+def _error(text):
+    with pytest.raises(SpecError) as info:
+        compile_text(text)
+    return info.value.diagnostics[0]
+
+
+def test_no_task_is_e609():
+    assert _error("pred g = reach((0, 0), 1)\n").code == "E609"
+
+
+def test_task_without_spec_is_e609():
+    assert _error("task t { }\n").code == "E609"
+
+
+def test_recursive_predicate_is_e606():
+    d = _error("pred p = q\npred q = p and p\ntask t { spec achieve p }\n")
+    assert d.code == "E606" and "itself" in d.message
+
+
+def test_recursive_spec_is_e606():
+    d = _error(task("s", decls="spec s = achieve a; s\n"))
+    assert d.code == "E606"
+
+
+def test_repeat_zero_is_e607():
+    assert _error(task("repeat 0 { achieve a }")).code == "E607"
+
+
+def test_empty_repeat_range_is_e607():
+    assert _error(task("repeat k in 3..1 { achieve a }")).code == "E607"
+
+
+def test_base_family_index_below_zero_is_e601():
+    d = _error("pred g[j] = reach((j, 0), 1)\ntask t { spec achieve g[0 - 1] }\n")
+    assert d.code == "E601" and "-1" in d.message and d.span.line == 3
+
+
+def test_rewrite_into_another_family_is_e610():
+    d = _error("pred f[j] = reach((j, 0), 1)\npred g[j] = reach((0, j), 1)\n"
+               "task t { spec achieve f[1]\n update_pred f[j] -> g[j] }\n")
+    assert d.code == "E610" and "same family" in d.message
+
+
+def test_shift_of_wrong_dimension_is_e610():
+    d = _error("pred g = reach((0, 0), 1)\n"
+               "task t { spec achieve g\n update_pred g shift (1, 2, 3) }\n")
+    assert d.code == "E610" and "3-vector" in d.message
+
+
+def test_scale_without_extent_is_e610():
+    d = _error("env acrobot\npred up = tip_above(1)\n"
+               "task t { spec achieve up\n update_pred up scale 2 }\n")
+    assert d.code == "E610" and "no extent" in d.message
+
+
+def test_update_init_without_init_is_e610():
+    assert _error(task("achieve a", "  update_init shift (1, 0)\n")).code == "E610"
+
+
+def test_env_update_of_unknown_parameter_is_e610():
+    assert _error(task("achieve a", "  update_env mass += 1\n")).code == "E610"
+
+
+def test_negative_constant_eps_is_e603():
+    d = _error("pred g = reach((0, 0), -1)\ntask t { spec achieve g }\n")
+    assert d.code == "E603" and "eps" in d.message
+
+
+def test_bad_learn_setting_is_e611():
+    assert _error(task("achieve a") + "learn { directions = 0 }\n").code == "E611"
+
+
+def test_learn_overrides_defaults():
+    ir = compile_text(task("achieve a") + "learn { directions = 20 hidden = (16, 16) }\n")
+    assert ir.learn["directions"] == 20 and ir.learn["hidden"] == (16, 16)
+    assert ir.learn["top_directions"] == 8 and ir.learn.explicit == ("directions", "hidden")
+
+
+def test_default_train_and_open_test():
+    ir = compile_text(task("achieve a") + "test 8..\n")
+    assert ir.train.indices() == (0, 1, 2, 3, 4, 5)
+    assert ir.test.is_open and 1000 in ir.test and 7 not in ir.test
