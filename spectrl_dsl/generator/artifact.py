@@ -59,6 +59,7 @@ TENSORS = "tensors.safetensors"
 REQUIRED_SECTIONS = ("spec", "ir", "hyperparameters", "seeds", "edges", "guards", "metrics")
 WRITER_SECTIONS = ("format", "format_version", "tensors", "members", "manifest_sha256")
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+_TENSORS_TAG = f"{FORMAT_NAME}/{FORMAT_VERSION}"
 
 
 class ArtifactError(Exception):
@@ -131,7 +132,8 @@ def _encode(manifest: Mapping, tensors: Mapping[str, object], path) -> bytes:
     from safetensors.torch import save
 
     try:
-        blob = save(prepared, metadata={"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION)})
+        # One metadata key only: safetensors writes its metadata map in hash order.
+        blob = save(prepared, metadata={"format": _TENSORS_TAG})
     except Exception as exc:  # dtype safetensors cannot store, ...
         raise ArtifactError(path, f"cannot encode the tensors: {exc}") from None
 
@@ -303,7 +305,7 @@ def _load_tensors(blob: bytes, path) -> dict[str, torch.Tensor]:
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise ArtifactError(path, f"{TENSORS} has an unreadable header") from None
     meta = header.get("__metadata__") or {}
-    if meta.get("format") != FORMAT_NAME or meta.get("format_version") != str(FORMAT_VERSION):
+    if meta != {"format": _TENSORS_TAG}:
         raise ArtifactError(path, f"{TENSORS} was not written by this format (metadata {meta})")
     from safetensors.torch import load
 

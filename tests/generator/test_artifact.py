@@ -66,6 +66,8 @@ def test_round_trip(tmp_path):
 
 def test_byte_identical_rewrite(tmp_path):
     a = write_artifact(tmp_path / "a.genrl", manifest(), tensors()).read_bytes()
+    for k in range(10):  # no hash-order or clock dependence anywhere
+        assert write_artifact(tmp_path / f"r{k}.genrl", manifest(), tensors()).read_bytes() == a
     reordered = dict(reversed(list(manifest().items())))
     b = write_artifact(tmp_path / "b.genrl", reordered, dict(reversed(list(tensors().items()))))
     assert a == b.read_bytes()
@@ -114,7 +116,7 @@ def test_refuses_consistent_tampering(tmp_path):
     other = tensors()
     other["edge.0-1.base"] = other["edge.0-1.base"] + 1
     blob = save({k: torch.as_tensor(v) for k, v in other.items()},
-                metadata={"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION)})
+                metadata={"format": f"{FORMAT_NAME}/{FORMAT_VERSION}"})
     rewrite_member(path, "tensors.safetensors", blob)
     with pytest.raises(ArtifactError, match="tensors.safetensors was modified"):
         read_artifact(path)
