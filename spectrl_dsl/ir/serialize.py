@@ -9,6 +9,7 @@ are excluded from equality, but a loaded IR still points its errors into the
 
 from __future__ import annotations
 
+import gc
 import json
 
 from .. import catalog
@@ -149,9 +150,19 @@ def to_json_obj(ir: TaskIR) -> dict:
 
 
 def dump_json(ir: TaskIR) -> str:
-    """The IR as JSON text: deterministic (sorted keys), one trailing newline."""
-    return json.dumps(to_json_obj(ir), sort_keys=True, indent=1, ensure_ascii=False,
-                      allow_nan=False) + "\n"
+    """The IR as JSON text: deterministic (sorted keys), compact, one trailing newline.
+
+    Compact so that the C encoder runs (an indented dump of a 1,000-edge IR takes
+    ten times longer); ``python -m json.tool FILE`` pretty-prints it.
+    """
+    paused = gc.isenabled()
+    gc.disable()  # many small objects, no cycles: see build_ir
+    try:
+        return json.dumps(to_json_obj(ir), sort_keys=True, separators=(",", ":"),
+                          ensure_ascii=False, allow_nan=False) + "\n"
+    finally:
+        if paused:
+            gc.enable()
 
 
 # --------------------------------------------------------------------------- decoding

@@ -1,0 +1,79 @@
+"""Compile time as the abstract graph grows (10, 100, 1,000, 4,000 edges).
+
+The spec is a long repeated choice, each level `(achieve a[k] or achieve b[k]); achieve
+c[k]` (4 edges per level, the last level's choice merges at c[k]), sequenced `levels`
+times with `repeat k in 1..levels`; every predicate depends on the instance through a
+shift rule.  Reports, per size, the best of a few runs of parse + build_ir (the checker
+is left out: it is measured with the front end), the time per edge and the growth ratio
+between sizes (linear growth: ratio ~ 1 per edge).  Run: python benchmarks/bench_compile.py
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from spectrl_dsl.ir.build import build_ir  # noqa: E402
+from spectrl_dsl.ir.instantiate import instantiate  # noqa: E402
+from spectrl_dsl.ir.serialize import dump_json  # noqa: E402
+from spectrl_dsl.syntax.parser import parse  # noqa: E402
+
+
+def spec_text(levels: int) -> str:
+    return f"""env car2d
+pred a[k] = reach((k, 1), 0.5)
+pred b[k] = reach((k, -1), 0.5)
+pred c[k] = reach((k + 0.5, 0), 0.5)
+region wall = box((-1, 5), (1, 6))
+task grow {{
+    init normal((0, 0), 0.3)
+    spec repeat k in 1..{levels} {{ (achieve a[k] or achieve b[k]); achieve c[k] }} ensuring avoid(wall)
+    update_pred a shift (0.5, 0)
+    update_pred b shift (0.5, 0)
+    update_pred c[k] -> c[k + 1]
+    update_init shift (0.5, 0)
+}}
+"""
+
+
+def measure(levels: int, repeats: int = 3) -> dict:
+    text = spec_text(levels)
+    best_build = best_total = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        module = parse(text, "grow.spec")
+        t1 = time.perf_counter()
+        ir = build_ir(module, source=text, filename="grow.spec")
+        t2 = time.perf_counter()
+        best_build = min(best_build, t2 - t1)
+        best_total = min(best_total, t2 - t0)
+    t3 = time.perf_counter()
+    instantiate(ir, 10_000)
+    t4 = time.perf_counter()
+    dump_json(ir)
+    t5 = time.perf_counter()
+    return {"edges": len(ir.edges), "vertices": len(ir.vertices), "build": best_build,
+            "total": best_total, "instantiate": t4 - t3, "json": t5 - t4}
+
+
+def main() -> None:
+    rows = [measure(n) for n in (3, 25, 250, 1000)]
+    print(f"{'edges':>6} {'vertices':>8} {'parse+build s':>13} {'build s':>8} "
+          f"{'us/edge':>8} {'growth/edge':>11} {'inst(10k) s':>11} {'json s':>7}")
+    prev = None
+    for r in rows:
+        per_edge = r["build"] / r["edges"] * 1e6
+        growth = "" if prev is None else f"{per_edge / prev:.2f}"
+        print(f"{r['edges']:>6} {r['vertices']:>8} {r['total']:>13.4f} {r['build']:>8.4f} "
+              f"{per_edge:>8.1f} {growth:>11} {r['instantiate']:>11.4f} {r['json']:>7.3f}")
+        prev = per_edge
+    big = next(r for r in rows if r["edges"] >= 1000)
+    print(f"\n1,000-edge spec: parse + build {big['total']:.3f} s "
+          f"({'under' if big['total'] < 2 else 'OVER'} the 2 s target)")
+
+
+if __name__ == "__main__":
+    main()
