@@ -33,8 +33,9 @@ The canonical style
 * Numbers print so that they read back as the same value and type: an int as
   ``2``, a float by ``repr`` (``0.5``, ``2.0``, ``1e-05``).  A negative
   literal is one number (``Number(-2)`` prints ``-2``; ``a - -2`` reads back as
-  ``a`` minus the number ``-2``).  Non-finite floats have no source syntax;
-  they print as ``inf`` / ``nan`` for display only.
+  ``a`` minus the number ``-2``).  Infinity prints as ``1e999`` (an overflowing
+  literal, which is how the parser reads it); NaN, which no literal produces,
+  prints as ``nan`` for display only.
 * Strings in double quotes (the grammar has no escapes).
 
 Comments (``#`` to the end of a line, outside strings) survive.  A comment on
@@ -129,8 +130,10 @@ def _number(value: int | float) -> str:
         value = int(value)
     if isinstance(value, int):
         return str(value)
-    if not math.isfinite(value):
-        return repr(value)  # 'inf' / 'nan': display only, no source syntax
+    if math.isinf(value):  # the parser reads an overflowing literal as infinity
+        return "1e999" if value > 0 else "-1e999"
+    if math.isnan(value):
+        return "nan"  # display only: no literal reads as NaN
     return repr(float(value))
 
 
@@ -151,9 +154,9 @@ def _expr(e: ast.Expr) -> tuple[str, int]:
         return f"({_exprs(e.items)})", _ATOM
     if isinstance(e, ast.Neg):
         operand = _wrap(e.operand, _FACTOR)
-        if operand.startswith("-"):  # '--x' reads like a typo: write -(-x)
-            operand = f"({operand})"
-        return f"-{operand}", _FACTOR
+        # '- -x', not '--x' (reads like a typo) nor '-(-x)' (parentheses count towards
+        # the parser's nesting limit: a long run of minus signs would no longer parse)
+        return f"- {operand}" if operand.startswith("-") else f"-{operand}", _FACTOR
     if isinstance(e, ast.BinOp):
         level = _BINOP_LEVEL[e.op]
         return f"{_wrap(e.left, level)} {e.op} {_wrap(e.right, level + 1)}", level

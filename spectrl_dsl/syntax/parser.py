@@ -332,15 +332,24 @@ def _check_nesting(source: str) -> Diagnostic | None:
     return None
 
 
+def _end_of_file(source: str) -> Span:
+    """Just after the last character of the last line (a final newline ends that line).
+
+    Lines are split at '\\n' only, as Lark counts them: ``str.splitlines`` also
+    splits at form feeds, \\x1c-\\x1e, \\x85 and U+2028/9, which would put the
+    diagnostic on a line that does not exist.
+    """
+    text = source[:-1] if source.endswith("\n") else source
+    last = text.split("\n")[-1].rstrip("\r")
+    return Span.point(text.count("\n") + 1, len(last) + 1)
+
+
 def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
     if isinstance(err, UnexpectedToken):
         tok = err.token
         expected = _expected(err.accepts or err.expected)
         if tok.type == "$END":
-            lines = source.splitlines() or [""]
-            line = len(lines)
-            col = len(lines[-1]) + 1
-            return Diagnostic("E003", "unexpected end of file", Span.point(line, col),
+            return Diagnostic("E003", "unexpected end of file", _end_of_file(source),
                               help=f"expected {expected}" if expected else None)
         span = _tok_span(tok)
         if str(tok) in RESERVED_WORDS and "NAME" in (err.accepts or err.expected or ()):
@@ -363,9 +372,7 @@ def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
         return Diagnostic("E002", f"unexpected character '{shown}'",
                           Span.point(err.line, err.column), help=help_text)
     if isinstance(err, UnexpectedEOF):
-        lines = source.splitlines() or [""]
-        return Diagnostic("E003", "unexpected end of file",
-                          Span.point(len(lines), len(lines[-1]) + 1),
+        return Diagnostic("E003", "unexpected end of file", _end_of_file(source),
                           help=f"expected {_expected(err.expected)}" if err.expected else None)
     return Diagnostic("E001", str(err).splitlines()[0], NO_SPAN)  # pragma: no cover
 

@@ -313,8 +313,12 @@ def test_format_module_of_a_too_deep_tree_raises_recursion_error():
 def test_format_expr_and_format_spec():
     e = ast.BinOp("-", ast.Name("a"), ast.BinOp("-", ast.Name("b"), ast.Number(-2)))
     assert format_expr(e) == "a - (b - -2)"
-    assert format_expr(ast.Neg(ast.Neg(ast.Name("x")))) == "-(-x)"
-    assert format_expr(ast.Number(float("inf"))) == "inf"
+    assert format_expr(ast.Neg(ast.Neg(ast.Name("x")))) == "- -x"
+    many = "const x = " + "-" * 300 + "h\n"
+    assert format_source(many) == "const x = " + "- " * 299 + "-h\n"
+    assert format_expr(ast.Number(float("inf"))) == "1e999"
+    assert format_expr(ast.Number(float("-inf"))) == "-1e999"
+    assert format_source("const x = 1e400 - -2e400\n") == "const x = 1e999 - -1e999\n"
     s = ast.Sequence(ast.Choice(ast.SpecRef("a", ()), ast.SpecRef("b", ())),
                      ast.Ensuring(ast.Achieve(ast.Or(ast.Name("p"), ast.Name("q"))),
                                   ast.Number(-1)))

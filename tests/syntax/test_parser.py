@@ -463,3 +463,18 @@ def test_grammar_found_through_importlib_resources_when_installed(tmp_path):
                             text=True, env={"PYTHONPATH": str(site), "PATH": ""}, timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["True", "x"]
+
+
+@pytest.mark.parametrize("source, line, column", [
+    ("const x =", 1, 10),
+    ("const x =\n", 1, 10),
+    ("const x =\r\n", 1, 10),
+    ("const x =\n\n\n", 3, 1),
+    # str.splitlines splits at these, Lark does not: the end stays on a real line
+    ("# a\x1cb\x1dc\x1ed\x85e\u2028f\u2029g\nconst x =", 2, 10),
+    ("const\fx =", 1, 10),
+])
+def test_unexpected_end_of_file_position(source, line, column):
+    d = error(source).diagnostics[0]
+    assert d.code == "E003"
+    assert (d.span.line, d.span.column) == (line, column)
