@@ -28,7 +28,7 @@ import pytest
 
 from spectrl_dsl.diagnostics import SpecError
 from spectrl_dsl.pipeline import check_source, decode_source
-from spectrl_dsl.syntax.format import format_source
+from spectrl_dsl.syntax.format import format_source, scan_comments
 from spectrl_dsl.syntax.parser import RESERVED_WORDS, parse
 
 try:
@@ -154,6 +154,8 @@ def assert_formatter_survives(text: str, data: bytes) -> None:
         pytest.fail(f"formatter crashed on {shown(data)}\n{traceback.format_exc()}")
     assert same_tree(parse(once), module), f"formatting changed the meaning of {shown(data)}"
     assert format_source(once) == once, f"formatting is not idempotent on {shown(data)}"
+    assert sorted(c.text for c in scan_comments(once)) == \
+        sorted(c.text for c in scan_comments(text)), f"a comment was lost from {shown(data)}"
 
 
 def same_tree(a: object, b: object) -> bool:

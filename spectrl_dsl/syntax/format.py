@@ -409,8 +409,8 @@ def format_module(module: ast.Module, comments: Iterable[Comment] = ()) -> str:
     """The canonical text of a module, with ``comments`` placed by the AST's spans.
 
     ``comments`` come from ``scan_comments`` of the text the module was parsed
-    from; without spans (a module built in code) comments cannot be placed and
-    go to the end.  Raises ``RecursionError`` on a tree too deep for Python's
+    from; without spans (a module built in code) they cannot be placed: own-line
+    comments go to the end, trailing ones trail the last line.  Raises ``RecursionError`` on a tree too deep for Python's
     stack (``format_source`` turns it into the diagnostic E006).
     """
     lines = _lines(module)
