@@ -6,8 +6,10 @@ Phases, each a function of its own:
 2. ``syntax.parser.parse``    text -> AST (syntax errors E001-E006)
 3. ``check.check_module``     AST -> every semantic error at once (E1xx-E5xx)
 4. ``ir.build.build_ir``      checked AST -> abstract-graph IR, symbolic in the instance index
+5. ``validate_instances``     every training instance and every listed test instance
+                              instantiates (E601-E603 name the instance and the rule)
 
-``check_source`` runs 2-3, ``compile_source`` 2-4; both raise ``SpecError``
+``check_source`` runs 2-3, ``compile_source`` 2-5; both raise ``SpecError``
 carrying all diagnostics of the first phase that failed.  Pure: no global
 state, no torch.
 """
@@ -20,7 +22,8 @@ from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from .syntax import ast
 from .syntax.parser import parse
 
-__all__ = ["read_source", "check_source", "compile_source", "compile_file", "MAX_SOURCE_BYTES"]
+__all__ = ["read_source", "decode_source", "check_source", "compile_source", "compile_file",
+           "validate_instances", "MAX_SOURCE_BYTES"]
 
 #: Larger files are refused (E005) rather than parsed.
 MAX_SOURCE_BYTES = 16 * 1024 * 1024
@@ -93,10 +96,65 @@ def compile_source(source: str, filename: str = "<input>"):
 
     module = check_source(source, filename)
     try:
-        return build_ir(module, source=source, filename=filename)
+        ir = build_ir(module, source=source, filename=filename)
     except RecursionError:
         raise SpecError([Diagnostic("E006", "specification nested too deeply to compile",
                                     Span.point(1, 1))], source, filename) from None
+    validate_instances(ir, source, filename)
+    return ir
+
+
+#: At most this many instances of a set are instantiated by ``validate_instances``.
+MAX_VALIDATED = 2000
+
+
+def _sample_instances(indices: list[int]) -> list[int]:
+    """All indices of a small set; of a huge one, the first half of the budget and an even
+    spread over the rest that includes the last index."""
+    if len(indices) <= MAX_VALIDATED:
+        return indices
+    half = MAX_VALIDATED // 2
+    rest = indices[half:]
+    step = (len(rest) - 1) / (half - 1)
+    return indices[:half] + [rest[round(k * step)] for k in range(half)]
+
+
+def _listed_note(i: int, label: str, instances) -> str:
+    keyword = "train" if label == "training" else "test"
+    default = " (the default)" if instances.span == NO_SPAN else ""
+    return f"instance {i} is in `{keyword} {instances}`{default}"
+
+
+def validate_instances(ir, source: str | None = None, filename: str = "<input>") -> None:
+    """Instantiate every training instance and every listed (finite) test instance.
+
+    An instance the update rules take out of range (a family index below 0, a
+    mass no longer > 0) is an error here, at compile time, rather than at
+    training time.  Open test ranges (``test 8..``) end where the rules stop
+    being valid: their instances are not checked; a closed set of more than
+    ``MAX_VALIDATED`` instances is checked on a sample that includes its last
+    index.  Reports the first failing
+    instance of each set, with the note that says which set it belongs to.
+    """
+    from .ir.instantiate import instantiate
+
+    diagnostics: list[Diagnostic] = []
+    for label, instances in (("training", ir.train), ("test", ir.test)):
+        closed = [i for i in instances.indices()
+                  if any(start <= i and stop is not None and i <= stop
+                         for start, stop in instances.ranges)]
+        for i in _sample_instances(closed):
+            try:
+                instantiate(ir, i)
+            except SpecError as err:
+                for d in err.diagnostics:
+                    diagnostics.append(Diagnostic(
+                        d.code, d.message.replace(f"instance {i} ", f"{label} instance {i} ", 1),
+                        d.span, d.help, d.severity,
+                        d.notes + (_listed_note(i, label, instances),)))
+                break
+    if diagnostics:
+        raise SpecError(diagnostics, source if source is not None else ir.source or "", filename)
 
 
 def compile_file(path: str | Path):

@@ -21,8 +21,8 @@ from pathlib import Path
 import click
 
 from ..diagnostics import Diagnostic, Span, SpecError
-from ..pipeline import check_source, read_source
-from .common import EXIT_OK, traceback_option
+from ..pipeline import check_source, read_source, validate_instances
+from .common import EXIT_OK, UserError, traceback_option
 
 __all__ = ["compile_command", "EMIT_CHOICES", "format_ast"]
 
@@ -75,6 +75,10 @@ def _is_tree(value) -> bool:
     return isinstance(value, tuple) and any(is_dataclass(v) for v in value)
 
 
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else (many or one + 's')}"
+
+
 @click.command("compile")
 @click.argument("file", type=click.Path(dir_okay=True, path_type=Path))
 @click.option("-o", "--out-dir", "out_dir", type=click.Path(file_okay=False, path_type=Path),
@@ -106,26 +110,30 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
                                     Span.point(1, 1))], source, name) from None
     if dump_ir:
         click.echo(dump_text(ir), nl=False)
+    validate_instances(ir, source, name)
     instance = instantiate(ir, instance_index) if instance_index is not None else None
 
     stem = file.name[:-5] if file.name.endswith(".spec") else file.stem
     written: list[Path] = []
     note = None
-    if emit:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    if "ir" in emit:
-        path = out_dir / f"{stem}.ir.json"
-        path.write_text(dump_json(ir), encoding="utf-8")
-        written.append(path)
-    drawing = [f for f in emit if f in ("dot", "svg", "png")]
-    if drawing:
-        paths, note = write_outputs(to_pydot(ir, instance=instance), out_dir, stem, drawing)
-        written.extend(paths)
+    try:
+        if emit:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        if "ir" in emit:
+            path = out_dir / f"{stem}.ir.json"
+            path.write_text(dump_json(ir), encoding="utf-8")
+            written.append(path)
+        drawing = [f for f in emit if f in ("dot", "svg", "png")]
+        if drawing:
+            paths, note = write_outputs(to_pydot(ir, instance=instance), out_dir, stem, drawing)
+            written.extend(paths)
+    except OSError as err:
+        raise UserError(f"cannot write to {out_dir}: {err.strerror or err}") from None
 
     env = ir.env.name + (f'("{ir.env.gym_id}")' if ir.env.gym_id else "")
     paths_n = ir.path_count()
-    click.echo(f"{name}: task {ir.name} on {env}: {len(ir.vertices)} vertices, "
-               f"{len(ir.edges)} edges, {paths_n} path{'s' if paths_n != 1 else ''} "
+    click.echo(f"{name}: task {ir.name} on {env}: {_count(len(ir.vertices), 'vertex', 'vertices')}, "
+               f"{_count(len(ir.edges), 'edge')}, {_count(paths_n, 'path')} "
                f"from {ir.initial} to {', '.join(ir.finals)}")
     params = ir.instance_parameters()
     if params:
