@@ -109,6 +109,22 @@ def _caret_line(text: str, span: Span) -> tuple[int, int]:
     return start, width
 
 
+#: Source lines longer than this are shown as a window around the caret.
+MAX_SHOWN = 120
+
+
+def _window(text: str, start: int, width: int) -> tuple[str, int, int]:
+    """Cut a long source line to a window around the caret run (``...`` marks the cuts)."""
+    if len(text) <= MAX_SHOWN:
+        return text, start, width
+    width = min(width, MAX_SHOWN // 2)
+    left = max(0, min(start - MAX_SHOWN // 3, len(text) - MAX_SHOWN))
+    shown = text[left:left + MAX_SHOWN]
+    prefix = "..." if left > 0 else ""
+    suffix = "..." if left + MAX_SHOWN < len(text) else ""
+    return prefix + shown + suffix, start - left + len(prefix), width
+
+
 def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
            color: bool = False) -> str:
     """Render one diagnostic with its source line and caret run."""
@@ -121,11 +137,13 @@ def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
     else:
         head = f"{bold(f'{filename}:')} {sev}: {diagnostic.message}"
     out = [head]
-    lines = source.splitlines()
+    lines = source.split("\n")  # the parser counts lines by "\n" only
     if 0 < span.line <= len(lines):
-        text = lines[span.line - 1].expandtabs(1)
+        text = lines[span.line - 1].rstrip("\r").expandtabs(1)
+        text = "".join(c if c.isprintable() else " " for c in text)
         gutter = " " * len(str(span.line))
         start, width = _caret_line(text, span)
+        text, start, width = _window(text, start, width)
         out.append(f" {span.line} | {text}")
         out.append(f" {gutter} | {' ' * start}{red('^' * width)}")
         pad = f" {gutter} "
