@@ -1,0 +1,465 @@
+"""The policy generator: instance index -> path (by the guards) -> path policy.
+
+    gen = load_generator("build/choice.genrl")       # needs only the artifact
+    policy = gen.policy(7)                          # instance 7's own path policy
+    policy.path                                     # ('v0', 'v2', 'v3')
+    actions = policy(obs, edge=0)                   # one edge policy on a batch
+    states = policy.rollout(100, seed=1)            # (100, T + 1, state_dim)
+    policy.success_probability(1000, seed=1)        # judged by the path monitor
+
+Instance ``i``'s policy on edge ``e`` has parameters ``Omega_e^i([pi_0^e])``:
+the kappa template unrolled ``i`` times from the edge's base parameters, with
+the edge's frozen observation normalisation. The path policy runs the first
+edge's policy until the next vertex's region holds, then the next edge's, and
+after the last edge keeps the last policy running; a rollout succeeds iff the
+path monitor (``envs.monitor.monitor_path``) accepts it: every edge's target
+reached in turn, its safety held until then, the final vertex's safety to the
+horizon.
+
+:func:`save_training` writes a :class:`~spectrl_dsl.learn.genrl.Training` as
+an artifact; :func:`train_to_artifact` trains, checkpointing on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from spectrl_dsl.generator.artifact import (ArtifactError, read_artifact, sha256_text,
+                                            write_artifact)
+
+__all__ = [
+    "PolicyGenerator",
+    "InstancePolicy",
+    "Evaluation",
+    "load_generator",
+    "save_training",
+    "training_manifest",
+    "checkpoint_path",
+    "write_checkpoint",
+    "read_checkpoint",
+    "train_to_artifact",
+    "evaluate_instances",
+]
+
+
+def _tensor_name(key: tuple[str, str], what: str) -> str:
+    return f"edge.{key[0]}.{key[1]}.{what}"
+
+
+def _settings_json(settings: Mapping[str, object]) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(settings.items())}
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _edges_section(training) -> tuple[list, dict]:
+    from spectrl_dsl.learn.genrl import derive_seed, edge_id
+
+    entries, tensors = [], {}
+    for key in sorted(training.edges, key=lambda k: (training.table.rank(k[0]), training.table.rank(k[1]))):
+        result = training.edges[key]
+        names = {w: _tensor_name(key, w) for w in ("base", "kappa", "norm_count", "norm_mean", "norm_m2")}
+        state = result.norm.state_dict()
+        tensors[names["base"]] = result.base.to(torch.float32)
+        tensors[names["kappa"]] = result.kappa.to(torch.float32)
+        tensors[names["norm_count"]] = state["count"].reshape(1)
+        tensors[names["norm_mean"]] = state["mean"]
+        tensors[names["norm_m2"]] = state["m2"]
+        entries.append({
+            "id": edge_id(key), "source": key[0], "dest": key[1],
+            "architecture": training.shape.to_dict(),
+            "kappa": {"degree": training.template.degree, "template": training.template.name,
+                      "coefficients": training.template.n_coefficients},
+            "normalizer": {"count": float(state["count"]), "kind": "per-dimension running mean/std"},
+            "tensors": names,
+            "seed": derive_seed(training.seed, f"base:{edge_id(key)}"),
+            "training": result.metrics(),
+            "success": {str(i): round(p, 6) for i, p in sorted(training.edge_success[key].items())},
+            "mean_steps": {str(i): round(s, 6) for i, s in sorted(training.edge_steps[key].items())},
+        })
+    return entries, tensors
+
+
+def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]:
+    """The manifest sections and tensors of a trained policy generator."""
+    from spectrl_dsl.ir.serialize import dump_json
+    from spectrl_dsl.learn.genrl import derive_seed
+
+    edges, tensors = _edges_section(training)
+    table = training.table
+    instances = {}
+    for i in training.train_instances:
+        dropped = [e["id"] for e in edges if i in e["training"]["dropped"]]
+        instances[str(i)] = {
+            "best_path": list(training.paths[i]) if training.paths[i] else None,
+            "path_success_estimate": round(table.success(i), 6),
+            "dropped_on": dropped,
+            "unreachable": sorted(u for u, miss in training.unreachable.items() if i in miss),
+        }
+    manifest = {
+        "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
+        "ir": json.loads(dump_json(training.ir)),
+        "hyperparameters": _settings_json(training.settings),
+        "seeds": {"seed": training.seed,
+                  "edges": {e["id"]: e["seed"] for e in edges},
+                  "init": {str(i): derive_seed(training.seed, f"init:{i}") for i in training.train_instances}},
+        "edges": edges,
+        "guards": {"features": training.feature_mode, "feature_names": list(training.feature_names),
+                   "vertices": {u: g.to_dict() for u, g in sorted(training.guards.items())}},
+        "metrics": {"train_instances": list(training.train_instances), "instances": instances},
+    }
+    return manifest, tensors
+
+
+def save_training(training, path: os.PathLike | str, source: str, filename: str) -> Path:
+    manifest, tensors = training_manifest(training, source, filename)
+    return write_artifact(path, manifest, tensors)
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def checkpoint_path(artifact: os.PathLike | str) -> Path:
+    artifact = Path(artifact)
+    return artifact.with_name(artifact.name + ".ckpt")
+
+
+def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object], completed,
+                     source: str, filename: str) -> Path:
+    """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``)."""
+    from spectrl_dsl.ir.serialize import dump_json
+    from spectrl_dsl.learn.genrl import edge_id
+
+    entries, tensors = [], {}
+    for key in sorted(completed):
+        result = completed[key]
+        names = {w: _tensor_name(key, w) for w in ("base", "kappa", "norm_count", "norm_mean", "norm_m2")}
+        state = result.norm.state_dict()
+        tensors.update({names["base"]: result.base, names["kappa"]: result.kappa,
+                        names["norm_count"]: state["count"].reshape(1),
+                        names["norm_mean"]: state["mean"], names["norm_m2"]: state["m2"]})
+        entries.append({"id": edge_id(key), "source": key[0], "dest": key[1], "tensors": names,
+                        "result": {"kappa_instances": list(result.kappa_instances),
+                                   "dropped": list(result.dropped),
+                                   "dropped_success": {str(i): v for i, v in result.dropped_success.items()},
+                                   "base_curve": [_json_float(x) for x in result.base_curve],
+                                   "kappa_curve": [_json_float(x) for x in result.kappa_curve],
+                                   "base_best": _json_float(result.base_best),
+                                   "kappa_best": _json_float(result.kappa_best)}})
+    manifest = {"kind": "checkpoint",
+                "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
+                "ir": json.loads(dump_json(ir)), "hyperparameters": _settings_json(settings),
+                "seeds": {"seed": int(settings["seed"])}, "edges": entries, "guards": {},
+                "metrics": {}}
+    return write_artifact(path, manifest, tensors)
+
+
+def _json_float(x):
+    if x is None:
+        return None
+    x = float(x)
+    if x != x or x in (float("inf"), float("-inf")):
+        return repr(x)  # exact, and JSON-safe
+    return x
+
+
+def _from_json_float(x):
+    return None if x is None else float(x)
+
+
+def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str, object]):
+    """The finished edges of a checkpoint that matches ``source`` and ``settings``."""
+    from spectrl_dsl.learn.genrl import EdgeResult
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    manifest, tensors = read_artifact(path)
+    if manifest.get("kind") != "checkpoint":
+        raise ArtifactError(path, "not a training checkpoint")
+    if manifest["spec"].get("sha256") != sha256_text(source):
+        raise ArtifactError(path, "the checkpoint was made from another version of the spec; "
+                                  "train again without --resume")
+    if manifest["hyperparameters"] != _settings_json(settings):
+        raise ArtifactError(path, "the checkpoint was made with other settings or seed; "
+                                  "train again without --resume")
+    completed = {}
+    for entry in manifest["edges"]:
+        key = (entry["source"], entry["dest"])
+        names, r = entry["tensors"], entry["result"]
+        norm = ObsNormalizer.from_state_dict({"count": tensors[names["norm_count"]][0],
+                                              "mean": tensors[names["norm_mean"]],
+                                              "m2": tensors[names["norm_m2"]]})
+        completed[key] = EdgeResult(
+            key=key, base=tensors[names["base"]], kappa=tensors[names["kappa"]], norm=norm,
+            kappa_instances=tuple(r["kappa_instances"]), dropped=tuple(r["dropped"]),
+            base_curve=tuple(_from_json_float(x) for x in r["base_curve"]),
+            kappa_curve=tuple(_from_json_float(x) for x in r["kappa_curve"]),
+            base_best=_from_json_float(r["base_best"]), kappa_best=_from_json_float(r["kappa_best"]),
+            dropped_success={int(i): v for i, v in r["dropped_success"].items()})
+    return completed
+
+
+def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
+                      seed: int | None = None, progress=None, resume: bool = False):
+    """Train and write the artifact; on Ctrl-C write a checkpoint next to it and re-raise.
+
+    ``resume``: continue from the checkpoint (its finished edges are not trained
+    again). Returns ``(training, artifact path)``; the checkpoint is removed
+    once the artifact is written.
+    """
+    from spectrl_dsl.learn.genrl import TrainingInterrupted, effective_settings, train
+
+    source = ir.source or ""
+    filename = ir.filename
+    settings = effective_settings(ir, overrides, seed)
+    ckpt = checkpoint_path(path)
+    completed = None
+    if resume:
+        if not ckpt.exists():
+            raise ArtifactError(ckpt, "no checkpoint to resume from (it is written when training "
+                                      "is interrupted with Ctrl-C)")
+        completed = read_checkpoint(ckpt, source, settings)
+    try:
+        training = train(ir, settings, progress=progress, completed=completed)
+    except TrainingInterrupted as stop:
+        write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
+        stop.checkpoint = ckpt
+        raise
+    written = save_training(training, path, source, filename)
+    if ckpt.exists():
+        ckpt.unlink()
+    return training, written
+
+
+# --------------------------------------------------------------------------- loading
+
+
+@dataclass(frozen=True)
+class EdgeModel:
+    key: tuple[str, str]
+    base: torch.Tensor
+    kappa: torch.Tensor
+    mean: torch.Tensor
+    std: torch.Tensor
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Instance ``index``: its path and the success probability of its own policy."""
+
+    index: int
+    path: tuple[str, ...]
+    success: float
+    rollouts: int
+    passed: bool
+    train: bool
+    error: str | None = None
+
+    def to_dict(self) -> dict:
+        return {"instance": self.index, "kind": "train" if self.train else "unseen",
+                "path": list(self.path), "success": self.success, "rollouts": self.rollouts,
+                "passed": self.passed, "error": self.error}
+
+
+class PolicyGenerator:
+    """A trained policy generator, loaded from its artifact (no .spec file, no training)."""
+
+    def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
+        from spectrl_dsl.envs import make_env
+        from spectrl_dsl.ir.serialize import load_json
+        from spectrl_dsl.learn.guards import Guard
+        from spectrl_dsl.learn.kappa import KappaTemplate
+        from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
+
+        where = path or "<artifact>"
+        if manifest.get("kind") == "checkpoint":
+            raise ArtifactError(where, "this is a training checkpoint, not a policy generator; "
+                                       "finish training with --resume")
+        try:
+            self.manifest = manifest
+            self.artifact_path = path
+            self.ir = load_json(json.dumps(manifest["ir"]))
+            self.settings = dict(manifest["hyperparameters"])
+            self.feature_mode = manifest["guards"]["features"]
+            self.guards = {u: Guard.from_dict(g) for u, g in manifest["guards"]["vertices"].items()}
+            self.edges: dict[tuple[str, str], EdgeModel] = {}
+            shape = None
+            for entry in manifest["edges"]:
+                shape = PolicyShape.from_dict(entry["architecture"])
+                names = entry["tensors"]
+                norm = ObsNormalizer.from_state_dict({"count": tensors[names["norm_count"]][0],
+                                                      "mean": tensors[names["norm_mean"]],
+                                                      "m2": tensors[names["norm_m2"]]})
+                mean, std = norm.frozen()
+                key = (entry["source"], entry["dest"])
+                self.edges[key] = EdgeModel(key, tensors[names["base"]], tensors[names["kappa"]],
+                                            mean, std)
+                degree = int(entry["kappa"]["degree"])
+            if shape is None:
+                raise ValueError("no edges")
+            self.shape = shape
+            self.template = KappaTemplate(degree, shape.num_params)
+            inst0 = self.instance(0)
+            self.env = make_env(self.ir.env.name, inst0.params, self.ir.env.gym_id)
+        except ArtifactError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArtifactError(where, f"the manifest is not a complete policy generator ({exc})") from None
+        self.train_instances = tuple(manifest["metrics"]["train_instances"])
+
+    # -- instances and paths
+
+    def instance(self, i: int):
+        from spectrl_dsl.ir.instantiate import instantiate
+
+        return instantiate(self.ir, int(i))
+
+    def features(self, i: int) -> tuple[float, ...]:
+        from spectrl_dsl.learn.features import instance_features
+
+        return instance_features(self.ir, self.instance(i), self.feature_mode)
+
+    def path(self, i: int) -> tuple[str, ...]:
+        """The path the guards choose for instance ``i``."""
+        from spectrl_dsl.learn.guards import route
+
+        outs = {u: [e.key for e in self.ir.out_edges(u)] for u in (v.id for v in self.ir.vertices)}
+        order = {v: k for k, v in enumerate(self.ir.topological_order())}
+        outs = {u: sorted(es, key=lambda e: order[e[1]]) for u, es in outs.items()}
+        return route(self.guards, outs, self.ir.initial, self.ir.finals, self.features(i))
+
+    def edge_params(self, key: tuple[str, str], i: int) -> torch.Tensor:
+        model = self.edges[key]
+        unrolled = self.template.unroll(model.base, model.kappa.unsqueeze(0), [int(i)])
+        if bool(unrolled.diverged[0, 0]):
+            raise ArtifactError(self.artifact_path or "<artifact>",
+                                f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
+        return unrolled.params[0, 0]
+
+    def policy(self, i: int) -> "InstancePolicy":
+        """Instance ``i``'s path policy (its path chosen by the guards)."""
+        path = self.path(i)
+        keys = list(zip(path[:-1], path[1:]))
+        return InstancePolicy(self, int(i), path, keys)
+
+    def evaluate(self, i: int, rollouts: int | None = None, seed: int | None = None,
+                 horizon: int | None = None, threshold: float | None = None) -> Evaluation:
+        from spectrl_dsl.diagnostics import SpecError
+
+        rollouts = int(rollouts or self.settings["rollouts"])
+        threshold = float(self.settings["threshold"] if threshold is None else threshold)
+        train = int(i) in self.train_instances
+        try:
+            policy = self.policy(i)
+        except SpecError as err:
+            message = err.diagnostics[0].message if getattr(err, "diagnostics", None) else str(err)
+            return Evaluation(int(i), (), 0.0, 0, False, train, error=message)
+        p = policy.success_probability(rollouts, seed=seed, horizon=horizon)
+        return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
+
+
+def _eval_seed(seed: int | None, i: int) -> int:
+    from spectrl_dsl.learn.genrl import derive_seed
+
+    return derive_seed(0 if seed is None else seed, f"eval:{i}")
+
+
+class InstancePolicy:
+    """Instance ``index``'s own path policy: ``path``, one edge policy per edge."""
+
+    def __init__(self, generator: PolicyGenerator, index: int, path: tuple[str, ...],
+                 keys: Sequence[tuple[str, str]]):
+        self.generator = generator
+        self.index = index
+        self.path = path
+        self.edges = tuple(keys)
+        self.params = torch.stack([generator.edge_params(k, index) for k in self.edges])
+        self.mean = torch.stack([generator.edges[k].mean for k in self.edges]).numpy()
+        self.std = torch.stack([generator.edges[k].std for k in self.edges]).numpy()
+        self.instance = generator.instance(index)
+
+    def __repr__(self) -> str:
+        return f"InstancePolicy(instance={self.index}, path={'->'.join(self.path)})"
+
+    def __call__(self, obs, edge: int = 0) -> np.ndarray:
+        """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on observations ``(B, obs_dim)``."""
+        from spectrl_dsl.learn.rollout import _policy_actions
+
+        x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        act = _policy_actions(self.generator.shape, self.params[edge:edge + 1], x[None],
+                              self.mean[edge:edge + 1], self.std[edge:edge + 1])
+        return act[0]
+
+    def rollout(self, n: int, seed: int | None = None, horizon: int | None = None) -> np.ndarray:
+        """``n`` rollouts of the path policy from the instance's initial distribution:
+        states ``(n, horizon + 1, state_dim)``."""
+        from spectrl_dsl.learn.rollout import rollout_path
+
+        horizon = int(horizon or self.generator.settings["test_horizon"])
+        rng = np.random.default_rng(_eval_seed(seed, self.index))
+        env, inst = self.generator.env, self.instance
+        starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
+        targets = [inst.edge(*k).target for k in self.edges]
+        return rollout_path(env, self.generator.shape, self.params, targets, starts, inst.params,
+                            horizon, rng, self.mean, self.std).states
+
+    def successes(self, states: np.ndarray) -> np.ndarray:
+        """Which rollouts satisfy the path (the path monitor)."""
+        from spectrl_dsl.envs.monitor import PathEdge, monitor_path
+
+        inst = self.instance
+        q = self.generator.env.quantities(states, inst.params)
+        path = [PathEdge(inst.edge(*k).target, inst.edge(*k).safety) for k in self.edges]
+        final = inst.vertex(self.path[-1]).final_safety
+        return monitor_path(q, path, final_safety=final).success
+
+    def success_probability(self, rollouts: int | None = None, seed: int | None = None,
+                            horizon: int | None = None) -> float:
+        rollouts = int(rollouts or self.generator.settings["rollouts"])
+        return float(self.successes(self.rollout(rollouts, seed, horizon)).mean())
+
+
+def load_generator(path: os.PathLike | str) -> PolicyGenerator:
+    """The policy generator stored in an artifact (verified; see ``read_artifact``)."""
+    manifest, tensors = read_artifact(path)
+    return PolicyGenerator(manifest, tensors, Path(path))
+
+
+# --------------------------------------------------------------------------- evaluation protocol
+
+
+def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
+                       rollouts: int | None = None, seed: int | None = None,
+                       max_failures: int | None = None, progress=None) -> Iterator[Evaluation]:
+    """Evaluate instance ranges ``(start, stop)`` (inclusive; ``stop=None`` is open).
+
+    Closed ranges evaluate every instance. An open range is tried in increasing
+    index until ``max_failures`` consecutive instances fail (the paper's
+    protocol) or an instance does not exist (its update rules leave their range).
+    """
+    max_failures = int(max_failures or generator.settings["max_failures"])
+    seen: set[int] = set()
+    for start, stop in requested:
+        if stop is not None:
+            for i in range(start, stop + 1):
+                if i not in seen:
+                    seen.add(i)
+                    yield generator.evaluate(i, rollouts, seed)
+            continue
+        failures, i = 0, start
+        while failures < max_failures:
+            if i not in seen:
+                seen.add(i)
+                result = generator.evaluate(i, rollouts, seed)
+                yield result
+                if result.error is not None:
+                    break
+                failures = 0 if result.passed else failures + 1
+            i += 1

@@ -1,0 +1,500 @@
+"""GenRL's Algorithm 1 over the IR: edge policies, kappa coefficients, best paths, guards.
+
+    train(ir, overrides=None, seed=None, progress=None, completed=None) -> Training
+
+Phase 1 visits the vertices of the abstract graph in canonical topological
+order (``learn/paths.py``). At vertex ``u``:
+
+1. ``P(u, i)`` and ``bestIn(u, i)`` from the measured success of ``u``'s
+   in-edges (already trained: they come earlier in the order);
+2. the start-state pool of every training instance at ``u``: the initial
+   distribution at the initial vertex, else the states where the instance's own
+   policy on the best in-edge first reached ``u``'s region (the induced
+   distribution ``eta_i^u``); an instance with no such state cannot reach ``u``
+   and takes no part in ``u``'s out-edges. If instance 0 cannot reach a vertex
+   with out-edges, training stops with :class:`TrainingError` naming the
+   in-edge(s) and their spec span: no start states are ever invented;
+3. for every out-edge ``e``: the base policy by ARS on instance 0, the kappa
+   coefficients by ARS with the softmin over the other reachable training
+   instances; instances whose generated policy succeeds less often than
+   ``feasibility`` are dropped and kappa is trained once more without them
+   (the paper's pre-processing); then every reachable instance's own policy is
+   rolled out ``edge_rollouts`` times from its pool: its success ``p_i(e)`` and
+   the states where it reached ``e``'s target.
+
+Phase 2 (Algorithm 2): ``D_e`` by the backward traversal, a dataset and a
+decision-tree guard per branching vertex, on the index ``i`` or the
+environment inputs (``learn/features.py``).
+
+Determinism: every random choice comes from generators seeded by
+:func:`derive_seed` from the run seed and a name (the edge ``v0->v1``, the
+start pool of instance ``i``), so an edge's result depends only on the seed,
+the settings and its start states. Resuming with ``completed`` (the
+:class:`EdgeResult` of finished edges, e.g. from a checkpoint) skips their
+training and replays the measurements, which gives the same result as an
+uninterrupted run. A ``KeyboardInterrupt`` (Ctrl-C, or raised by the
+progress callback) becomes :class:`TrainingInterrupted` carrying the finished
+edges.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import torch
+
+from spectrl_dsl import catalog
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.ir.instantiate import Instance, instantiate
+from spectrl_dsl.learn.ars import ARSConfig, ARSResult, IterationRecord
+from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_policy, train_kappa
+from spectrl_dsl.learn.features import feature_names, instance_features
+from spectrl_dsl.learn.guards import Guard, learn_guards
+from spectrl_dsl.learn.kappa import KappaTemplate
+from spectrl_dsl.learn.paths import (PathTable, best_path, empty_table, guard_datasets,
+                                     instance_edges, vertex_probabilities)
+from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
+from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool
+
+__all__ = [
+    "TrainingError",
+    "TrainingInterrupted",
+    "SettingError",
+    "ProgressEvent",
+    "EdgeResult",
+    "Training",
+    "derive_seed",
+    "edge_id",
+    "effective_settings",
+    "parse_override",
+    "train",
+]
+
+Key = tuple[str, str]
+
+
+class TrainingError(Exception):
+    """Training cannot go on (e.g. instance 0 never reaches a vertex); the message says why."""
+
+
+class SettingError(ValueError):
+    """A settings override that is not a valid learn setting."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during training; ``completed`` holds the edges finished so far."""
+
+    def __init__(self, completed: Mapping[Key, "EdgeResult"]):
+        super().__init__(f"training interrupted after {len(completed)} edge(s)")
+        self.completed = dict(completed)
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """A progress report. ``kind``: ``start`` (``total`` known), ``advance`` (one step),
+    ``end``; ``phase``: ``base``, ``kappa``, ``measure``, ``edge``, ``guards``;
+    ``label``: e.g. ``v0->v1``; ``info``: phase-specific numbers."""
+
+    kind: str
+    phase: str
+    label: str
+    total: int | None = None
+    info: Mapping[str, object] = field(default_factory=dict)
+
+
+Progress = Callable[[ProgressEvent], None]
+
+
+def edge_id(key: Key) -> str:
+    return f"{key[0]}->{key[1]}"
+
+
+def derive_seed(seed: int, name: str) -> int:
+    """A 63-bit seed for the random choices named ``name`` (stable across runs and machines)."""
+    digest = hashlib.sha256(f"spectrl-genrl:{int(seed)}:{name}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
+
+
+def _generators(seed: int, name: str) -> tuple[np.random.Generator, torch.Generator]:
+    s = derive_seed(seed, name)
+    return np.random.default_rng(s), torch.Generator().manual_seed(s)
+
+
+# --------------------------------------------------------------------------- settings
+
+
+def _coerce(key: str, value, text: str | None = None):
+    spec = catalog.LEARN_SETTINGS[key]
+    shown = text if text is not None else repr(value)
+    if spec.kind == "word":
+        word = str(value).strip().strip("'\"")
+        if spec.choices and word not in spec.choices:
+            raise SettingError(f"'{key}' must be one of: {', '.join(spec.choices)}; found {shown}")
+        return word
+    if spec.kind == "ints":
+        if isinstance(value, str):
+            parts = [p for p in value.strip().strip("()").split(",") if p.strip()]
+        else:
+            parts = list(value) if isinstance(value, (tuple, list)) else [value]
+        try:
+            numbers = [float(p) for p in parts]
+        except ValueError:
+            raise SettingError(f"'{key}' must be an integer or a tuple of integers, found {shown}") from None
+        if not numbers:
+            raise SettingError(f"'{key}' must be an integer or a tuple of integers, found {shown}")
+        for v in numbers:
+            why = catalog.check_constraint(v, spec.constraint)
+            if why:
+                raise SettingError(f"'{key}' {why.replace('must be', 'must all be')}, found {shown}")
+        return tuple(int(v) for v in numbers)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        noun = "an integer" if spec.kind == "int" else "a number"
+        raise SettingError(f"'{key}' must be {noun}, found {shown}") from None
+    why = catalog.check_constraint(number, spec.constraint)
+    if why:
+        raise SettingError(f"'{key}' {why}, found {shown} (the default is {spec.default})")
+    if spec.kind == "int":
+        return int(number)
+    return number
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"iterations=50"`` -> ``("iterations", 50)``, checked like a ``learn { }`` setting."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SettingError(f"expected KEY=VALUE, found {text!r}")
+    if key not in catalog.LEARN_SETTINGS:
+        close = difflib.get_close_matches(key, list(catalog.LEARN_SETTINGS), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else \
+            f" (settings: {', '.join(sorted(catalog.LEARN_SETTINGS))})"
+        raise SettingError(f"unknown learn setting '{key}'{hint}")
+    return key, _coerce(key, raw.strip(), raw.strip())
+
+
+def effective_settings(ir, overrides: Mapping[str, object] | None = None,
+                       seed: int | None = None) -> dict[str, object]:
+    """The spec's ``learn { }`` settings (catalog defaults filled in), then ``overrides``,
+    then ``seed``; every value checked and normalised (ints, floats, tuples, words)."""
+    settings = {}
+    for key in catalog.LEARN_SETTINGS:
+        settings[key] = _coerce(key, ir.learn.get(key, catalog.LEARN_SETTINGS[key].default))
+    for key, value in (overrides or {}).items():
+        if key not in catalog.LEARN_SETTINGS:
+            raise SettingError(f"unknown learn setting '{key}'")
+        settings[key] = _coerce(key, value)
+    if seed is not None:
+        settings["seed"] = _coerce("seed", seed)
+    if settings["top_directions"] > settings["directions"]:
+        raise SettingError(f"top_directions ({settings['top_directions']}) exceeds directions "
+                           f"({settings['directions']})")
+    return settings
+
+
+def ars_config(settings: Mapping[str, object], iterations_key: str) -> ARSConfig:
+    return ARSConfig.from_settings(settings, iterations_key=iterations_key)
+
+
+def kappa_config(settings: Mapping[str, object]) -> ARSConfig:
+    """Kappa's ARS: the same settings, with ``kappa_step_size``/``kappa_final_step_size``
+    when the catalogue has them (docs/algorithm.md explains the rates)."""
+    config = ARSConfig.from_settings(settings, iterations_key="kappa_iterations")
+    scale = KAPPA_RATE_SCALE
+    return replace(config, schedule=replace(config.schedule,
+                                            step_size=config.schedule.step_size * scale,
+                                            final_step_size=config.schedule.final_step_size * scale))
+
+
+#: Kappa's learning rate is the base policy's times this (docs/algorithm.md, "Step sizes").
+KAPPA_RATE_SCALE = 0.2
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass
+class EdgeResult:
+    """What training an edge produced (everything a checkpoint must keep)."""
+
+    key: Key
+    base: torch.Tensor               # (P,) float32
+    kappa: torch.Tensor              # (m + 1, P) float32
+    norm: ObsNormalizer
+    kappa_instances: tuple[int, ...]  # instances kappa was finally trained on
+    dropped: tuple[int, ...]         # reachable training instances dropped (infeasible)
+    base_curve: tuple[float, ...]    # reward of theta per ARS iteration
+    kappa_curve: tuple[float, ...]
+    base_best: float
+    kappa_best: float | None
+    dropped_success: Mapping[int, float] = field(default_factory=dict)
+
+    def metrics(self) -> dict:
+        return {"kappa_instances": list(self.kappa_instances), "dropped": list(self.dropped),
+                "dropped_success": {str(i): v for i, v in sorted(self.dropped_success.items())},
+                "base_best_reward": _finite(self.base_best),
+                "kappa_best_reward": _finite(self.kappa_best),
+                "base_curve": [_finite(x) for x in self.base_curve],
+                "kappa_curve": [_finite(x) for x in self.kappa_curve]}
+
+
+def _finite(x):
+    if x is None:
+        return None
+    x = float(x)
+    return round(x, 6) if math.isfinite(x) else None
+
+
+@dataclass
+class Training:
+    """The outcome of :func:`train`."""
+
+    ir: object
+    settings: dict[str, object]
+    seed: int
+    shape: PolicyShape
+    template: KappaTemplate
+    edges: dict[Key, EdgeResult]
+    guards: dict[str, Guard]
+    table: PathTable
+    edge_success: dict[Key, dict[int, float]]
+    edge_steps: dict[Key, dict[int, float]]
+    unreachable: dict[str, tuple[int, ...]]  # vertex -> training instances that never reach it
+    train_instances: tuple[int, ...]
+    feature_mode: str
+    feature_names: tuple[str, ...]
+    paths: dict[int, tuple[str, ...] | None]  # best path of each training instance
+    seconds: float
+
+
+# --------------------------------------------------------------------------- algorithm 1
+
+
+def _instances(ir, indices: Sequence[int]) -> dict[int, Instance]:
+    return {i: instantiate(ir, i) for i in indices}
+
+
+def _edge_span(ir, key: Key) -> str:
+    edge = ir.edge(*key)
+    span = getattr(edge, "span", None)
+    where = f"{ir.filename}:{span}" if span is not None and getattr(span, "line", 0) > 0 else ir.filename
+    from spectrl_dsl.ir.terms import pred_str
+
+    return f"{edge_id(key)} (reach {pred_str(edge.target)}; {where})"
+
+
+def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = None,
+          progress: Progress | None = None,
+          completed: Mapping[Key, EdgeResult] | None = None) -> Training:
+    """Algorithm 1 (see the module docstring). Raises :class:`TrainingError` or
+    :class:`TrainingInterrupted`."""
+    start_time = time.perf_counter()
+    settings = effective_settings(ir, overrides, seed)
+    seed = int(settings["seed"])
+    report = progress or (lambda event: None)
+    train_ids = tuple(sorted(ir.train.indices()))
+    if 0 not in train_ids:
+        raise TrainingError(f"the training instances ({ir.train}) must include instance 0, "
+                            f"the base task: its base policies are what kappa unrolls")
+    instances = _instances(ir, train_ids)
+    inst0 = instances[0]
+    env = make_env(ir.env.name, inst0.params, ir.env.gym_id)
+    shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
+    template = KappaTemplate(int(settings["degree"]), shape.num_params)
+    horizon = int(settings["horizon"])
+    graph = ir.graph
+    table = empty_table(graph, ir.initial, ir.finals, train_ids)
+
+    pools: dict[str, dict[int, np.ndarray]] = {}
+    pool_size = int(settings["edge_rollouts"])
+    init_rows = max(pool_size, 1000)
+    for i in train_ids:
+        rng = np.random.default_rng(derive_seed(seed, f"init:{i}"))
+        inst = instances[i]
+        pools.setdefault(ir.initial, {})[i] = env.reset(rng, inst.init, n=init_rows, params=inst.params)
+
+    done: dict[Key, EdgeResult] = dict(completed or {})
+    results: dict[Key, EdgeResult] = {}
+    edge_success: dict[Key, dict[int, float]] = {}
+    edge_steps: dict[Key, dict[int, float]] = {}
+    edge_score: dict[Key, dict[int, float]] = {}
+    reached: dict[Key, dict[int, np.ndarray]] = {}
+    unreachable: dict[str, tuple[int, ...]] = {}
+    base_config = ars_config(settings, "iterations")
+    k_config = kappa_config(settings)
+
+    try:
+        for u in table.order:
+            vertex_probabilities(table, u, edge_score)
+            if u != ir.initial:
+                pools[u] = {}
+                for i in train_ids:
+                    best = table.best_in[u][i]
+                    if best:
+                        pools[u][i] = reached[(best[0], u)][i]
+            outs = table.out_edges(u)
+            if not outs:
+                continue
+            reachable = tuple(i for i in train_ids if i in pools[u] and len(pools[u][i]) > 0)
+            missing = tuple(i for i in train_ids if i not in reachable)
+            if missing:
+                unreachable[u] = missing
+            if 0 not in reachable:
+                ins = [e for e in sorted(graph.in_edges(u))]
+                raise TrainingError(
+                    f"instance 0 never reaches vertex {u}: the edge(s) "
+                    + ", ".join(_edge_span(ir, k) for k in ins)
+                    + f" reached their target in none of {pool_size} rollouts, so the edges out of "
+                    f"{u} have no start states; check the geometry (is the target reachable within "
+                    f"horizon = {horizon} steps?) or raise iterations")
+            for key in outs:
+                problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon)
+                if key in done:
+                    result = done[key]
+                else:
+                    result = _train_edge(problem, key, template, settings, seed, base_config,
+                                         k_config, report)
+                results[key] = result
+                report(ProgressEvent("start", "measure", edge_id(key), total=1))
+                params = _instance_params(template, result, reachable)
+                rng, _ = _generators(seed, f"measure:{edge_id(key)}")
+                estimate = estimate_success(problem, params, result.norm, pool_size, rng)
+                edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
+                edge_steps[key] = {i: estimate.steps.get(i, float(horizon)) for i in train_ids}
+                edge_score[key] = {i: _score(edge_success[key][i], edge_steps[key][i], horizon)
+                                   for i in train_ids}
+                reached[key] = estimate.reached
+                report(ProgressEvent("end", "measure", edge_id(key),
+                                     info={"success": dict(edge_success[key])}))
+                report(ProgressEvent("end", "edge", edge_id(key),
+                                     info={"success": dict(edge_success[key]),
+                                           "dropped": result.dropped}))
+    except KeyboardInterrupt:
+        merged = dict(done)
+        merged.update(results)
+        raise TrainingInterrupted(merged) from None
+
+    report(ProgressEvent("start", "guards", "guards", total=1))
+    mode = str(settings["guard_features"])
+    edges_of = instance_edges(table)
+    features = None
+    names = feature_names(ir, mode)
+    if mode != "index":
+        features = {i: instance_features(ir, instances[i], mode) for i in train_ids}
+    datasets = guard_datasets(table, edges_of, features=features,
+                              feature_names=names if mode != "index" else None)
+    guards = learn_guards(datasets)
+    paths = {i: best_path(table, i, edges_of) for i in train_ids}
+    report(ProgressEvent("end", "guards", "guards", info={"guards": {u: str(g) for u, g in guards.items()}}))
+    return Training(ir=ir, settings=settings, seed=seed, shape=shape, template=template,
+                    edges=results, guards=guards, table=table, edge_success=edge_success, edge_steps=edge_steps,
+                    unreachable=unreachable, train_instances=train_ids, feature_mode=mode,
+                    feature_names=names, paths=paths, seconds=time.perf_counter() - start_time)
+
+
+#: Weight of the expected time in an edge's score (docs/algorithm.md, "Ties").
+TIME_TIE_BREAK = 1e-4
+
+
+def _score(success: float, steps: float, horizon: int) -> float:
+    """``p_i(e)`` as ``P(u, i)`` uses it: the success estimate, less at most
+    ``TIME_TIE_BREAK`` for the expected steps to reach (a fraction of the horizon).
+
+    Estimates from ``edge_rollouts`` rollouts move in steps of ``1/edge_rollouts``
+    (0.01 by default), far above the tie-break (below 1e-4 per edge), so time only
+    decides between paths of equal estimated success: the quicker one, which also
+    leaves more of a test episode for the rest of the path.
+    """
+    if success <= 0:
+        return 0.0
+    return max(0.0, success * (1.0 - TIME_TIE_BREAK * min(1.0, steps / max(1, horizon))))
+
+
+def _problem(ir, env, shape, instances, reachable, key, pool, horizon) -> EdgeProblem:
+    order = tuple(reachable)  # sorted, instance 0 first
+    edges = [instances[i].edge(*key) for i in order]
+    return EdgeProblem(
+        env=env, shape=shape, instances=order,
+        target=StackedPred([e.target for e in edges]),
+        safety=StackedPred([e.safety for e in edges]),
+        row_params=RowParams.from_instances([instances[i].params for i in order]),
+        pool=StartPool.from_list([pool[i] for i in order], env.state_dim),
+        horizon=horizon, allow_start=key[0] == ir.initial)
+
+
+def _instance_params(template: KappaTemplate, result: EdgeResult, instances: Sequence[int]) -> dict[int, torch.Tensor]:
+    unrolled = template.unroll(result.base, result.kappa, list(instances))
+    return {i: unrolled.params[0, k] for k, i in enumerate(instances)
+            if not bool(unrolled.diverged[0, k])}
+
+
+def _ars_reporter(report: Progress, phase: str, label: str, total: int):
+    report(ProgressEvent("start", phase, label, total=total))
+
+    def callback(record: IterationRecord) -> None:
+        report(ProgressEvent("advance", phase, label, total=total,
+                             info={"reward": record.reward, "best": record.best_reward, "lr": record.lr}))
+    return callback
+
+
+def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, settings, seed: int,
+                base_config: ARSConfig, k_config: ARSConfig, report: Progress) -> EdgeResult:
+    label = edge_id(key)
+    rollouts = int(settings["train_rollouts"])
+    rng, gen = _generators(seed, f"base:{label}")
+    theta0 = problem.shape.init_params(gen)
+    base_result, norm = train_base_policy(problem, base_config, theta0, rollouts, rng, gen,
+                                          _ars_reporter(report, "base", label, base_config.iterations))
+    report(ProgressEvent("end", "base", label, info={"best": base_result.best_reward}))
+    base = base_result.best_params.to(torch.float32)
+    others = [i for i in problem.instances if i != 0]
+    kappa = template.identity()
+    kappa_curve: tuple[float, ...] = ()
+    kappa_best = None
+    dropped: tuple[int, ...] = ()
+    dropped_success: dict[int, float] = {}
+    trained_on = tuple(others)
+    feasibility = float(settings["feasibility"])
+    temperature = float(settings["temperature"])
+    if others:
+        for attempt in range(2):
+            krng, kgen = _generators(seed, f"kappa{attempt}:{label}")
+            callback = _ars_reporter(report, "kappa", label if attempt == 0 else f"{label} (again)",
+                                     k_config.iterations)
+            k_result = train_kappa(problem, template, base, norm, trained_on, k_config, rollouts,
+                                   temperature, krng, kgen,
+                                   kappa0=None if attempt == 0 else kappa, callback=callback)
+            report(ProgressEvent("end", "kappa", label, info={"best": k_result.best_reward}))
+            kappa = template.reshape(k_result.best_params.to(torch.float32))
+            kappa_curve += tuple(r.reward for r in k_result.history)
+            kappa_best = k_result.best_reward
+            if attempt == 1:
+                break
+            # Pre-processing: drop instances whose generated policy stays infeasible.
+            srng, _ = _generators(seed, f"feasible:{label}")
+            params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
+            estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
+            bad = tuple(i for i in trained_on if estimate.success.get(i, 0.0) < feasibility)
+            if not bad:
+                break
+            dropped = bad
+            dropped_success = {i: estimate.success.get(i, 0.0) for i in bad}
+            trained_on = tuple(i for i in trained_on if i not in bad)
+            if not trained_on:
+                break
+    return EdgeResult(key=key, base=base, kappa=kappa, norm=norm, kappa_instances=trained_on,
+                      dropped=dropped, base_curve=tuple(r.reward for r in base_result.history),
+                      kappa_curve=kappa_curve, base_best=base_result.best_reward,
+                      kappa_best=kappa_best, dropped_success=dropped_success)
+
+
+def _partial(key, base, kappa, norm) -> EdgeResult:
+    return EdgeResult(key=key, base=base, kappa=kappa, norm=norm, kappa_instances=(), dropped=(),
+                      base_curve=(), kappa_curve=(), base_best=0.0, kappa_best=None)

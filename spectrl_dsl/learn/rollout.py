@@ -1,0 +1,433 @@
+"""Batched rollouts of edge policies and path policies through the batched environments.
+
+Everything here runs as array operations over *rows*; the only Python loop is
+over time steps. A batch of edge rollouts has ``C`` parameter vectors (ARS
+candidates, or candidates x instances after a kappa unroll), each run from
+``R`` start states: ``B = C * R`` rows, row ``c * R + r``. Every row knows its
+instance (``row_instance``), which selects
+
+* its environment parameters (per-row arrays: instances with different
+  masses or pole lengths share one batch),
+* its start state (drawn from that instance's start-state pool),
+* its predicates: the target and safety of instance ``i`` differ from those of
+  instance ``j`` only in their numbers, so :class:`StackedPred` evaluates the
+  predicates of all instances at once, gathering each atom's arguments per row.
+
+Edge reward and success (docs/algorithm.md, "Algorithm 1 over the IR"), for a
+rollout ``s_0 .. s_T`` (``T`` = the training horizon) with target robustness
+``r_t`` and ``safe_t`` = the safety constraint held at every state ``s_0 .. s_t``:
+
+* the target is *reached* at ``t* = min{t : r_t > 0 and safe_t}`` (``t >= 1``,
+  or ``t >= 0`` on edges out of the initial vertex, as the path monitor reads
+  the first switch); the edge *succeeds* iff it is reached within the horizon;
+* per step ``v_t = r_{t*}`` once reached (the path policy has switched: the
+  value is frozen), else ``r_t`` while safe, else ``min(r_t, -1)`` (DiRL's
+  sticky safety penalty);
+* reward = mean of ``v_1 .. v_T``: closer is better, reaching sooner is better,
+  leaving the safe set costs at least 1 per remaining step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from spectrl_dsl.envs import predicates as P
+from spectrl_dsl.envs.base import BatchedEnv
+from spectrl_dsl.learn.policy import PolicyShape
+from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred, TrueP
+
+__all__ = [
+    "StackedPred",
+    "StartPool",
+    "RowParams",
+    "EdgeRollouts",
+    "edge_reward",
+    "rollout_edge",
+    "PathRollouts",
+    "rollout_path",
+]
+
+Quantities = Mapping[str, np.ndarray]
+
+
+# --------------------------------------------------------------------------- stacked predicates
+
+
+class StackedPred:
+    """The predicates ``preds[0..n-1]`` of ``n`` instances, evaluated in one pass.
+
+    ``robustness(q, row_instance)`` takes quantities ``(B, T, ...)`` and the
+    instance index (0..n-1, a position in ``preds``) of every row, and returns
+    ``(B, T)``: row ``b`` gets the robustness of ``preds[row_instance[b]]``.
+    Instances share the predicate's structure (the IR's lemma: only numbers
+    change), so each atom becomes one vectorised formula whose arguments are
+    gathered per row. Where the structures differ, or for an atom kind with no
+    stacked formula (one registered by a plugin), the rows are evaluated per
+    distinct predicate with ``envs.predicates.robustness`` (the reference the
+    stacked formulas are tested against).
+    """
+
+    def __init__(self, preds: Sequence[Pred]):
+        self.preds = tuple(preds)
+        if not self.preds:
+            raise ValueError("StackedPred needs at least one predicate")
+        self._fn = _stack(self.preds)
+
+    def robustness(self, q: Quantities, row_instance: np.ndarray) -> np.ndarray:
+        row_instance = np.asarray(row_instance, dtype=np.int64)
+        return np.asarray(self._fn(q, row_instance), dtype=np.float64)
+
+    def holds(self, q: Quantities, row_instance: np.ndarray) -> np.ndarray:
+        return self.robustness(q, row_instance) > 0
+
+
+def _shape_bt(q: Quantities) -> tuple[int, ...]:
+    return np.shape(q["obs"])[:-1]
+
+
+def _per_row(values, rows: np.ndarray, ndim_extra: int = 0) -> np.ndarray:
+    """Per-instance arguments ``(n, ...)`` gathered to rows ``(B, 1, ...)`` (time axis 1)."""
+    arr = np.asarray(values, dtype=np.float64)[rows]
+    return arr.reshape(arr.shape[0], 1, *arr.shape[1:])
+
+
+def _fallback(preds: tuple[Pred, ...]):
+    distinct: dict[Pred, list[int]] = {}
+    for k, p in enumerate(preds):
+        distinct.setdefault(p, []).append(k)
+
+    def fn(q, rows):
+        out = np.empty(_shape_bt(q), dtype=np.float64)
+        for pred, members in distinct.items():  # over distinct predicates, not states
+            mask = np.isin(rows, members)
+            if mask.any():
+                sub = {k: np.asarray(v)[mask] for k, v in q.items()}
+                out[mask] = P.robustness(pred, sub)
+        return out
+    return fn
+
+
+def _same_args(atoms: tuple[Atom, ...]) -> bool:
+    first = atoms[0]
+    names = [k for k, _ in first.args]
+    for a in atoms:
+        if a.kind != first.kind or [k for k, _ in a.args] != names:
+            return False
+        for (_, x), (_, y) in zip(a.args, first.args):
+            if type(x) is not type(y):
+                return False
+            if isinstance(x, tuple) and len(x) != len(y):
+                return False
+    return True
+
+
+def _region_rows(regions, rows):
+    if isinstance(regions[0], Box):
+        return Box, SimpleNamespace(lo=_per_row([r.lo for r in regions], rows),
+                                    hi=_per_row([r.hi for r in regions], rows))
+    return Ball, SimpleNamespace(center=_per_row([r.center for r in regions], rows),
+                                 radius=np.asarray([r.radius for r in regions],
+                                                   dtype=np.float64)[rows][:, None])
+
+
+def _inside_rows(regions, rows, pos):
+    kind, reg = _region_rows(regions, rows)
+    return P._INSIDE[kind](pos, reg)
+
+
+def _avoid_rows(regions, rows, pos):
+    kind, reg = _region_rows(regions, rows)
+    return P._AVOID[kind](pos, reg)
+
+
+def _arg_list(atoms, name):
+    return [a.arg(name) for a in atoms]
+
+
+def _stacked_reach(atoms, q, rows):
+    pos = P._get(q, "position", "reach")
+    targets = _arg_list(atoms, "target")
+    if isinstance(targets[0], (Box, Ball)):
+        return _inside_rows(targets, rows, pos)
+    eps = np.asarray(_arg_list(atoms, "eps"), dtype=np.float64)[rows][:, None]
+    target = _per_row(targets, rows)
+    return eps - np.linalg.norm(pos - target, axis=-1)
+
+
+def _stacked_inside(atoms, q, rows):
+    return _inside_rows(_arg_list(atoms, "region"), rows, P._get(q, "position", "inside"))
+
+
+def _stacked_avoid(atoms, q, rows):
+    return _avoid_rows(_arg_list(atoms, "region"), rows, P._get(q, "position", "avoid"))
+
+
+def _scalar_rows(atoms, name, rows):
+    return np.asarray(_arg_list(atoms, name), dtype=np.float64)[rows][:, None]
+
+
+def _stacked_reach_angle(atoms, q, rows):
+    angle = P._get(q, "angle", "reach_angle")
+    return _scalar_rows(atoms, "eps", rows) - np.abs(P._wrap(angle - _scalar_rows(atoms, "target", rows)))
+
+
+def _stacked_tip_above(atoms, q, rows):
+    return P._get(q, "tip_height", "tip_above") - _scalar_rows(atoms, "height", rows)
+
+
+def _stacked_hold_angle(atoms, q, rows):
+    angle = P._get(q, "pole_angle", "hold_angle")
+    steps = int(atoms[0].arg("steps"))
+    r = _scalar_rows(atoms, "eps", rows) - np.abs(P._wrap(angle - _scalar_rows(atoms, "target", rows)))
+    held = P._window_min(r, steps)
+    if steps > 1:
+        held[..., : steps - 1] = np.minimum(held[..., : steps - 1], 0.0)
+    return held
+
+
+def _obs_component(atoms, q, kind):
+    obs = P._get(q, "obs", kind)
+    dim = int(atoms[0].arg("dim"))
+    if not 0 <= dim < obs.shape[-1]:
+        raise P.PredicateError(f"{kind}: obs has {obs.shape[-1]} components, dim {dim} is out of range")
+    return obs[..., dim]
+
+
+def _stacked_above(atoms, q, rows):
+    return _obs_component(atoms, q, "above") - _scalar_rows(atoms, "value", rows)
+
+
+def _stacked_below(atoms, q, rows):
+    return _scalar_rows(atoms, "value", rows) - _obs_component(atoms, q, "below")
+
+
+#: kind -> (stacked formula, arguments that must be equal in every instance)
+_STACKED = {
+    "reach": (_stacked_reach, ()),
+    "inside": (_stacked_inside, ()),
+    "avoid": (_stacked_avoid, ()),
+    "reach_angle": (_stacked_reach_angle, ()),
+    "tip_above": (_stacked_tip_above, ()),
+    "hold_angle": (_stacked_hold_angle, ("steps",)),
+    "above": (_stacked_above, ("dim",)),
+    "below": (_stacked_below, ("dim",)),
+}
+
+
+def _stack(preds: tuple[Pred, ...]):
+    first = preds[0]
+    if all(p == first for p in preds):
+        return lambda q, rows: np.broadcast_to(P.robustness(first, q), _shape_bt(q))
+    kind = type(first)
+    if any(type(p) is not kind for p in preds):
+        return _fallback(preds)
+    if kind is TrueP:
+        return lambda q, rows: np.full(_shape_bt(q), P.TRUE_ROBUSTNESS)
+    if kind in (AndP, OrP):
+        left = _stack(tuple(p.left for p in preds))
+        right = _stack(tuple(p.right for p in preds))
+        op = np.minimum if kind is AndP else np.maximum
+        return lambda q, rows: op(left(q, rows), right(q, rows))
+    if kind is Atom and _same_args(preds) and first.kind in _STACKED:
+        formula, fixed = _STACKED[first.kind]
+        if all(p.arg(name) == first.arg(name) for name in fixed for p in preds):
+            return lambda q, rows: np.broadcast_to(formula(preds, q, rows), _shape_bt(q))
+    return _fallback(preds)
+
+
+# --------------------------------------------------------------------------- start states and params
+
+
+@dataclass
+class StartPool:
+    """Start states of ``n`` instances at one vertex: ``states[offset[k]:offset[k+1]]``
+    are instance ``k``'s (``k`` a position, not an instance index)."""
+
+    states: np.ndarray      # (M, state_dim)
+    offsets: np.ndarray     # (n + 1,) int64
+
+    @classmethod
+    def from_list(cls, pools: Sequence[np.ndarray], state_dim: int) -> "StartPool":
+        sizes = [len(p) for p in pools]
+        if any(s == 0 for s in sizes):
+            raise ValueError("every instance of a start pool needs at least one state")
+        states = (np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, state_dim) for p in pools])
+                  if pools else np.zeros((0, state_dim)))
+        return cls(states, np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64))
+
+    @property
+    def n(self) -> int:
+        return len(self.offsets) - 1
+
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    def sample(self, row_instance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One start state per row, uniformly from its instance's pool (with replacement)."""
+        row_instance = np.asarray(row_instance, dtype=np.int64)
+        size = self.sizes()[row_instance]
+        pick = self.offsets[row_instance] + np.floor(rng.random(row_instance.shape[0]) * size).astype(np.int64)
+        return self.states[pick]
+
+    def instance(self, k: int) -> np.ndarray:
+        return self.states[self.offsets[k]:self.offsets[k + 1]]
+
+
+@dataclass(frozen=True)
+class RowParams:
+    """Environment parameters of ``n`` instances: the names that vary, as ``(n,)`` arrays."""
+
+    names: tuple[str, ...]
+    values: np.ndarray      # (n, len(names))
+
+    @classmethod
+    def from_instances(cls, params: Sequence[Mapping[str, float]]) -> "RowParams":
+        if not params:
+            return cls((), np.zeros((0, 0)))
+        names = tuple(sorted(k for k in params[0] if len({float(p[k]) for p in params}) > 1))
+        return cls(names, np.array([[float(p[k]) for k in names] for p in params],
+                                   dtype=np.float64).reshape(len(params), len(names)))
+
+    def rows(self, row_instance: np.ndarray) -> dict[str, np.ndarray]:
+        return {name: self.values[row_instance, k] for k, name in enumerate(self.names)}
+
+
+# --------------------------------------------------------------------------- edge rollouts
+
+
+@dataclass
+class EdgeRollouts:
+    """Per row: reward, success, the first state where the target was reached."""
+
+    reward: np.ndarray        # (B,)
+    success: np.ndarray       # (B,) bool
+    reached: np.ndarray       # (B, state_dim): the state at t* (only meaningful where success)
+    hit_time: np.ndarray      # (B,) int, -1 where not reached
+    observations: np.ndarray  # (B, T + 1, obs_dim): for the normaliser
+
+
+def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reward, success and hit time from target robustness and safety ``(B, T + 1)``.
+
+    See the module docstring for the definition.
+    """
+    B, N = target_r.shape
+    safe_so_far = np.logical_and.accumulate(safe, axis=1)
+    hit = (target_r > 0) & safe_so_far
+    if not allow_start:
+        hit[:, 0] = False
+    success = hit.any(axis=1)
+    first = np.where(success, hit.argmax(axis=1), -1)
+    t = np.arange(N)[None, :]
+    frozen = target_r[np.arange(B), np.maximum(first, 0)][:, None]
+    after = success[:, None] & (t >= first[:, None])
+    values = np.where(after, frozen,
+                      np.where(safe_so_far, target_r, np.minimum(target_r, -1.0)))
+    reward = values[:, 1:].mean(axis=1) if N > 1 else values[:, 0]
+    return reward, success, first
+
+
+def _policy_actions(shape: PolicyShape, params: torch.Tensor, obs: np.ndarray,
+                    mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """``params (C, P)``, ``obs (C, R, obs_dim)``, per-policy normalisation ``(C, obs_dim)``."""
+    x = (obs - mean[:, None, :]) / std[:, None, :]
+    with torch.no_grad():
+        act = shape.forward(params, torch.from_numpy(x.astype(np.float32)))
+    return act.numpy().astype(np.float64)
+
+
+def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, starts: np.ndarray,
+                 row_instance: np.ndarray, target: StackedPred, safety: StackedPred,
+                 row_params: RowParams, horizon: int, rng: np.random.Generator,
+                 norm_mean: np.ndarray, norm_std: np.ndarray, allow_start: bool = False) -> EdgeRollouts:
+    """Roll out ``C`` policies ``params (C, P)`` from ``starts (C, R, state_dim)``.
+
+    ``row_instance (C * R,)``: the instance position of every row (selects
+    predicates and environment parameters); ``norm_mean``/``norm_std``
+    ``(obs_dim,)`` or ``(C, obs_dim)``: the frozen observation normalisation.
+    """
+    C, R, sd = starts.shape
+    if params.shape[0] != C:
+        raise ValueError(f"{params.shape[0]} parameter vectors for {C} start-state groups")
+    B = C * R
+    env_params = row_params.rows(row_instance) or None
+    mean = np.broadcast_to(np.asarray(norm_mean, dtype=np.float64), (C, shape.obs_dim))
+    std = np.broadcast_to(np.asarray(norm_std, dtype=np.float64), (C, shape.obs_dim))
+    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
+    states[:, 0] = starts.reshape(B, sd)
+    obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
+    for t in range(horizon):  # the only loop: over time
+        obs = env.observe(states[:, t], env_params)
+        obs_all[:, t] = obs
+        actions = _policy_actions(shape, params, obs.reshape(C, R, -1), mean, std)
+        states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
+    obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
+    q = env.quantities(states, env_params)
+    r = target.robustness(q, row_instance)
+    safe = safety.holds(q, row_instance)
+    reward, success, first = edge_reward(r, safe, allow_start)
+    reached = states[np.arange(B), np.maximum(first, 0)]
+    return EdgeRollouts(reward=reward, success=success, reached=reached, hit_time=first,
+                        observations=obs_all)
+
+
+# --------------------------------------------------------------------------- path rollouts
+
+
+@dataclass
+class PathRollouts:
+    states: np.ndarray        # (B, T + 1, state_dim)
+    edge_index: np.ndarray    # (B, T): the edge whose policy chose the action at step t
+
+
+def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence[Pred],
+                 starts: np.ndarray, env_params: Mapping[str, float] | None, horizon: int,
+                 rng: np.random.Generator, norm_mean: np.ndarray, norm_std: np.ndarray) -> PathRollouts:
+    """Rollouts of one instance's path policy: edge ``z`` runs until ``targets[z]`` holds.
+
+    ``params (L, P)``: the policies of the path's ``L`` edges; ``targets``: the
+    regions of the vertices they lead to; ``norm_mean``/``norm_std`` ``(L, obs_dim)``.
+    Switching follows the path monitor (``envs.monitor.monitor_path``): edge 0
+    is done at the first state (from ``s_0`` on) in its target, edge ``z + 1`` at
+    the first *later* state in its own; after the last edge its policy keeps
+    running (the final vertex's safety must still hold to the horizon). All
+    ``L`` policies are evaluated on every row and the row's current one is
+    selected: a loop over time only.
+    """
+    B, sd = starts.shape
+    L = params.shape[0]
+    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
+    states[:, 0] = starts
+    current = np.zeros(B, dtype=np.int64)
+    edge_index = np.empty((B, horizon), dtype=np.int64)
+    rows = np.arange(B)
+    mean = np.asarray(norm_mean, dtype=np.float64)
+    std = np.asarray(norm_std, dtype=np.float64)
+    stacked = [StackedPred([t]) for t in targets]
+    zero_rows = np.zeros(B, dtype=np.int64)
+    for t in range(horizon + 1):
+        q = env.quantities(states[:, t:t + 1], env_params)
+        # At most one switch per state (k_{z+1} > k_z): the next edge's target is
+        # checked from the following state on.
+        can = current < L
+        hit = np.zeros(B, dtype=bool)
+        for z in range(L):  # over the path's edges (a handful), vectorised over rows
+            mask = can & (current == z)
+            if mask.any():
+                hit |= mask & (stacked[z].robustness(q, zero_rows)[:, 0] > 0)
+        current = current + hit
+        if t == horizon:
+            break
+        acting = np.minimum(current, L - 1)
+        edge_index[:, t] = acting
+        obs = env.observe(states[:, t], env_params)
+        x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
+        all_actions = _policy_actions(shape, params, x, mean, std)   # (L, B, a)
+        actions = all_actions[acting, rows]
+        states[:, t + 1] = env.step(states[:, t], actions, rng, env_params)
+    return PathRollouts(states=states, edge_index=edge_index)
