@@ -242,8 +242,11 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("degree", 1, "int", "int>=0", "degree m of the kappa-polynomial"),
     L("directions", 30, "int", "int>=1", "ARS directions sampled per iteration"),
     L("top_directions", 8, "int", "int>=1", "ARS directions kept for the update"),
-    L("step_size", 1.0, "number", "positive", "initial ARS learning rate"),
-    L("final_step_size", 0.1, "number", "positive", "learning rate after step decay"),
+    # Measured (docs/algorithm.md, "Step sizes"): the paper's 1 -> 0.1 with the
+    # reference update (no extra nu factor) moves every parameter by ~0.35 per
+    # iteration and never learns an edge; 0.03 -> 0.003 does. Kappa uses 0.2x these.
+    L("step_size", 0.03, "number", "positive", "initial ARS learning rate"),
+    L("final_step_size", 0.003, "number", "positive", "learning rate after step decay"),
     L("exploration_noise", 0.05, "number", "positive", "ARS perturbation scale nu"),
     L("iterations", 200, "int", "int>=1", "ARS iterations for each base edge policy"),
     L("kappa_iterations", 200, "int", "int>=1", "ARS iterations for each edge's kappa"),

@@ -204,8 +204,8 @@ def ars_config(settings: Mapping[str, object], iterations_key: str) -> ARSConfig
 
 
 def kappa_config(settings: Mapping[str, object]) -> ARSConfig:
-    """Kappa's ARS: the same settings, with ``kappa_step_size``/``kappa_final_step_size``
-    when the catalogue has them (docs/algorithm.md explains the rates)."""
+    """Kappa's ARS: the same settings, its rates ``KAPPA_RATE_SCALE`` times the base
+    policy's (kappa entries near 1 are unrolled ``i`` times; docs/algorithm.md)."""
     config = ARSConfig.from_settings(settings, iterations_key="kappa_iterations")
     scale = KAPPA_RATE_SCALE
     return replace(config, schedule=replace(config.schedule,

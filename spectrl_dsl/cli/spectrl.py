@@ -1,0 +1,402 @@
+"""``spectrl``: train, evaluate and draw policy generators (run, train, eval, render).
+
+A thin shell over the library: ``pipeline.compile_file``,
+``generator.train_to_artifact``, ``generator.load_generator`` and
+``generator.evaluate_instances``. Tables go to stdout (``--json``: one JSON
+document instead), progress bars to stderr (only on a terminal, never with
+``-q``). Exit codes (``cli/common.py``): 0 ok, 1 a spec, artifact or training
+problem, 2 usage (a bad flag, instance range or ``--set``), 70 internal error,
+130 interrupted (a checkpoint is saved; ``--resume`` continues).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .. import __version__
+from .common import EXIT_INTERRUPTED, EXIT_OK, EXIT_SPEC, UserError, run, traceback_option
+
+__all__ = ["cli", "main", "parse_instances", "Ranges"]
+
+Ranges = tuple[tuple[int, "int | None"], ...]
+
+_ITEM = re.compile(r"^\s*(\d+)\s*(?:(\.\.)\s*(\d+)?)?\s*$")
+
+
+def parse_instances(text: str) -> Ranges:
+    """``"0..7"``, ``"0,2,4..6"``, ``"8.."`` -> inclusive ``(start, stop)`` ranges (``None``: open).
+
+    Raises ``ValueError`` with a message fit for the user.
+    """
+    if not text or not text.strip():
+        raise ValueError("no instances given; write e.g. 0..7, 0,2,4..6 or 8..")
+    ranges = []
+    for item in text.split(","):
+        match = _ITEM.match(item)
+        if not match:
+            stripped = item.strip()
+            if stripped.startswith("-") or re.match(r"^-?\d+\s*\.\.\s*-", stripped):
+                raise ValueError(f"{stripped!r}: instance indices are integers >= 0")
+            raise ValueError(f"{stripped!r} is not an instance or a range "
+                             "(write e.g. 3, 0..7 or 8..)")
+        start = int(match.group(1))
+        if match.group(2) is None:
+            ranges.append((start, start))
+        elif match.group(3) is None:
+            ranges.append((start, None))
+        else:
+            stop = int(match.group(3))
+            if stop < start:
+                raise ValueError(f"{item.strip()!r} is empty: the range ends before it starts "
+                                 f"(ranges are inclusive: {stop}..{start}?)")
+            ranges.append((start, stop))
+    return tuple(ranges)
+
+
+def _instances_option(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        return parse_instances(value)
+    except ValueError as err:
+        raise click.BadParameter(str(err), ctx=ctx, param=param) from None
+
+
+def _set_option(ctx, param, values):
+    from ..learn.genrl import SettingError, parse_override
+
+    out = {}
+    for text in values:
+        try:
+            key, value = parse_override(text)
+        except SettingError as err:
+            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
+        out[key] = value
+    return out
+
+
+def _ranges_text(ranges: Ranges) -> str:
+    return ", ".join(f"{a}" if a == b else f"{a}.." if b is None else f"{a}..{b}" for a, b in ranges)
+
+
+# --------------------------------------------------------------------------- progress
+
+
+class ProgressUI:
+    """Rich progress bars on stderr for the library's progress events (or nothing)."""
+
+    _NAMES = {"base": "base policy", "kappa": "kappa", "measure": "edge success",
+              "guards": "guards", "evaluate": "evaluate"}
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.progress = None
+        self.tasks: dict[tuple[str, str], int] = {}
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                       TimeElapsedColumn)
+
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                     MofNCompleteColumn(), TimeElapsedColumn(),
+                                     TextColumn("{task.fields[note]}"),
+                                     console=Console(stderr=True), transient=False)
+            self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+        return False
+
+    def __call__(self, event) -> None:
+        if self.progress is None or event.phase == "edge":
+            return
+        key = (event.phase, event.label)
+        name = f"{self._NAMES.get(event.phase, event.phase)} {event.label}".strip()
+        if event.kind == "start":
+            self.tasks[key] = self.progress.add_task(name, total=event.total, note="")
+        elif key in self.tasks:
+            task = self.tasks[key]
+            if event.kind == "advance":
+                note = ""
+                if "reward" in event.info:
+                    note = f"reward {event.info['reward']:.3f}"
+                self.progress.update(task, advance=1, note=note)
+            elif event.kind == "end":
+                total = self.progress.tasks[task].total
+                self.progress.update(task, completed=total)
+
+
+def _progress_enabled(quiet: bool, as_json: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
+
+
+# --------------------------------------------------------------------------- shared steps
+
+
+def _default_artifact(spec_file: Path) -> Path:
+    return Path("build") / f"{spec_file.stem}.genrl"
+
+
+def _matching_artifact(path: Path, ir, settings) -> bool:
+    from ..generator.artifact import read_artifact, sha256_text
+    from ..generator.generator import _settings_json
+
+    if not path.exists():
+        return False
+    manifest, _ = read_artifact(path)
+    return (manifest.get("kind") != "checkpoint"
+            and manifest["spec"].get("sha256") == sha256_text(ir.source or "")
+            and manifest.get("hyperparameters") == _settings_json(settings))
+
+
+def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
+           quiet: bool, as_json: bool, reuse: bool) -> tuple[Path, dict]:
+    from ..generator.generator import train_to_artifact
+    from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
+    from ..pipeline import compile_file
+
+    ir = compile_file(spec_file)
+    try:
+        settings = effective_settings(ir, overrides, seed)
+    except SettingError as err:
+        raise click.UsageError(str(err)) from None
+    path = output or _default_artifact(spec_file)
+    say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
+    if reuse and not retrain and not resume and _matching_artifact(path, ir, settings):
+        say(f"reusing {path} (same spec, settings and seed; --retrain to train again)")
+        return path, {"trained": False, "seconds": 0.0}
+    start = time.perf_counter()
+    try:
+        with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
+            training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume)
+    except TrainingInterrupted as stop:
+        ckpt = getattr(stop, "checkpoint", None)
+        click.echo(f"interrupted after {len(stop.completed)} finished edge(s); checkpoint saved to "
+                   f"{ckpt}; continue with --resume", err=True)
+        raise click.exceptions.Exit(EXIT_INTERRUPTED) from None
+    except TrainingError as err:
+        raise UserError(f"training failed: {err}") from None
+    seconds = time.perf_counter() - start
+    say(f"trained {spec_file} in {seconds:.1f} s -> {written}")
+    for u, guard in sorted(training.guards.items()):
+        say(f"guard at {u}: {guard}")
+    dropped = {f"{k[0]}->{k[1]}": list(r.dropped) for k, r in training.edges.items() if r.dropped}
+    for edge, insts in dropped.items():
+        say(f"edge {edge}: dropped training instances {insts} (infeasible)")
+    return written, {"trained": True, "seconds": round(seconds, 3), "dropped": dropped}
+
+
+def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
+              as_json: bool, info: dict | None = None) -> int:
+    from ..generator.generator import evaluate_instances, load_generator
+
+    generator = load_generator(artifact)
+    if instances is None:
+        instances = tuple(generator.ir.train.ranges) + tuple(generator.ir.test.ranges)
+    results = []
+    with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
+        if ui.progress is not None:
+            task = ui.progress.add_task("evaluate", total=None, note="")
+        for result in evaluate_instances(generator, instances, rollouts=rollouts, seed=seed):
+            results.append(result)
+            if ui.progress is not None:
+                ui.progress.update(task, advance=1, note=f"instance {result.index}")
+    train = [r for r in results if r.train]
+    unseen = [r for r in results if not r.train]
+    summary = {"train_passed": sum(r.passed for r in train), "train_total": len(train),
+               "unseen_passed": sum(r.passed for r in unseen), "unseen_total": len(unseen)}
+    guards = {u: str(g) for u, g in sorted(generator.guards.items())}
+    if as_json:
+        doc = {"artifact": str(artifact), "instances": _ranges_text(instances), "guards": guards,
+               "threshold": generator.settings["threshold"],
+               "rollouts": rollouts or generator.settings["rollouts"],
+               "results": [r.to_dict() for r in results], "summary": summary}
+        if info:
+            doc["training"] = info
+        click.echo(json.dumps(doc, indent=2, sort_keys=True))
+    else:
+        _print_table(results, guards, summary, generator,
+                     rollouts or generator.settings["rollouts"])
+    # An instance asked for by name (a closed range) that does not exist is an error;
+    # an open range simply ends there.
+    closed = {i for a, b in instances if b is not None for i in range(a, b + 1)}
+    missing = [r for r in results if r.error is not None and r.index in closed]
+    return EXIT_SPEC if missing else EXIT_OK
+
+
+def _print_table(results, guards, summary, generator, rollouts: int) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=sys.stdout, highlight=False)
+    for u, text in guards.items():
+        console.print(f"guard at {u}: {text}")
+    table = Table(title=f"{generator.ir.name}: success over "
+                        f"{rollouts} rollouts of "
+                        f"{generator.settings['test_horizon']} steps (pass iff > "
+                        f"{generator.settings['threshold']})")
+    for column, justify in (("instance", "right"), ("kind", "left"), ("path", "left"),
+                            ("success", "right"), ("result", "left")):
+        table.add_column(column, justify=justify)
+    for r in results:
+        if r.error is not None:
+            table.add_row(str(r.index), "train" if r.train else "unseen", "-", "-",
+                          f"[yellow]no such instance[/]: {r.error}")
+            continue
+        table.add_row(str(r.index), "train" if r.train else "unseen", " -> ".join(r.path),
+                      f"{r.success:.3f}", "[green]pass[/]" if r.passed else "[red]fail[/]")
+    console.print(table)
+    console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
+                  f"unseen {summary['unseen_passed']}"
+                  + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else ""))
+
+
+# --------------------------------------------------------------------------- commands
+
+
+_seed = click.option("--seed", type=click.IntRange(min=0), default=None,
+                     help="Seed of every random choice (default: the spec's learn seed, 0).")
+_set = click.option("--set", "overrides", multiple=True, callback=_set_option, metavar="KEY=VALUE",
+                    help="Override a learn setting, e.g. --set iterations=50 (repeatable).")
+_quiet = click.option("-q", "--quiet", is_flag=True, help="No progress bars or notes on stderr.")
+_json = click.option("--json", "as_json", is_flag=True,
+                     help="Print machine-readable results (JSON) on stdout.")
+_instances = click.option("--instances", callback=_instances_option, default=None,
+                          metavar="RANGES", help="Instances to evaluate: 0..7, 0,2,4..6 or 8.. "
+                          "(open: until max_failures consecutive failures). Default: the "
+                          "spec's train and test instances.")
+_rollouts = click.option("--rollouts", type=click.IntRange(min=1), default=None,
+                         help="Rollouts per success estimate (default: the learn setting, 1000).")
+_output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+                       default=None, help="Artifact path (default: build/STEM.genrl).")
+_resume = click.option("--resume", is_flag=True,
+                       help="Continue an interrupted training from its checkpoint.")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="spectrl")
+@traceback_option
+def cli() -> None:
+    """Train policy generators for inductive tasks (GenRL) and evaluate them."""
+
+
+_spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_type=Path))
+
+
+@cli.command("run")
+@_spec_arg
+@_instances
+@_output
+@click.option("--retrain", is_flag=True, help="Train even if a matching artifact exists.")
+@_resume
+@_seed
+@_set
+@_rollouts
+@_json
+@_quiet
+@traceback_option
+def run_command(spec_file, instances, output, retrain, resume, seed, overrides, rollouts, as_json,
+                quiet) -> int:
+    """Train FILE (or reuse its matching artifact), then evaluate the instances."""
+    artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
+                            reuse=True)
+    return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
+                     as_json, info)
+
+
+@cli.command("train")
+@_spec_arg
+@_output
+@_resume
+@_seed
+@_set
+@_json
+@_quiet
+@traceback_option
+def train_command(spec_file, output, resume, seed, overrides, as_json, quiet) -> int:
+    """Train FILE's policy generator and write its artifact."""
+    artifact, info = _train(spec_file, output, seed, overrides, True, resume, quiet, as_json,
+                            reuse=False)
+    if as_json:
+        click.echo(json.dumps({"artifact": str(artifact), **info}, indent=2, sort_keys=True))
+    return EXIT_OK
+
+
+@cli.command("eval")
+@click.argument("artifact", type=click.Path(path_type=Path))
+@_instances
+@_rollouts
+@_seed
+@_json
+@_quiet
+@traceback_option
+def eval_command(artifact, instances, rollouts, seed, as_json, quiet) -> int:
+    """Evaluate the policy generator ARTIFACT on instances."""
+    return _evaluate(artifact, instances, rollouts, seed, quiet, as_json)
+
+
+@cli.command("render")
+@click.argument("artifact", type=click.Path(path_type=Path))
+@click.option("-o", "--output-dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("build"), show_default=True, help="Directory for the drawings.")
+@_instances
+@_json
+@_quiet
+@traceback_option
+def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
+    """Draw the abstract graph of ARTIFACT with its learned guards and each instance's path."""
+    from ..generator.generator import load_generator
+    from ..render import Overlay, to_pydot, write_outputs
+
+    generator = load_generator(artifact)
+    if instances is None:
+        instances = tuple((i, i) for i in generator.train_instances)
+    if any(stop is None for _, stop in instances):
+        raise click.BadParameter("render needs closed ranges (e.g. 0..9), not an open one",
+                                 param_hint="--instances")
+    chosen = sorted({i for a, b in instances for i in range(a, b + 1)})
+    paths = []
+    for i in chosen:
+        try:
+            paths.append((f"instance {i}", generator.path(i)))
+        except Exception as err:  # noqa: BLE001 - an instance outside the rules' range
+            from ..diagnostics import SpecError
+
+            if isinstance(err, SpecError):
+                raise UserError(f"instance {i}: {err.diagnostics[0].message}") from None
+            raise
+    guards = tuple((u, str(g)) for u, g in sorted(generator.guards.items()))
+    overlay = Overlay(guards=guards, paths=tuple(paths),
+                      title=f"{generator.ir.name}: learned guards and paths")
+    dot = to_pydot(generator.ir, overlay=overlay)
+    written, note = write_outputs(dot, output_dir, artifact.stem, ("dot", "svg", "png"))
+    if as_json:
+        click.echo(json.dumps({"written": [str(p) for p in written], "note": note,
+                               "guards": dict(guards),
+                               "paths": {label: list(p) for label, p in paths}}, indent=2))
+    else:
+        for p in written:
+            click.echo(f"wrote {p}")
+        if note and not quiet:
+            click.echo(f"note: {note}", err=True)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> None:
+    from ..generator.artifact import ArtifactError
+
+    sys.exit(run(cli, argv, prog_name="spectrl", user_errors=(ArtifactError,)))
+
+
+if __name__ == "__main__":
+    main()

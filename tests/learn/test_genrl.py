@@ -1,0 +1,116 @@
+"""Algorithm 1 over the IR: stacked predicates, edge reward, path switching, failures, settings."""
+
+import numpy as np
+import pytest
+import torch
+
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.envs.monitor import PathEdge, monitor_path
+from spectrl_dsl.envs.predicates import robustness
+from spectrl_dsl.ir.instantiate import instantiate
+from spectrl_dsl.learn.genrl import (SettingError, TrainingError, derive_seed, effective_settings,
+                                     parse_override, train)
+from spectrl_dsl.learn.policy import PolicyShape
+from spectrl_dsl.learn.rollout import StackedPred, StartPool, edge_reward, rollout_path
+from spectrl_dsl.pipeline import compile_file, compile_source
+
+TINY = {"iterations": 5, "kappa_iterations": 5, "edge_rollouts": 20, "train_rollouts": 2,
+        "directions": 4, "top_directions": 2, "hidden": (8,)}
+
+
+@pytest.mark.parametrize("example", ["choice", "tower", "nreach_obs", "pick_drop_opposite"])
+def test_stacked_predicates_equal_per_instance_robustness(example):
+    ir = compile_file(f"examples/{example}.spec")
+    instances = [instantiate(ir, i) for i in range(4)]
+    env = make_env(ir.env.name, instances[0].params)
+    rng = np.random.default_rng(0)
+    states = rng.normal(0, 5, size=(40, 7, env.state_dim))
+    q = env.quantities(states)
+    rows = rng.integers(0, 4, size=40)
+    for edge in ir.edges:
+        for which in ("target", "safety"):
+            preds = [getattr(inst.edge(*edge.key), which) for inst in instances]
+            got = StackedPred(preds).robustness(q, rows)
+            for b in range(40):
+                sub = {k: v[b:b + 1] for k, v in q.items()}
+                want = robustness(preds[rows[b]], sub)[0]
+                np.testing.assert_allclose(got[b], want, rtol=1e-12, atol=1e-12)
+
+
+def test_edge_reward_freezes_on_success_and_penalises_unsafe_steps():
+    r = np.array([[-3.0, -2.0, 0.5, 2.0],     # reached at t = 2, then frozen at 0.5
+                  [-3.0, -2.0, -1.5, -0.5],   # never reached, safe
+                  [-3.0, 1.0, 2.0, 3.0],      # unsafe from t = 1 on: never counts as reached
+                  [0.5, -1.0, -1.0, -1.0]])   # in the target at s_0
+    safe = np.array([[True] * 4, [True] * 4, [True, False, True, True], [True] * 4])
+    reward, success, first = edge_reward(r, safe, allow_start=False)
+    np.testing.assert_allclose(reward, [(-2 + 0.5 + 0.5) / 3, (-2 - 1.5 - 0.5) / 3, (-1 - 1 - 1) / 3,
+                                        -1.0])
+    assert success.tolist() == [True, False, False, False]
+    assert first.tolist() == [2, -1, -1, -1]
+    reward, success, first = edge_reward(r, safe, allow_start=True)
+    assert success.tolist() == [True, False, False, True] and first[3] == 0
+    assert reward[3] == pytest.approx(0.5)
+
+
+def test_start_pool_samples_only_from_each_rows_instance():
+    pool = StartPool.from_list([np.zeros((3, 2)), np.ones((5, 2)), np.full((1, 2), 7.0)], 2)
+    rows = np.array([0, 1, 2, 1, 0, 2] * 50)
+    starts = pool.sample(rows, np.random.default_rng(1))
+    np.testing.assert_array_equal(starts[:, 0], np.array([0.0, 1.0, 7.0])[rows])
+    with pytest.raises(ValueError):
+        StartPool.from_list([np.zeros((0, 2))], 2)
+
+
+def test_path_rollout_switches_where_the_path_monitor_does():
+    ir = compile_source("env car2d(noise = 0)\npred a = reach((3, 0), 1)\npred b = reach((3, 4), 1)\n"
+                        "task t { spec achieve a; achieve b }\n")
+    inst = instantiate(ir, 0)
+    env = make_env("car2d", inst.params)
+    shape = PolicyShape(2, 2, (4,))
+    # Policy 0 drives right (a = (1, 0)), policy 1 drives up (heading pi/2): zero weights,
+    # output biases atanh of the wanted action.
+    params = torch.zeros(2, shape.num_params)
+    offset, out, fan_in = shape.layers[-1]
+    bias = slice(offset + out * fan_in, offset + out * fan_in + out)
+    params[0, bias] = torch.atanh(torch.tensor([0.999, 0.0]))
+    params[1, bias] = torch.atanh(torch.tensor([0.999, 0.5]))
+    targets = [inst.edge("v0", "v1").target, inst.edge("v1", "v2").target]
+    out = rollout_path(env, shape, params, targets, np.zeros((3, 2)), inst.params, 10,
+                       np.random.default_rng(0), np.zeros((2, 2)), np.ones((2, 2)))
+    q = env.quantities(out.states)
+    result = monitor_path(q, [PathEdge(t) for t in targets])
+    assert result.success.all()
+    k1 = result.switch_times[0, 0]  # column z: where edge z ends
+    assert (out.edge_index[:, :k1] == 0).all() and (out.edge_index[:, k1:] == 1).all()
+
+
+def test_instance_zero_that_reaches_nothing_fails_loudly_naming_the_edge():
+    ir = compile_source("env car2d\npred far = reach((400, 400), 1)\npred b = reach((0, 3), 1)\n"
+                        "task t { spec achieve far; achieve b }\ntrain 0..1\n", "far.spec")
+    with pytest.raises(TrainingError) as info:
+        train(ir, TINY)
+    message = str(info.value)
+    assert "instance 0 never reaches vertex v1" in message
+    assert "v0->v1" in message and "far.spec:" in message
+
+
+def test_overrides_are_checked_like_learn_settings():
+    assert parse_override("iterations=50") == ("iterations", 50)
+    assert parse_override("hidden=(16, 16)") == ("hidden", (16, 16))
+    assert parse_override("guard_features=inputs") == ("guard_features", "inputs")
+    for bad, why in (("iteration=5", "did you mean 'iterations'"), ("iterations=-1", "must be >= 1"),
+                     ("iterations=2.5", "must be an integer"), ("threshold=2", r"must be in \[0, 1\]"),
+                     ("guard_features=env", "must be one of"), ("iterations", "KEY=VALUE")):
+        with pytest.raises(SettingError, match=why):
+            parse_override(bad)
+    ir = compile_source("env car2d\npred g = reach((1, 1), 1)\ntask t { spec achieve g }\n")
+    with pytest.raises(SettingError, match="exceeds directions"):
+        effective_settings(ir, {"top_directions": 9, "directions": 4})
+    assert effective_settings(ir, seed=3)["seed"] == 3
+
+
+def test_derived_seeds_are_stable_and_distinct():
+    assert derive_seed(0, "base:v0->v1") == derive_seed(0, "base:v0->v1")
+    assert len({derive_seed(s, n) for s in (0, 1) for n in ("base:v0->v1", "base:v0->v2")}) == 4
+    assert 0 <= derive_seed(5, "x") < 2 ** 63
