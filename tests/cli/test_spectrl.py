@@ -1,0 +1,127 @@
+"""The `spectrl` command line: instance ranges, run/eval/render, exit codes, bad artifacts."""
+
+import json
+import zipfile
+
+import pytest
+
+from spectrl_dsl.cli.common import run
+from spectrl_dsl.cli.spectrl import cli, parse_instances
+
+SPEC = """env car2d
+pred a = reach((2, 0), 1)
+pred b = reach((2, 2), 1)
+task tiny {
+    init normal((0, 0), 0.3)
+    spec achieve a; achieve b
+    update_init shift (0.2, 0)
+}
+train 0..1
+test 2..3
+learn { iterations = 4  kappa_iterations = 3  edge_rollouts = 20  train_rollouts = 2
+        directions = 4  top_directions = 2  hidden = 6  rollouts = 30 }
+"""
+
+
+def spectrl(*args):
+    from spectrl_dsl.generator.artifact import ArtifactError
+
+    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("spectrl")
+    spec = root / "tiny.spec"
+    spec.write_text(SPEC)
+    artifact = root / "tiny.genrl"
+    assert spectrl("train", str(spec), "-o", str(artifact), "-q") == 0
+    return spec, artifact
+
+
+def test_instance_ranges():
+    assert parse_instances("0..7") == ((0, 7),)
+    assert parse_instances("0,2,4..6") == ((0, 0), (2, 2), (4, 6))
+    assert parse_instances("8..") == ((8, None),)
+    assert parse_instances(" 3 , 5 .. 6 ") == ((3, 3), (5, 6))
+    for bad, why in (("7..3", "empty"), ("", "no instances"), ("a", "not an instance"),
+                     ("-1", ">= 0"), ("1..-2", ">= 0"), ("1,,2", "not an instance"),
+                     ("0...3", "not an instance"), ("..4", "not an instance")):
+        with pytest.raises(ValueError, match=why):
+            parse_instances(bad)
+
+
+def test_bad_ranges_and_settings_are_usage_errors(trained, capsys):
+    spec, artifact = trained
+    assert spectrl("eval", str(artifact), "--instances", "5..2") == 2
+    assert "ends before it starts" in capsys.readouterr().err
+    assert spectrl("run", str(spec), "--set", "iteration=3") == 2
+    assert "did you mean 'iterations'" in capsys.readouterr().err
+    assert spectrl("run", str(spec), "--set", "threshold=3") == 2
+    assert "must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_run_reuses_a_matching_artifact_and_prints_the_table(trained, capsys):
+    spec, artifact = trained
+    assert spectrl("run", str(spec), "-o", str(artifact), "--instances", "0..2") == 0
+    captured = capsys.readouterr()
+    assert "reusing" in captured.err
+    assert "successful train" in captured.out and "v0 -> v1 -> v2" in captured.out
+    assert spectrl("run", str(spec), "-o", str(artifact), "--instances", "0,2", "--json") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [r["instance"] for r in doc["results"]] == [0, 2]
+    assert [r["kind"] for r in doc["results"]] == ["train", "unseen"]
+    assert doc["summary"]["train_total"] == 1 and doc["summary"]["unseen_total"] == 1
+    assert all(0 <= r["success"] <= 1 and r["path"] == ["v0", "v1", "v2"] for r in doc["results"])
+
+
+def test_eval_json_and_a_missing_instance(trained, capsys):
+    _, artifact = trained
+    assert spectrl("eval", str(artifact), "--instances", "1", "--rollouts", "10", "--json") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["rollouts"] == 10 and doc["results"][0]["rollouts"] == 10
+
+
+def test_render_writes_the_dot_with_guards_and_paths(trained, tmp_path, capsys):
+    _, artifact = trained
+    assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "0..1") == 0
+    dot = (tmp_path / "tiny.dot").read_text()
+    assert "instance 0" in dot and "instance 1" in dot
+    assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "3..") == 2
+
+
+def _corrupt(src, dst, how):
+    data = src.read_bytes()
+    if how == "truncated":
+        dst.write_bytes(data[: len(data) // 2])
+        return
+    with zipfile.ZipFile(src) as z:
+        manifest = json.loads(z.read("manifest.json"))
+        tensors = z.read("tensors.safetensors")
+    if how == "tampered":
+        manifest["guards"]["features"] = "inputs"
+    elif how == "version":
+        manifest["format_version"] = 99
+    with zipfile.ZipFile(dst, "w") as z:
+        z.writestr("manifest.json", json.dumps(manifest))
+        z.writestr("tensors.safetensors", tensors)
+
+
+@pytest.mark.parametrize("how, message", [("truncated", "truncated"),
+                                          ("tampered", "manifest.json was modified"),
+                                          ("version", "newer than this spectrl_dsl reads")])
+def test_bad_artifacts_are_refused_with_a_clear_message(trained, tmp_path, capsys, how, message):
+    _, artifact = trained
+    bad = tmp_path / f"{how}.genrl"
+    _corrupt(artifact, bad, how)
+    for command in (("eval", str(bad)), ("render", str(bad), "-o", str(tmp_path))):
+        assert spectrl(*command) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and message in err and "Traceback" not in err
+
+
+def test_missing_files_exit_1(tmp_path, capsys):
+    assert spectrl("eval", str(tmp_path / "nope.genrl")) == 1
+    assert "no such file" in capsys.readouterr().err
+    assert spectrl("run", str(tmp_path / "nope.spec")) == 1
+    assert "no such file" in capsys.readouterr().err
