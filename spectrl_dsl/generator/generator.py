@@ -400,15 +400,16 @@ class InstancePolicy:
     def rollout(self, n: int, seed: int | None = None, horizon: int | None = None) -> np.ndarray:
         """``n`` rollouts of the path policy from the instance's initial distribution:
         states ``(n, horizon + 1, state_dim)``."""
-        from spectrl_dsl.learn.rollout import rollout_path
+        from spectrl_dsl.learn.rollout import rollout_path, torch_threads
 
         horizon = int(horizon or self.generator.settings["test_horizon"])
         rng = np.random.default_rng(_eval_seed(seed, self.index))
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
         targets = [inst.edge(*k).target for k in self.edges]
-        return rollout_path(env, self.generator.shape, self.params, targets, starts, inst.params,
-                            horizon, rng, self.mean, self.std).states
+        with torch_threads():
+            return rollout_path(env, self.generator.shape, self.params, targets, starts,
+                                inst.params, horizon, rng, self.mean, self.std).states
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""

@@ -60,7 +60,7 @@ from spectrl_dsl.learn.kappa import KappaTemplate
 from spectrl_dsl.learn.paths import (PathTable, best_path, empty_table, guard_datasets,
                                      instance_edges, vertex_probabilities)
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
-from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool
+from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool, torch_threads
 
 __all__ = [
     "TrainingError",
@@ -294,7 +294,12 @@ def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = 
           progress: Progress | None = None,
           completed: Mapping[Key, EdgeResult] | None = None) -> Training:
     """Algorithm 1 (see the module docstring). Raises :class:`TrainingError` or
-    :class:`TrainingInterrupted`."""
+    :class:`TrainingInterrupted`. Runs with one torch thread (``rollout.torch_threads``)."""
+    with torch_threads():
+        return _train(ir, overrides, seed, progress, completed)
+
+
+def _train(ir, overrides, seed, progress, completed) -> Training:
     start_time = time.perf_counter()
     settings = effective_settings(ir, overrides, seed)
     seed = int(settings["seed"])

@@ -29,7 +29,8 @@ rollout ``s_0 .. s_T`` (``T`` = the training horizon) with target robustness
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -50,7 +51,29 @@ __all__ = [
     "rollout_edge",
     "PathRollouts",
     "rollout_path",
+    "torch_threads",
 ]
+
+#: Intra-op threads for training and evaluation (docs/algorithm.md, "Threads").
+TORCH_THREADS = 1
+
+
+@contextlib.contextmanager
+def torch_threads(n: int = TORCH_THREADS) -> Iterator[None]:
+    """Run with ``n`` torch intra-op threads, restoring the previous number after.
+
+    The matrices of a rollout step are small (61 x 6 x 5 rows of width 30):
+    with one thread a kappa-ARS evaluation took 21-43 ms on the 2-core machine,
+    with two 650 ms while another process was busy (the worker threads spin and
+    oversubscribe the cores). One thread also fixes the order of every
+    floating-point reduction, which keeps artifacts byte-identical.
+    """
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 Quantities = Mapping[str, np.ndarray]
 
