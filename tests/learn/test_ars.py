@@ -182,7 +182,10 @@ def test_seeded_runs_are_reproducible():
 def test_config_from_settings_and_validation():
     config = ARSConfig.from_settings({"directions": 12, "top_directions": 4, "step_size": 2.0})
     assert (config.directions, config.top_directions, config.exploration_noise) == (12, 4, 0.05)
-    assert config.schedule.step_size == 2.0 and config.schedule.final_step_size == 0.1
+    from spectrl_dsl import catalog
+
+    assert config.schedule.step_size == 2.0
+    assert config.schedule.final_step_size == catalog.LEARN_SETTINGS["final_step_size"].default
     assert ARSConfig.from_settings({}, iterations_key="kappa_iterations").iterations == 200
     with pytest.raises(ValueError, match="top_directions"):
         ARSConfig(directions=4, top_directions=5)
