@@ -88,6 +88,7 @@ class Trajectories:
     values: np.ndarray
     success: np.ndarray
     quantity: str = "position"
+    ends: np.ndarray | None = None  # (R,) last state index to draw (default: all)
 
     @classmethod
     def coerce(cls, index: int, data) -> "Trajectories":
@@ -106,7 +107,19 @@ class Trajectories:
         if values.shape[0] != success.shape[0]:
             raise PlotError(f"rollouts of instance {index}: {values.shape[0]} rollouts but "
                             f"{success.shape[0]} success flags")
-        return cls(values, success, out.quantity)
+        ends = None
+        if out.ends is not None:
+            ends = np.clip(np.asarray(out.ends, dtype=int).reshape(-1), 0, values.shape[1] - 1)
+            if ends.shape[0] != values.shape[0]:
+                raise PlotError(f"rollouts of instance {index}: {values.shape[0]} rollouts but "
+                                f"{ends.shape[0]} end indices")
+        return cls(values, success, out.quantity, ends)
+
+    def paths(self):
+        """``(states to draw, success)`` per rollout, each cut at its end index."""
+        for k, (row, ok) in enumerate(zip(self.values, self.success)):
+            end = len(row) - 1 if self.ends is None else int(self.ends[k])
+            yield row[:end + 1], bool(ok)
 
 
 @dataclass(frozen=True)
@@ -258,6 +271,7 @@ def _plot_plane(instances, trajs, train, title):
     if env0.env_name == "arm2link":
         _draw_arm(ax, patches, env0, points)
 
+    failed_points: list[np.ndarray] = []
     drawn_kinds = set()
     shared_goal = moving_goal = False
     # obstacles first (under everything), then safe sets, then goals
@@ -305,18 +319,12 @@ def _plot_plane(instances, trajs, train, title):
             raise PlotError(f"rollouts of instance {inst.index} are scalar, but this "
                             f"environment is drawn in the plane (expected positions)")
         c = _color(inst.index, train)
-        for path, ok in zip(t.values, t.success):
-            _draw_path(ax, path, c, bool(ok))
-        points.append(t.values.reshape(-1, 2))
+        for path, ok in t.paths():
+            _draw_path(ax, path, c, ok)
+            (points if ok else failed_points).append(path)
+        points.append(t.values[:, 0])  # the starts
 
-    if points:
-        allp = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in points])
-        allp = allp[np.all(np.isfinite(allp), axis=1)]
-        if len(allp):
-            lo, hi = allp.min(axis=0), allp.max(axis=0)
-            pad = 0.06 * float(max(hi - lo)) + 0.3
-            ax.set_xlim(lo[0] - pad, hi[0] + pad)
-            ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    _set_limits(ax, points, failed_points)
 
     handles = []
     if any(i in train for i in (inst.index for inst in instances)):
@@ -346,6 +354,35 @@ def _plot_plane(instances, trajs, train, title):
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.set_title(title or _default_title(instances, train), fontsize=10)
     return fig
+
+
+def _bbox(points) -> tuple[np.ndarray, np.ndarray] | None:
+    if not points:
+        return None
+    allp = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in points])
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    if not len(allp):
+        return None
+    return allp.min(axis=0), allp.max(axis=0)
+
+
+def _set_limits(ax, points, failed_points) -> None:
+    """The view: the geometry, the starts and the successful rollouts; failed rollouts
+    widen it by at most half its size (one that runs away is cut at the border)."""
+    box = _bbox(points)
+    failed = _bbox(failed_points)
+    if box is None:
+        box = failed
+    if box is None:
+        return
+    lo, hi = box
+    if failed is not None:
+        span = np.maximum(hi - lo, 1.0)
+        lo = np.maximum(np.minimum(lo, failed[0]), lo - 0.5 * span)
+        hi = np.minimum(np.maximum(hi, failed[1]), hi + 0.5 * span)
+    pad = 0.05 * float(max(hi - lo)) + 0.3
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
 
 
 def _default_title(instances, train) -> str:
@@ -499,7 +536,7 @@ def _plot_series(instances, trajs, train, title):
             horizon = values.shape[1] - 1
             steps = np.arange(values.shape[1])
             every = max(1, values.shape[1] // 12)
-            for row, ok in zip(values, t.success):
+            for row, ok in zip(values, t.success):  # over time: drawn whole
                 ax.plot(steps, row, color=c, lw=0.9, ls="-" if ok else ":",
                         marker="o" if ok else "x", ms=2 if ok else 3, markevery=every, alpha=0.7)
             rate = float(np.mean(t.success)) if len(t.success) else float("nan")
@@ -733,16 +770,31 @@ def sample_trajectories(generator, indices: Iterable[int], rollouts: int = 20,
     for i in indices:
         policy = generator.policy(int(i))
         states = policy.rollout(int(rollouts), seed=seed, horizon=horizon)
-        success = np.asarray(policy.successes(states), dtype=bool)
         inst = policy.instance
         q = generator.env.quantities(states, inst.params)
+        verdict = _monitor(policy, q)
+        success = np.asarray(verdict.success, dtype=bool)
+        ends = None
         if _is_spatial([inst]):
             values, quantity = q["position"], "position"
+            # a successful rollout is drawn until it completes its path, as in the paper
+            done = verdict.switch_times[:, -1]
+            ends = np.where(success & (done >= 0), done, values.shape[1] - 1)
         else:
             quantity, _ = _series_spec([inst])
             values = q[quantity]
             if values.ndim == 3:  # obs: the component the predicate reads
                 dims = [int(a.arg("dim")) for _, a in scene_atoms(inst) if a.kind in ("above", "below")]
                 values = values[..., dims[0] if dims else 0]
-        out[int(i)] = Trajectories(np.asarray(values, dtype=float), success, quantity)
+        out[int(i)] = Trajectories(np.asarray(values, dtype=float), success, quantity, ends)
     return out
+
+
+def _monitor(policy, q):
+    """The path monitor's verdict on a policy's rollouts (success and switch times)."""
+    from spectrl_dsl.envs.monitor import PathEdge, monitor_path
+
+    inst = policy.instance
+    path = [PathEdge(inst.edge(*k).target, inst.edge(*k).safety) for k in policy.edges]
+    final = inst.vertex(policy.path[-1]).final_safety
+    return monitor_path(q, path, final_safety=final)
