@@ -244,7 +244,8 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("top_directions", 8, "int", "int>=1", "ARS directions kept for the update"),
     # Measured (docs/algorithm.md, "Step sizes"): the paper's 1 -> 0.1 with the
     # reference update (no extra nu factor) moves every parameter by ~0.35 per
-    # iteration and never learns an edge; 0.03 -> 0.003 does. Kappa uses 0.2x these.
+    # iteration; on choice it left every edge at success 0, 0.03 -> 0.003 learned
+    # them all. Kappa uses 0.2x these.
     L("step_size", 0.03, "number", "positive", "initial ARS learning rate"),
     L("final_step_size", 0.003, "number", "positive", "learning rate after step decay"),
     L("exploration_noise", 0.05, "number", "positive", "ARS perturbation scale nu"),
