@@ -552,9 +552,13 @@ def _plot_series(instances, trajs, train, title):
                 if math.isfinite(edge):
                     ax.axhline(edge, color="#2ca02c", lw=0.7, ls="--")
         if ylim is not None:  # the band never hides the data's range, nor stretches it
-            lo_all = min([ylim[0]] + [b[1] for b in _bands(inst) if math.isfinite(b[1])])
-            hi_all = max([ylim[1]] + [b[2] for b in _bands(inst) if math.isfinite(b[2])])
-            ax.set_ylim(lo_all, hi_all)
+            edges = [e for b in _bands(inst) for e in b[1:] if math.isfinite(e)]
+            lo_all, hi_all = min([ylim[0]] + edges), max([ylim[1]] + edges)
+            margin = 0.08 * (hi_all - lo_all or 1.0)
+            open_above = any(not math.isfinite(b[2]) for b in _bands(inst))
+            open_below = any(not math.isfinite(b[1]) for b in _bands(inst))
+            ax.set_ylim(lo_all - (margin if open_below else 0.0),
+                        hi_all + (margin if open_above else 0.0))
         kind = "train" if inst.index in train else "unseen"
         params = ", ".join(f"{k}={v:g}" for k, v in inst.env_params if _varies(instances, k))
         ax.set_title(f"i = {inst.index} ({kind}){sub}" + (f"\n{params}" if params else ""),
