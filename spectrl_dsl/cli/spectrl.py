@@ -392,6 +392,17 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
     return EXIT_OK
 
 
+def _register_suite_commands() -> None:
+    from .bench_cmd import bench_command
+    from .plot_cmd import plot_command
+
+    cli.add_command(bench_command)
+    cli.add_command(plot_command)
+
+
+_register_suite_commands()
+
+
 def main(argv: list[str] | None = None) -> None:
     from ..generator.artifact import ArtifactError
 
