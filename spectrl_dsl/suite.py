@@ -35,6 +35,7 @@ of five runs) and puts the paper's numbers (``paper_results``) beside it.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -241,9 +242,26 @@ def _train_genrl(ir, overrides: Mapping[str, object], seed: int, workdir: Path):
     return load_generator(path), path, dropped
 
 
+def _train_baseline(method: str, ir, overrides: Mapping[str, object], seed: int, workdir: Path):
+    """A baseline of the paper (``learn/baselines.py``): one policy per edge for every
+    instance; its artifact loads and evaluates like GenRL's. No instance is dropped."""
+    from spectrl_dsl.generator.generator import load_generator
+    from spectrl_dsl.learn.baselines import baseline_to_artifact
+
+    _, path = baseline_to_artifact(ir, method, workdir / f"generator.{method}.genrl",
+                                   overrides=overrides, seed=seed)
+    return load_generator(path), path, ()
+
+
 #: method name -> trainer(ir, overrides, seed, workdir) -> (generator, artifact path, dropped).
 #: A generator has ``evaluate(i, rollouts, seed)``, ``guards`` and ``train_instances``.
-METHODS: dict[str, Callable] = {"genrl": _train_genrl}
+#: ``functools.partial`` of a module-level function pickles, so spawn pools and Ray ship it.
+METHODS: dict[str, Callable] = {
+    "genrl": _train_genrl,
+    "base1": functools.partial(_train_baseline, "base1"),
+    "base2": functools.partial(_train_baseline, "base2"),
+    "base3": functools.partial(_train_baseline, "base3"),
+}
 
 
 def _error_text(exc: BaseException) -> str:

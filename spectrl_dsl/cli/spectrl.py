@@ -143,11 +143,13 @@ def _progress_enabled(quiet: bool, as_json: bool) -> bool:
 # --------------------------------------------------------------------------- shared steps
 
 
-def _default_artifact(spec_file: Path) -> Path:
-    return Path("build") / f"{spec_file.stem}.genrl"
+def _default_artifact(spec_file: Path, method: str = "genrl") -> Path:
+    """``build/STEM.genrl`` for GenRL, ``build/STEM.METHOD.genrl`` for a baseline."""
+    suffix = ".genrl" if method == "genrl" else f".{method}.genrl"
+    return Path("build") / f"{spec_file.stem}{suffix}"
 
 
-def _matching_artifact(path: Path, ir, settings) -> bool:
+def _matching_artifact(path: Path, ir, settings, method: str = "genrl") -> bool:
     from ..generator.artifact import read_artifact, sha256_text
     from ..generator.generator import _settings_json
 
@@ -155,30 +157,38 @@ def _matching_artifact(path: Path, ir, settings) -> bool:
         return False
     manifest, _ = read_artifact(path)
     return (manifest.get("kind") != "checkpoint"
+            and manifest.get("method", "genrl") == method
             and manifest["spec"].get("sha256") == sha256_text(ir.source or "")
             and manifest.get("hyperparameters") == _settings_json(settings))
 
 
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
-           quiet: bool, as_json: bool, reuse: bool) -> tuple[Path, dict]:
+           quiet: bool, as_json: bool, reuse: bool, method: str = "genrl") -> tuple[Path, dict]:
     from ..generator.generator import train_to_artifact
+    from ..learn.baselines import baseline_settings, baseline_to_artifact
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
     from ..pipeline import compile_file
 
+    if resume and method != "genrl":
+        raise click.UsageError(f"--resume continues a GenRL training; the baseline {method} "
+                               f"keeps no checkpoint (train it again without --resume)")
     ir = compile_file(spec_file)
     try:
-        settings = effective_settings(ir, overrides, seed)
+        settings = (effective_settings if method == "genrl" else baseline_settings)(ir, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
-    path = output or _default_artifact(spec_file)
+    path = output or _default_artifact(spec_file, method)
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
-    if reuse and not retrain and not resume and _matching_artifact(path, ir, settings):
-        say(f"reusing {path} (same spec, settings and seed; --retrain to train again)")
-        return path, {"trained": False, "seconds": 0.0}
+    if reuse and not retrain and not resume and _matching_artifact(path, ir, settings, method):
+        say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)")
+        return path, {"trained": False, "seconds": 0.0, "method": method}
     start = time.perf_counter()
     try:
         with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
-            training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume)
+            if method == "genrl":
+                training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume)
+            else:
+                training, written = baseline_to_artifact(ir, method, path, settings, progress=ui)
     except TrainingInterrupted as stop:
         ckpt = getattr(stop, "checkpoint", None)
         click.echo(f"interrupted after {len(stop.completed)} finished edge(s); checkpoint saved to "
@@ -193,7 +203,8 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     dropped = {f"{k[0]}->{k[1]}": list(r.dropped) for k, r in training.edges.items() if r.dropped}
     for edge, insts in dropped.items():
         say(f"edge {edge}: dropped training instances {insts} (infeasible)")
-    return written, {"trained": True, "seconds": round(seconds, 3), "dropped": dropped}
+    return written, {"trained": True, "seconds": round(seconds, 3), "dropped": dropped,
+                     "method": method}
 
 
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
@@ -278,9 +289,16 @@ _instances = click.option("--instances", callback=_instances_option, default=Non
 _rollouts = click.option("--rollouts", type=click.IntRange(min=1), default=None,
                          help="Rollouts per success estimate (default: the learn setting, 1000).")
 _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
-                       default=None, help="Artifact path (default: build/STEM.genrl).")
+                       default=None, help="Artifact path (default: build/STEM.genrl; "
+                       "build/STEM.METHOD.genrl for a baseline).")
 _resume = click.option("--resume", is_flag=True,
                        help="Continue an interrupted training from its checkpoint.")
+_method = click.option("--method", type=click.Choice(["genrl", "base1", "base2", "base3"]),
+                       default="genrl", show_default=True,
+                       help="GenRL, or a baseline of the paper: one policy per edge for all "
+                            "instances, updated per instance in turn (base1), on the softmin "
+                            "over instances (base2), or base2 with the index as an input (base3). "
+                            "A baseline's artifact defaults to build/STEM.METHOD.genrl.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -298,6 +316,7 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_instances
 @_output
 @click.option("--retrain", is_flag=True, help="Train even if a matching artifact exists.")
+@_method
 @_resume
 @_seed
 @_set
@@ -305,11 +324,11 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_json
 @_quiet
 @traceback_option
-def run_command(spec_file, instances, output, retrain, resume, seed, overrides, rollouts, as_json,
-                quiet) -> int:
+def run_command(spec_file, instances, output, retrain, method, resume, seed, overrides, rollouts,
+                as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
-                            reuse=True)
+                            reuse=True, method=method)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
                      as_json, info)
 
@@ -317,16 +336,17 @@ def run_command(spec_file, instances, output, retrain, resume, seed, overrides, 
 @cli.command("train")
 @_spec_arg
 @_output
+@_method
 @_resume
 @_seed
 @_set
 @_json
 @_quiet
 @traceback_option
-def train_command(spec_file, output, resume, seed, overrides, as_json, quiet) -> int:
+def train_command(spec_file, output, method, resume, seed, overrides, as_json, quiet) -> int:
     """Train FILE's policy generator and write its artifact."""
     artifact, info = _train(spec_file, output, seed, overrides, True, resume, quiet, as_json,
-                            reuse=False)
+                            reuse=False, method=method)
     if as_json:
         click.echo(json.dumps({"artifact": str(artifact), **info}, indent=2, sort_keys=True))
     return EXIT_OK

@@ -308,6 +308,19 @@ class PolicyGenerator:
             self.template = KappaTemplate(degree, shape.num_params)
             inst0 = self.instance(0)
             self.env = make_env(self.ir.env.name, inst0.params, self.ir.env.gym_id)
+            # Optional (absent in GenRL artifacts): the method that trained the
+            # edges, and extra policy inputs (Base3 reads the instance index).
+            self.method = str(manifest.get("method", "genrl"))
+            index_input = (manifest.get("policy_input") or {}).get("instance_index")
+            self.index_scale = None if index_input is None else float(index_input["scale"])
+            if self.index_scale is not None and not self.index_scale > 0:
+                raise ValueError(f"policy_input.instance_index.scale must be positive, "
+                                 f"got {self.index_scale}")
+            extra = 0 if self.index_scale is None else 1
+            if shape.obs_dim != self.env.obs_dim + extra:
+                raise ValueError(f"the edge policies read {shape.obs_dim} inputs, the environment "
+                                 f"observes {self.env.obs_dim}"
+                                 + (" plus the instance index" if extra else ""))
         except ArtifactError:
             raise
         except (KeyError, TypeError, ValueError) as exc:
@@ -342,6 +355,25 @@ class PolicyGenerator:
             raise ArtifactError(self.artifact_path or "<artifact>",
                                 f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
         return unrolled.params[0, 0]
+
+    def policy_env(self):
+        """The environment the edge policies observe: ``self.env``, or for an
+        artifact with an instance-index input (Base3) the env that appends it."""
+        if self.index_scale is None:
+            return self.env
+        from spectrl_dsl.learn.baselines import IndexedEnv
+
+        return IndexedEnv(self.env)
+
+    def policy_params(self, i: int) -> dict:
+        """Instance ``i``'s environment parameters as its policies see them (with
+        the normalised index ``i / scale`` when the policies read it)."""
+        params = dict(self.instance(i).params)
+        if self.index_scale is not None:
+            from spectrl_dsl.learn.baselines import INDEX_PARAM
+
+            params[INDEX_PARAM] = int(i) / self.index_scale
+        return params
 
     def policy(self, i: int) -> "InstancePolicy":
         """Instance ``i``'s path policy (its path chosen by the guards)."""
@@ -393,6 +425,9 @@ class InstancePolicy:
         from spectrl_dsl.learn.rollout import _policy_actions
 
         x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        if self.generator.index_scale is not None and x.shape[-1] == self.generator.env.obs_dim:
+            x = np.concatenate([x, np.full(x.shape[:-1] + (1,), self.index / self.generator.index_scale)],
+                               axis=-1)
         act = _policy_actions(self.generator.shape, self.params[edge:edge + 1], x[None],
                               self.mean[edge:edge + 1], self.std[edge:edge + 1])
         return act[0]
@@ -408,8 +443,9 @@ class InstancePolicy:
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
         targets = [inst.edge(*k).target for k in self.edges]
         with torch_threads():
-            return rollout_path(env, self.generator.shape, self.params, targets, starts,
-                                inst.params, horizon, rng, self.mean, self.std).states
+            return rollout_path(self.generator.policy_env(), self.generator.shape, self.params,
+                                targets, starts, self.generator.policy_params(self.index), horizon,
+                                rng, self.mean, self.std).states
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""

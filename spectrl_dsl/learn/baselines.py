@@ -1,0 +1,420 @@
+"""The paper's baselines (section 6): one policy per edge shared by every instance.
+
+    training = train_baseline(ir, "base2", overrides, seed)       # -> BaselineTraining
+    baseline_to_artifact(ir, "base3", "build/x.base3.genrl")       # loads with load_generator
+
+The baselines are ablations of GenRL: they keep everything GenRL does around
+an edge (the abstract graph of the spec, the canonical vertex order, the
+start-state pools induced by the best in-edge, the edge reward and success
+measurement, ``P(u, i)`` / best paths, and Algorithm 2's guards) but learn
+**one parameter vector per edge for all training instances** instead of a base
+policy and kappa coefficients:
+
+* ``base1``: each ARS iteration sweeps over the reachable training instances in
+  increasing index and makes one ARS update per instance, on that instance's
+  reward alone (the policy is "updated sequentially for every training
+  instance"). Each update has its own directions; the learning rate of
+  iteration ``t`` is the fixed-fraction schedule's (``StepDecay.scheduled``);
+  the policy kept is the one after the last sweep (there is no single reward
+  to pick a "best" sweep by).
+* ``base2``: ARS on the softmin (``temperature``) over the reachable training
+  instances of the per-instance mean reward, exactly the aggregate GenRL uses
+  for kappa, but over the policy parameters themselves; ARS keeps the best
+  parameters by that aggregate.
+* ``base3``: ``base2`` whose policy also reads the instance index: the
+  observation is extended by ``i / scale`` (``scale = max(1, largest training
+  index)``), through :class:`IndexedEnv`, so the MLP has ``obs_dim + 1``
+  inputs. The extra column is normalised by the observation normaliser like
+  every other one.
+
+No feasibility drop (GenRL's pre-processing of kappa's instances) is made:
+every reachable training instance takes part in every edge's update.
+
+The result is a :class:`~spectrl_dsl.learn.genrl.Training` whose edges have
+kappa degree 0 with ``kappa = 0`` (``[pi_i] = [pi_0]`` for every ``i``), so
+the ordinary artifact and :class:`~spectrl_dsl.generator.generator.PolicyGenerator`
+serve it unchanged; the manifest adds ``method`` and, for ``base3``,
+``policy_input`` (``{"instance_index": {"scale": s}}``), which the generator
+reads to append the index column when it runs the policy.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from spectrl_dsl.learn.ars import ARSConfig, IterationRecord, ars, ars_step
+from spectrl_dsl.learn.edges import EdgeProblem, estimate_success
+from spectrl_dsl.learn.kappa import KappaTemplate, softmin
+from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
+
+__all__ = [
+    "BASELINES",
+    "METHOD_NAMES",
+    "INDEX_PARAM",
+    "IndexedEnv",
+    "BaselineTraining",
+    "train_baseline",
+    "baseline_manifest",
+    "save_baseline",
+    "baseline_to_artifact",
+]
+
+#: The baselines of the paper's section 6.
+BASELINES = ("base1", "base2", "base3")
+#: Every method ``spectrl run --method`` and the suite accept.
+METHOD_NAMES = ("genrl",) + BASELINES
+#: The name under which the (normalised) instance index travels with the
+#: environment parameters to :class:`IndexedEnv` (never an environment's own name).
+INDEX_PARAM = "__instance_index__"
+
+Key = tuple[str, str]
+
+
+class IndexedEnv:
+    """An environment whose observations carry one more column: the instance index.
+
+    ``observe(states, params)`` returns the wrapped environment's observation
+    followed by ``params[INDEX_PARAM]`` (a scalar, or one value per row), the
+    normalised index ``i / scale``. Every other method strips ``INDEX_PARAM``
+    and delegates, so dynamics, predicates and quantities are the wrapped
+    environment's own; attributes not defined here are the wrapped one's.
+    """
+
+    def __init__(self, env):
+        self.env = env
+        self.obs_dim = int(env.obs_dim) + 1
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def __repr__(self) -> str:
+        return f"IndexedEnv({self.env!r})"
+
+    @staticmethod
+    def _split(params):
+        if not params or INDEX_PARAM not in params:
+            raise ValueError(f"IndexedEnv needs the instance index as the parameter {INDEX_PARAM!r}")
+        rest = {k: v for k, v in params.items() if k != INDEX_PARAM}
+        return params[INDEX_PARAM], (rest or None)
+
+    @staticmethod
+    def _strip(params):
+        if not params:
+            return params
+        rest = {k: v for k, v in params.items() if k != INDEX_PARAM}
+        return rest or None
+
+    def observe(self, states: np.ndarray, params=None) -> np.ndarray:
+        index, rest = self._split(params)
+        obs = np.asarray(self.env.observe(states, rest), dtype=np.float64)
+        index = np.asarray(index, dtype=np.float64)
+        # a scalar, or one value per row: (B,) against obs (B, ..., obs_dim)
+        index = index.reshape(index.shape + (1,) * (obs.ndim - index.ndim))
+        column = np.broadcast_to(index, obs.shape[:-1] + (1,))
+        return np.concatenate([obs, column], axis=-1)
+
+    def step(self, states, actions, rng, params=None):
+        return self.env.step(states, actions, rng, self._strip(params))
+
+    def quantities(self, states, params=None):
+        return self.env.quantities(states, self._strip(params))
+
+    def reset(self, rng, init=None, n=None, params=None):
+        if init is None:
+            return self.env.reset(rng, n=n, params=self._strip(params))
+        return self.env.reset(rng, init, n=n, params=self._strip(params))
+
+
+def index_scale(train_ids: Sequence[int]) -> float:
+    """The divisor of Base3's index input: the largest training index (at least 1)."""
+    return float(max(1, max(train_ids)))
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass
+class BaselineTraining:
+    """A baseline's :class:`Training` (kappa degree 0, zero coefficients) and what it adds."""
+
+    method: str
+    training: object                           # learn.genrl.Training
+    index_scale: float | None = None            # base3 only
+    #: base1: per edge, the (iteration, instance) of every update, in order.
+    visits: dict[Key, tuple[tuple[int, int], ...]] = field(default_factory=dict)
+    curves: dict[Key, tuple[float, ...]] = field(default_factory=dict)
+
+    def __getattr__(self, name):  # guards, edges, train_instances, seconds, ...
+        if name == "training":
+            raise AttributeError(name)
+        return getattr(self.training, name)
+
+
+# --------------------------------------------------------------------------- one edge
+
+
+def _mean_over(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:
+    return values.reshape(groups, rollouts).mean(axis=1)
+
+
+def _train_sequential(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
+                      rng: np.random.Generator, gen: torch.Generator, callback=None):
+    """Base1: per iteration, one ARS update on every instance position in turn."""
+    norm = ObsNormalizer(problem.shape.obs_dim)
+    used = norm.copy()
+    theta = theta0.detach().clone()
+    n, b, nu = config.directions, config.top_directions, config.exploration_noise
+    C = 2 * n + 1
+    visits: list[tuple[int, int]] = []
+    curve: list[float] = []
+    for iteration in range(config.iterations):
+        lr = config.schedule.scheduled(iteration, config.iterations)
+        centres = []
+        for k, i in enumerate(problem.instances):
+            deltas = torch.randn(n, theta.shape[0], generator=gen, dtype=theta.dtype)
+            candidates = torch.cat([theta + nu * deltas, theta - nu * deltas, theta.unsqueeze(0)])
+            used = norm.copy()
+            mean, std = (t.numpy() for t in used.frozen())
+            out = problem.run(candidates, np.full(C, k, dtype=np.int64), rollouts, rng, mean, std,
+                              share_starts=C)
+            norm.update(torch.from_numpy(out.observations))
+            rewards = torch.from_numpy(_mean_over(out.reward, C, rollouts))
+            theta, _ = ars_step(theta, deltas, rewards[:n], rewards[n:2 * n], b, lr)
+            visits.append((iteration, i))
+            centres.append(float(rewards[-1]))
+        reward = float(np.mean(centres))
+        curve.append(reward)
+        if callback is not None:
+            callback(IterationRecord(iteration=iteration, reward=reward, best_reward=max(curve),
+                                     lr=lr, max_candidate=reward, sigma_r=0.0, nonfinite=0,
+                                     instance_rewards=tuple(centres)))
+    # theta was last updated from rollouts normalised by `used`: keep the pair consistent.
+    return theta, used, tuple(curve), tuple(visits)
+
+
+def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
+                     temperature: float, rng: np.random.Generator, gen: torch.Generator,
+                     callback=None):
+    """Base2/Base3: ARS on the softmin over instance positions of the mean rewards."""
+    positions = np.arange(len(problem.instances), dtype=np.int64)
+    m = len(positions)
+    norm = ObsNormalizer(problem.shape.obs_dim)
+    best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
+    aggregate = functools.partial(softmin, temperature=temperature)
+
+    def evaluate(candidates: torch.Tensor) -> torch.Tensor:
+        C = candidates.shape[0]
+        before = norm.copy()
+        mean, std = (t.numpy() for t in before.frozen())
+        flat = candidates.to(torch.float32).repeat_interleave(m, dim=0)   # candidate-major
+        out = problem.run(flat, np.tile(positions, C), rollouts, rng, mean, std, share_starts=C)
+        norm.update(torch.from_numpy(out.observations))
+        rewards = torch.from_numpy(_mean_over(out.reward, C * m, rollouts).reshape(C, m))
+        centre = float(aggregate(rewards[-1:])[0])
+        if centre > best["reward"] or not best["seen"]:   # the rule ars() keeps its best by
+            best.update(reward=centre, norm=before, seen=True)
+        return rewards
+
+    result = ars(evaluate, theta0, config, generator=gen, aggregate=aggregate, callback=callback)
+    return result.best_params, best["norm"], tuple(r.reward for r in result.history), result
+
+
+# --------------------------------------------------------------------------- the algorithm
+
+
+def _problem(ir, env, shape, instances, reachable, key, pool, horizon, scale) -> EdgeProblem:
+    from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool
+
+    order = tuple(reachable)
+    edges = [instances[i].edge(*key) for i in order]
+    row_params = RowParams.from_instances([instances[i].params for i in order])
+    if scale is not None:  # base3: the index always travels, even for one instance
+        values = np.concatenate([row_params.values.reshape(len(order), -1),
+                                 np.array([[i / scale] for i in order], dtype=np.float64)], axis=1)
+        row_params = RowParams(row_params.names + (INDEX_PARAM,), values)
+    return EdgeProblem(env=env, shape=shape, instances=order,
+                       target=StackedPred([e.target for e in edges]),
+                       safety=StackedPred([e.safety for e in edges]),
+                       row_params=row_params,
+                       pool=StartPool.from_list([pool[i] for i in order], env.state_dim),
+                       horizon=horizon, allow_start=key[0] == ir.initial)
+
+
+def train_baseline(ir, method: str, overrides: Mapping[str, object] | None = None,
+                   seed: int | None = None, progress=None) -> BaselineTraining:
+    """Train baseline ``method`` (``base1``, ``base2`` or ``base3``) on the spec's IR.
+
+    Raises ``ValueError`` for an unknown method, :class:`~spectrl_dsl.learn.genrl.TrainingError`
+    when instance 0 cannot reach a vertex with out-edges (as GenRL does).
+    """
+    from spectrl_dsl.learn.rollout import torch_threads
+
+    if method not in BASELINES:
+        raise ValueError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
+    with torch_threads():
+        return _train(ir, method, overrides, seed, progress)
+
+
+def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
+    from spectrl_dsl.envs import make_env
+    from spectrl_dsl.ir.instantiate import instantiate
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.features import feature_names, instance_features
+    from spectrl_dsl.learn.guards import learn_guards
+    from spectrl_dsl.learn.paths import (best_path, empty_table, guard_datasets, instance_edges,
+                                         vertex_probabilities)
+
+    start_time = time.perf_counter()
+    settings = genrl.effective_settings(ir, overrides, seed)
+    settings["degree"] = 0   # the artifact's template: [pi_i] = [pi_0] + i * 0
+    seed = int(settings["seed"])
+    report = progress or (lambda event: None)
+    train_ids = tuple(sorted(ir.train.indices()))
+    if 0 not in train_ids:
+        raise genrl.TrainingError(f"the training instances ({ir.train}) must include instance 0")
+    instances = {i: instantiate(ir, i) for i in train_ids}
+    raw_env = make_env(ir.env.name, instances[0].params, ir.env.gym_id)
+    scale = index_scale(train_ids) if method == "base3" else None
+    env = IndexedEnv(raw_env) if scale is not None else raw_env
+    shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
+    template = KappaTemplate(0, shape.num_params)
+    horizon = int(settings["horizon"])
+    table = empty_table(ir.graph, ir.initial, ir.finals, train_ids)
+    pool_size = int(settings["edge_rollouts"])
+    rollouts = int(settings["train_rollouts"])
+    temperature = float(settings["temperature"])
+    config = genrl.ars_config(settings, "iterations")
+
+    pools: dict[str, dict[int, np.ndarray]] = {ir.initial: {}}
+    for i in train_ids:
+        rng = np.random.default_rng(genrl.derive_seed(seed, f"init:{i}"))
+        pools[ir.initial][i] = raw_env.reset(rng, instances[i].init, n=max(pool_size, 1000),
+                                             params=instances[i].params)
+
+    results, edge_success, edge_steps, edge_score, reached = {}, {}, {}, {}, {}
+    unreachable: dict[str, tuple[int, ...]] = {}
+    visits: dict[Key, tuple[tuple[int, int], ...]] = {}
+    curves: dict[Key, tuple[float, ...]] = {}
+    for u in table.order:
+        vertex_probabilities(table, u, edge_score)
+        if u != ir.initial:
+            pools[u] = {}
+            for i in train_ids:
+                best = table.best_in[u][i]
+                if best:
+                    pools[u][i] = reached[(best[0], u)][i]
+        outs = table.out_edges(u)
+        if not outs:
+            continue
+        reachable = tuple(i for i in train_ids if i in pools[u] and len(pools[u][i]) > 0)
+        missing = tuple(i for i in train_ids if i not in reachable)
+        if missing:
+            unreachable[u] = missing
+        if 0 not in reachable:
+            raise genrl.TrainingError(
+                f"instance 0 never reaches vertex {u}: its in-edge(s) "
+                + ", ".join(genrl.edge_id(k) for k in sorted(ir.graph.in_edges(u)))
+                + f" reached their target in none of {pool_size} rollouts")
+        for key in outs:
+            label = genrl.edge_id(key)
+            problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon, scale)
+            rng = np.random.default_rng(genrl.derive_seed(seed, f"{method}:{label}"))
+            gen = torch.Generator().manual_seed(genrl.derive_seed(seed, f"{method}:{label}"))
+            theta0 = shape.init_params(gen)
+            report(genrl.ProgressEvent("start", "base", label, total=config.iterations))
+
+            def callback(record, label=label):
+                report(genrl.ProgressEvent("advance", "base", label, total=config.iterations,
+                                           info={"reward": record.reward, "best": record.best_reward,
+                                                 "lr": record.lr}))
+
+            if method == "base1":
+                theta, norm, curve, order = _train_sequential(problem, config, theta0, rollouts,
+                                                              rng, gen, callback)
+                visits[key] = order
+                best_reward = curve[-1] if curve else float("-inf")
+            else:
+                theta, norm, curve, res = _train_aggregate(problem, config, theta0, rollouts,
+                                                           temperature, rng, gen, callback)
+                best_reward = res.best_reward
+            report(genrl.ProgressEvent("end", "base", label, info={"best": best_reward}))
+            theta = theta.to(torch.float32)
+            curves[key] = curve
+            results[key] = genrl.EdgeResult(
+                key=key, base=theta, kappa=template.identity(), norm=norm,
+                kappa_instances=reachable, dropped=(), base_curve=curve, kappa_curve=(),
+                base_best=best_reward, kappa_best=None)
+            mrng = np.random.default_rng(genrl.derive_seed(seed, f"measure:{label}"))
+            estimate = estimate_success(problem, {i: theta for i in reachable}, norm, pool_size, mrng)
+            edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
+            edge_steps[key] = {i: estimate.steps.get(i, float(horizon)) for i in train_ids}
+            edge_score[key] = {i: genrl._score(edge_success[key][i], edge_steps[key][i], horizon)
+                               for i in train_ids}
+            reached[key] = estimate.reached
+            report(genrl.ProgressEvent("end", "edge", label,
+                                       info={"success": dict(edge_success[key]), "dropped": ()}))
+
+    mode = str(settings["guard_features"])
+    edges_of = instance_edges(table)
+    names = feature_names(ir, mode)
+    features = None
+    if mode != "index":
+        features = {i: instance_features(ir, instances[i], mode) for i in train_ids}
+    guards = learn_guards(guard_datasets(table, edges_of, features=features,
+                                         feature_names=names if mode != "index" else None))
+    paths = {i: best_path(table, i, edges_of) for i in train_ids}
+    training = genrl.Training(
+        ir=ir, settings=settings, seed=seed, shape=shape, template=template, edges=results,
+        guards=guards, table=table, edge_success=edge_success, edge_steps=edge_steps,
+        unreachable=unreachable, train_instances=train_ids, feature_mode=mode,
+        feature_names=names, paths=paths, seconds=time.perf_counter() - start_time)
+    return BaselineTraining(method, training, scale, visits, curves)
+
+
+# --------------------------------------------------------------------------- artifacts
+
+
+def baseline_manifest(result: BaselineTraining, source: str, filename: str) -> tuple[dict, dict]:
+    """GenRL's manifest of the baseline's Training, plus ``method`` and ``policy_input``."""
+    from spectrl_dsl.generator.generator import training_manifest
+
+    manifest, tensors = training_manifest(result.training, source, filename)
+    manifest["method"] = result.method
+    if result.index_scale is not None:
+        manifest["policy_input"] = {"instance_index": {"scale": result.index_scale}}
+    return manifest, tensors
+
+
+def save_baseline(result: BaselineTraining, path: os.PathLike | str, source: str,
+                  filename: str) -> Path:
+    from spectrl_dsl.generator.artifact import write_artifact
+
+    manifest, tensors = baseline_manifest(result, source, filename)
+    return write_artifact(path, manifest, tensors)
+
+
+def baseline_to_artifact(ir, method: str, path: os.PathLike | str,
+                         overrides: Mapping[str, object] | None = None, seed: int | None = None,
+                         progress=None) -> tuple[BaselineTraining, Path]:
+    """Train baseline ``method`` and write its artifact (no checkpoints: a baseline is retrained)."""
+    result = train_baseline(ir, method, overrides, seed, progress)
+    return result, save_baseline(result, path, ir.source or "", ir.filename)
+
+
+def baseline_settings(ir, overrides: Mapping[str, object] | None = None,
+                      seed: int | None = None) -> dict[str, object]:
+    """The settings a baseline's artifact records (GenRL's, with ``degree = 0``)."""
+    from spectrl_dsl.learn.genrl import effective_settings
+
+    settings = effective_settings(ir, overrides, seed)
+    settings["degree"] = 0
+    return settings
+
