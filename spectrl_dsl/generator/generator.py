@@ -46,6 +46,7 @@ __all__ = [
     "read_checkpoint",
     "train_to_artifact",
     "evaluate_instances",
+    "UnrollDiverged",
 ]
 
 
@@ -241,6 +242,11 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
 # --------------------------------------------------------------------------- loading
 
 
+class UnrollDiverged(ArtifactError):
+    """An edge's kappa unroll leaves the finite range at the instance asked for: the
+    generator has no policy there (``evaluate`` counts the instance as failed)."""
+
+
 @dataclass(frozen=True)
 class EdgeModel:
     key: tuple[str, str]
@@ -352,8 +358,8 @@ class PolicyGenerator:
         model = self.edges[key]
         unrolled = self.template.unroll(model.base, model.kappa.unsqueeze(0), [int(i)])
         if bool(unrolled.diverged[0, 0]):
-            raise ArtifactError(self.artifact_path or "<artifact>",
-                                f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
+            raise UnrollDiverged(self.artifact_path or "<artifact>",
+                                 f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
         return unrolled.params[0, 0]
 
     def policy_env(self):
@@ -389,10 +395,15 @@ class PolicyGenerator:
         threshold = float(self.settings["threshold"] if threshold is None else threshold)
         train = int(i) in self.train_instances
         try:
+            path = self.path(i)
             policy = self.policy(i)
         except SpecError as err:
             message = err.diagnostics[0].message if getattr(err, "diagnostics", None) else str(err)
             return Evaluation(int(i), (), 0.0, 0, False, train, error=message)
+        except UnrollDiverged:
+            # The generator has no policy for this instance: it fails (success 0), and
+            # an open range goes on counting consecutive failures.
+            return Evaluation(int(i), path, 0.0, rollouts, False, train)
         p = policy.success_probability(rollouts, seed=seed, horizon=horizon)
         return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
 

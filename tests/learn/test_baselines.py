@@ -164,3 +164,20 @@ def test_suite_runs_the_baselines(tmp_path):
     assert result.error is None
     assert result.train_total == 3 and result.unseen_tried >= 1
     assert result.artifact_sha256
+
+
+def test_a_diverging_unroll_is_a_failed_instance_not_a_crash(artifacts):
+    manifest, tensors = read_artifact(artifacts["base2"][1])
+    body = {k: v for k, v in manifest.items()
+            if k not in ("format", "format_version", "tensors", "members", "manifest_sha256")}
+    tensors = dict(tensors)
+    for name in [n for n in tensors if n.endswith(".kappa")]:
+        tensors[name] = torch.full_like(tensors[name], 2e5)   # [pi_i] = theta + 2e5 i
+    gen = PolicyGenerator(body, tensors)
+    ok = gen.evaluate(1, rollouts=10, seed=0)
+    assert ok.rollouts == 10 and ok.error is None
+    bad = gen.evaluate(9, rollouts=10, seed=0)                # past max_abs = 1e6
+    assert (bad.success, bad.passed, bad.error) == (0.0, False, None) and bad.path
+    results = list(evaluate_instances(gen, [(8, None)], rollouts=10, seed=0))
+    # two consecutive failures (max_failures = 2) end the open range
+    assert [(r.index, r.passed, r.error) for r in results] == [(8, False, None), (9, False, None)]
