@@ -99,9 +99,12 @@ def train_kappa(problem: EdgeProblem, template: KappaTemplate, base: torch.Tenso
                 norm: ObsNormalizer, instances: Sequence[int], config: ARSConfig, rollouts: int,
                 temperature: float, rng: np.random.Generator, generator: torch.Generator,
                 kappa0: torch.Tensor | None = None,
-                callback: Callable[[IterationRecord], None] | None = None) -> ARSResult:
+                callback: Callable[[IterationRecord], None] | None = None,
+                regularization: float = 0.0) -> ARSResult:
     """ARS on the flat kappa coefficients; objective = softmin over ``instances`` of
-    the per-instance mean reward of the unrolled policies (normalisation frozen)."""
+    the per-instance mean reward of the unrolled policies (normalisation frozen),
+    less ``regularization * ||kappa - identity||^2`` (docs/algorithm.md,
+    "Kappa regularisation")."""
     instances = list(instances)
     positions = np.array([problem.position(i) for i in instances], dtype=np.int64)
     n = len(instances)
@@ -113,7 +116,7 @@ def train_kappa(problem: EdgeProblem, template: KappaTemplate, base: torch.Tenso
         out = problem.run(flat, np.tile(positions, C), rollouts, rng, mean, std, share_starts=C)
         return torch.from_numpy(_mean_over_rollouts(out.reward, C * n, rollouts).reshape(C, n))
 
-    objective = kappa_objective(template, base, instances, evaluate_params)
+    objective = kappa_objective(template, base, instances, evaluate_params, regularization)
     theta0 = (template.identity() if kappa0 is None else kappa0).reshape(-1)
     return ars(objective, theta0, config, generator=generator,
                aggregate=functools.partial(softmin, temperature=temperature), callback=callback)

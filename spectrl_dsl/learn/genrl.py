@@ -213,6 +213,10 @@ def kappa_config(settings: Mapping[str, object]) -> ARSConfig:
                                             final_step_size=config.schedule.final_step_size * scale))
 
 
+#: Weight of the penalty ``||kappa - identity||^2`` in kappa's objective
+#: (docs/algorithm.md, "Kappa regularisation"; ``learn/kappa.py:kappa_penalty``).
+KAPPA_REGULARIZATION = 0.1
+
 #: Kappa's learning rate is the base policy's times this (docs/algorithm.md, "Step sizes").
 KAPPA_RATE_SCALE = 0.2
 
@@ -468,6 +472,7 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
     trained_on = tuple(others)
     feasibility = float(settings["feasibility"])
     temperature = float(settings["temperature"])
+    threshold = float(settings["threshold"])
     if others:
         for attempt in range(2):
             krng, kgen = _generators(seed, f"kappa{attempt}:{label}")
@@ -475,7 +480,8 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
                                      k_config.iterations)
             k_result = train_kappa(problem, template, base, norm, trained_on, k_config, rollouts,
                                    temperature, krng, kgen,
-                                   kappa0=None if attempt == 0 else kappa, callback=callback)
+                                   kappa0=None if attempt == 0 else kappa, callback=callback,
+                                   regularization=KAPPA_REGULARIZATION)
             report(ProgressEvent("end", "kappa", label, info={"best": k_result.best_reward}))
             kappa = template.reshape(k_result.best_params.to(torch.float32))
             kappa_curve += tuple(r.reward for r in k_result.history)
@@ -487,8 +493,13 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
             params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
             estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
             bad = tuple(i for i in trained_on if estimate.success.get(i, 0.0) < feasibility)
-            if not bad:
+            # An instance that is feasible but not yet passing (the penalty slows the
+            # fit) gets the second run too, on the same instances, from the kappa found.
+            weak = tuple(i for i in trained_on if estimate.success.get(i, 0.0) <= threshold)
+            if not bad and not weak:
                 break
+            if not bad:
+                continue
             dropped = bad
             dropped_success = {i: estimate.success.get(i, 0.0) for i in bad}
             trained_on = tuple(i for i in trained_on if i not in bad)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["KappaTemplate", "Unrolled", "softmin", "kappa_objective"]
+__all__ = ["KappaTemplate", "Unrolled", "softmin", "kappa_objective", "kappa_penalty"]
 
 
 @dataclass(frozen=True)
@@ -171,14 +171,23 @@ def softmin(rewards: torch.Tensor, temperature: float = 1.0, dim: int = -1,
 
 
 def kappa_objective(template: KappaTemplate, base: torch.Tensor, instances: Sequence[int],
-                    evaluate_params: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:
+                    evaluate_params: Callable[[torch.Tensor], torch.Tensor],
+                    regularization: float = 0.0) -> Callable[[torch.Tensor], torch.Tensor]:
     """An ARS objective over flat kappa candidates ``(C, (m+1) P)``.
 
     Unrolls every candidate for every instance in one pass, calls
     ``evaluate_params(params (C, n, P)) -> rewards (C, n)`` once, and sets the
     reward of every diverged (candidate, instance) to ``-inf``. Combine the
     per-instance rewards with ``aggregate=functools.partial(softmin, temperature=T)``.
+
+    ``regularization = lambda > 0`` subtracts :func:`kappa_penalty` (``lambda``
+    times the squared distance of the candidate from the identity template)
+    from every instance's reward; the penalty is the same for all instances,
+    so ``softmin(r - c) = softmin(r) - c``: the softmin objective less the
+    penalty (docs/algorithm.md, "Kappa regularisation").
     """
+    if not regularization >= 0:
+        raise ValueError(f"kappa regularization must be >= 0, got {regularization}")
     instances = list(instances)
 
     def evaluate(candidates: torch.Tensor) -> torch.Tensor:
@@ -188,7 +197,26 @@ def kappa_objective(template: KappaTemplate, base: torch.Tensor, instances: Sequ
             raise ValueError(f"evaluate_params must return {tuple(unrolled.diverged.shape)} rewards, "
                              f"got {tuple(rewards.shape)}")
         rewards = rewards.to(torch.float64)
+        if regularization:
+            rewards = rewards - kappa_penalty(template, candidates, regularization).unsqueeze(1)
         return torch.where(unrolled.diverged | torch.isnan(rewards),
                            torch.full_like(rewards, float("-inf")), rewards)
 
     return evaluate
+
+
+def kappa_penalty(template: KappaTemplate, candidates: torch.Tensor, weight: float) -> torch.Tensor:
+    """``weight * ||kappa - identity||^2`` per flat candidate ``(C, (m+1) P) -> (C,)`` (float64).
+
+    The identity template (``kappa_1 = 1``, the rest 0) is the kappa that gives
+    every instance the base policy, so the penalty prefers, among coefficients
+    that fit the training instances equally well, the one that changes the base
+    policy least per step: coordinates the training rewards do not constrain
+    (most of an MLP's) are pulled back instead of drifting with ARS's noise, and
+    that drift is what the unroll multiplies by ``i`` for unseen instances.
+    """
+    flat = torch.as_tensor(candidates).to(torch.float64)
+    if flat.dim() == 1:
+        flat = flat.unsqueeze(0)
+    identity = template.identity(dtype=torch.float64).reshape(-1)
+    return weight * ((flat - identity) ** 2).sum(dim=1)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from spectrl_dsl.learn.ars import ARSConfig, StepDecay, ars
-from spectrl_dsl.learn.kappa import KappaTemplate, kappa_objective, softmin
+from spectrl_dsl.learn.kappa import KappaTemplate, kappa_objective, kappa_penalty, softmin
 
 
 def explicit(base, kappa, i, degree):
@@ -143,3 +143,53 @@ def test_kappa_by_ars_learns_a_linear_inductive_relation():
     kappa = template.reshape(result.best_params)
     generated = template.unroll(base, kappa, instances).params[0]
     torch.testing.assert_close(generated, optimum.view(-1, 1).expand(-1, p), atol=0.1, rtol=0)
+
+
+def test_kappa_penalty_is_the_squared_distance_from_the_identity_on_every_instance():
+    template = KappaTemplate(1, 3)
+    identity = template.identity().reshape(-1)
+    moved = identity.clone()
+    moved[0] = 1.0      # kappa_0[0] = 1
+    moved[4] = 1.5      # kappa_1[1] = 1.5
+    candidates = torch.stack([identity, moved])
+    torch.testing.assert_close(kappa_penalty(template, candidates, 0.4),
+                               torch.tensor([0.0, 0.4 * (1.0 + 0.25)], dtype=torch.float64))
+    base = torch.zeros(3)
+    flat = kappa_objective(template, base, [1, 2, 3], lambda params: torch.zeros(params.shape[:2]))
+    penalised = kappa_objective(template, base, [1, 2, 3], lambda params: torch.zeros(params.shape[:2]),
+                                regularization=0.4)
+    torch.testing.assert_close(flat(candidates), torch.zeros(2, 3, dtype=torch.float64))
+    torch.testing.assert_close(penalised(candidates),
+                               torch.tensor([[0.0] * 3, [-0.5] * 3], dtype=torch.float64))
+    # The same penalty for every instance: the softmin moves by exactly the penalty.
+    torch.testing.assert_close(softmin(penalised(candidates)), softmin(flat(candidates)) - torch.tensor([0.0, 0.5], dtype=torch.float64))
+    with pytest.raises(ValueError, match="regularization"):
+        kappa_objective(template, base, [1], lambda params: torch.zeros(params.shape[:2]), regularization=-1.0)
+
+
+def test_regularised_kappa_fits_the_instances_and_keeps_unconstrained_entries_at_the_identity():
+    """Only entry 0 of the parameters matters (instance i wants 2 + 0.5 i there);
+    the other 7 entries do not change any reward. Without the penalty ARS's
+    noise moves their kappa, and the unroll carries that drift to every unseen
+    instance; with it they stay near the identity while entry 0 is still fitted."""
+    p = 8
+    template = KappaTemplate(1, p)
+    base = torch.full((p,), 2.0)
+    instances = [1, 2, 3]
+    optimum = torch.tensor([2.0 + 0.5 * i for i in instances])
+
+    def evaluate(params):  # (C, n, P) -> (C, n)
+        return -(params[..., 0] - optimum.view(1, -1)) ** 2
+
+    config = ARSConfig(iterations=200, schedule=StepDecay(step_size=0.1, final_step_size=0.01))
+    drift = {}
+    for weight in (0.0, 0.05):
+        objective = kappa_objective(template, base, instances, evaluate, regularization=weight)
+        result = ars(objective, template.identity().reshape(-1), config, seed=0,
+                     aggregate=functools.partial(softmin, temperature=0.1))
+        kappa = template.reshape(result.best_params)
+        generated = template.unroll(base, kappa, [1, 2, 3, 8]).params[0]
+        assert torch.allclose(generated[:3, 0], optimum, atol=0.15), weight
+        unseen = generated[3, 1:]  # instance 8's unconstrained entries; the base has 2 there
+        drift[weight] = float((unseen - 2.0).abs().max())
+    assert drift[0.05] < 0.5 * drift[0.0], drift
