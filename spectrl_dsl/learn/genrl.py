@@ -16,9 +16,11 @@ order (``learn/paths.py``). At vertex ``u``:
    in-edge(s) and their spec span: no start states are ever invented;
 3. for every out-edge ``e``: the base policy by ARS on instance 0, the kappa
    coefficients by ARS with the softmin over the other reachable training
-   instances; instances whose generated policy succeeds less often than
+   instances less ``KAPPA_REGULARIZATION * ||kappa - identity||^2``;
+   instances whose generated policy succeeds less often than
    ``feasibility`` are dropped and kappa is trained once more without them
-   (the paper's pre-processing); then every reachable instance's own policy is
+   (the paper's pre-processing), or once more on the same instances when one
+   of them is feasible but at most ``threshold``; then every reachable instance's own policy is
    rolled out ``edge_rollouts`` times from its pool: its success ``p_i(e)`` and
    the states where it reached ``e``'s target.
 
