@@ -114,3 +114,50 @@ def test_derived_seeds_are_stable_and_distinct():
     assert derive_seed(0, "base:v0->v1") == derive_seed(0, "base:v0->v1")
     assert len({derive_seed(s, n) for s in (0, 1) for n in ("base:v0->v1", "base:v0->v2")}) == 4
     assert 0 <= derive_seed(5, "x") < 2 ** 63
+
+
+@pytest.mark.parametrize("success, calls, dropped", [
+    ({1: 1.0, 2: 0.95}, [(1, 2)], ()),                 # every instance passes: one kappa run
+    ({1: 1.0, 2: 0.5}, [(1, 2), (1, 2)], ()),          # feasible but weak: once more, same instances
+    ({1: 0.05, 2: 1.0}, [(1, 2), (2,)], (1,)),         # infeasible: dropped, once more on the rest
+])
+def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, success, calls, dropped):
+    """The second kappa run of an edge (docs/algorithm.md, "Kappa"): without the
+    infeasible instances, or on the same instances from the kappa found when one
+    of them is feasible but at most the pass threshold; never a third run. The
+    penalty weight is passed to every run."""
+    from types import SimpleNamespace
+
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.kappa import KappaTemplate
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    shape = PolicyShape(2, 2, (4,))
+    template = KappaTemplate(1, shape.num_params)
+    problem = SimpleNamespace(instances=(0, 1, 2), shape=shape)
+    seen = []
+
+    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
+        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
+
+    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
+                   kappa0=None, callback=None, regularization=0.0):
+        seen.append((tuple(instances), kappa0 is None, regularization))
+        step = template.identity().reshape(-1) + 0.01 * len(seen)
+        return SimpleNamespace(best_params=step, best_reward=-1.0,
+                               history=[SimpleNamespace(reward=-1.0)])
+
+    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
+    monkeypatch.setattr(genrl, "estimate_success",
+                        lambda problem, params, norm, rollouts, rng: SimpleNamespace(success=success))
+    settings = effective_settings(compile_file("examples/tower.spec"), TINY)
+    result = genrl._train_edge(problem, ("v0", "v1"), template, settings, 0,
+                               genrl.ars_config(settings, "iterations"), genrl.kappa_config(settings),
+                               lambda event: None)
+    assert [s[0] for s in seen] == calls
+    assert [s[1] for s in seen] == [True] + [False] * (len(calls) - 1)  # the rerun starts from kappa found
+    assert all(s[2] == genrl.KAPPA_REGULARIZATION > 0 for s in seen)
+    assert result.dropped == dropped
+    assert result.kappa_instances == calls[-1]
+    assert len(result.kappa_curve) == len(calls)
