@@ -24,7 +24,7 @@ from pathlib import Path
 
 import click
 
-from .common import EXIT_OK, EXIT_SPEC, UserError, traceback_option
+from .common import EXIT_OK, EXIT_SPEC, UserError, set_option, traceback_option
 
 __all__ = ["bench_command"]
 
@@ -40,19 +40,6 @@ def _methods_option(ctx, param, value: str):
         raise click.BadParameter(f"unknown method(s) {', '.join(unknown)}; available: "
                                  f"{', '.join(METHODS)}", ctx=ctx, param=param)
     return tuple(dict.fromkeys(names))
-
-
-def _set_option(ctx, param, values):
-    from ..learn.genrl import SettingError, parse_override
-
-    out = {}
-    for text in values:
-        try:
-            key, value = parse_override(text)
-        except SettingError as err:
-            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
-        out[key] = value
-    return out
 
 
 def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, ctx):
@@ -103,7 +90,7 @@ def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, c
 @click.option("--address", default=None, metavar="ADDR",
               help="With --backend ray: the address of an existing Ray cluster "
                    "(default: start a local Ray with --jobs CPUs).")
-@click.option("--set", "overrides", multiple=True, callback=_set_option, metavar="KEY=VALUE",
+@click.option("--set", "overrides", multiple=True, callback=set_option, metavar="KEY=VALUE",
               help="Override a learn setting in every job (e.g. --set iterations=50); repeatable.")
 @click.option("-o", "--output-dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("build/bench"), show_default=True,

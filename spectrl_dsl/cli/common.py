@@ -93,3 +93,18 @@ def traceback_option(f: Callable) -> Callable:
     """``--traceback``: accepted by every group; read by :func:`run` from argv."""
     return click.option("--traceback", is_flag=True, expose_value=False, is_eager=True,
                         help="On an internal error, print the Python traceback.")(f)
+
+
+def set_option(ctx, param, values) -> dict:
+    """Callback of ``--set KEY=VALUE`` (repeatable): learn-setting overrides, checked like
+    the spec's own ``learn { }`` settings; a bad one is a usage error (exit 2)."""
+    from ..learn.genrl import SettingError, parse_override
+
+    out = {}
+    for text in values:
+        try:
+            key, value = parse_override(text)
+        except SettingError as err:
+            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
+        out[key] = value
+    return out

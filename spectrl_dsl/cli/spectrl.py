@@ -20,7 +20,8 @@ from pathlib import Path
 import click
 
 from .. import __version__
-from .common import EXIT_INTERRUPTED, EXIT_OK, EXIT_SPEC, UserError, run, traceback_option
+from .common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SPEC, UserError, run, set_option,
+                     traceback_option)
 
 __all__ = ["cli", "main", "parse_instances", "Ranges"]
 
@@ -66,19 +67,6 @@ def _instances_option(ctx, param, value):
         return parse_instances(value)
     except ValueError as err:
         raise click.BadParameter(str(err), ctx=ctx, param=param) from None
-
-
-def _set_option(ctx, param, values):
-    from ..learn.genrl import SettingError, parse_override
-
-    out = {}
-    for text in values:
-        try:
-            key, value = parse_override(text)
-        except SettingError as err:
-            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
-        out[key] = value
-    return out
 
 
 def _ranges_text(ranges: Ranges) -> str:
@@ -277,7 +265,7 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
 
 _seed = click.option("--seed", type=click.IntRange(min=0), default=None,
                      help="Seed of every random choice (default: the spec's learn seed, 0).")
-_set = click.option("--set", "overrides", multiple=True, callback=_set_option, metavar="KEY=VALUE",
+_set = click.option("--set", "overrides", multiple=True, callback=set_option, metavar="KEY=VALUE",
                     help="Override a learn setting, e.g. --set iterations=50 (repeatable).")
 _quiet = click.option("-q", "--quiet", is_flag=True, help="No progress bars or notes on stderr.")
 _json = click.option("--json", "as_json", is_flag=True,
