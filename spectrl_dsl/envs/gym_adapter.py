@@ -184,6 +184,10 @@ class GymAdapter:
             gid, kw = self.gym_id, self._make_kwargs
             self._vec = SyncVectorEnv([lambda: _NoTermination(gym.make(gid, **kw))
                                        for _ in range(n)])
+            # gymnasium refuses step() before reset(); the states a caller steps are
+            # written into the copies afterwards, so this reset only arms them.
+            self._vec.reset(seed=list(range(n)))
+            self._last_states = None
         return self._vec
 
     def _read_states(self, obs: np.ndarray) -> np.ndarray:
