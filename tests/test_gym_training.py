@@ -41,3 +41,29 @@ def test_gym_spec_trains_and_evaluates(tmp_path):
     results = list(evaluate_instances(generator, ((0, 2),), rollouts=10, seed=0))
     assert [r.index for r in results] == [0, 1, 2]
     assert all(r.error is None and 0.0 <= r.success <= 1.0 for r in results)
+
+
+def _training_error(source: str, tmp_path):
+    import pytest
+
+    from spectrl_dsl.diagnostics import SpecError
+
+    ir = compile_source(source, "climb.spec")
+    with pytest.raises(SpecError) as info:
+        train_to_artifact(ir, tmp_path / "x.genrl", {}, seed=0)
+    (d,) = info.value.diagnostics
+    return d
+
+
+def test_misspelled_gym_parameter_is_a_spec_error_at_the_parameter(tmp_path):
+    d = _training_error(SPEC.replace("power = 0.0015", "powr = 0.0015")
+                        .replace("update_env power", "update_env powr"), tmp_path)
+    assert d.code == "E504" and "did you mean 'power'" in d.message
+    assert (d.span.line, d.span.column) == (1, 37)
+
+
+def test_unknown_gym_id_is_a_spec_error_at_the_env(tmp_path):
+    d = _training_error(SPEC.replace("MountainCarContinuous-v0", "MountainCarContinuos-v0"),
+                        tmp_path)
+    assert d.code == "E511" and "MountainCarContinuos-v0" in d.message
+    assert (d.span.line, d.span.column) == (1, 1)

@@ -264,7 +264,7 @@ def train_baseline(ir, method: str, overrides: Mapping[str, object] | None = Non
 
 
 def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
-    from spectrl_dsl.envs import make_env
+    from spectrl_dsl.learn.task_env import make_task_env
     from spectrl_dsl.ir.instantiate import instantiate
     from spectrl_dsl.learn import genrl
     from spectrl_dsl.learn.features import feature_names, instance_features
@@ -281,7 +281,7 @@ def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
     if 0 not in train_ids:
         raise genrl.TrainingError(f"the training instances ({ir.train}) must include instance 0")
     instances = {i: instantiate(ir, i) for i in train_ids}
-    raw_env = make_env(ir.env.name, instances[0].params, ir.env.gym_id)
+    raw_env = make_task_env(ir, instances[0].params)
     scale = index_scale(train_ids) if method == "base3" else None
     env = IndexedEnv(raw_env) if scale is not None else raw_env
     shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))

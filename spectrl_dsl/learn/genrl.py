@@ -52,7 +52,7 @@ import numpy as np
 import torch
 
 from spectrl_dsl import catalog
-from spectrl_dsl.envs import make_env
+from spectrl_dsl.learn.task_env import make_task_env
 from spectrl_dsl.ir.instantiate import Instance, instantiate
 from spectrl_dsl.learn.ars import ARSConfig, ARSResult, IterationRecord
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_policy, train_kappa
@@ -316,7 +316,7 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
                             f"the base task: its base policies are what kappa unrolls")
     instances = _instances(ir, train_ids)
     inst0 = instances[0]
-    env = make_env(ir.env.name, inst0.params, ir.env.gym_id)
+    env = make_task_env(ir, inst0.params)
     shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
     template = KappaTemplate(int(settings["degree"]), shape.num_params)
     horizon = int(settings["horizon"])
