@@ -183,6 +183,17 @@ class _Checker:
               notes: tuple[str, ...] = ()) -> None:
         self.diags.append(Diagnostic(code, message, span, help, notes=notes))
 
+    def scale_factor(self, amount, span: Span) -> bool:
+        """Report a `scale` amount that is not a number > 0; True when it is fine."""
+        if amount.kind.tag != "number":
+            self.error("E201", f"a scale factor must be a number, found "
+                       f"{K.describe(amount.kind)}", span)
+            return False
+        if isinstance(amount.value, float) and not amount.value > 0:
+            self.error("E304", f"a scale factor must be > 0, found {fmt(amount.value)}", span)
+            return False
+        return True
+
     def run(self) -> list[Diagnostic]:
         duplicates = self.collect_defs()
         self.choose_env()
@@ -1017,13 +1028,8 @@ class _Checker:
         if kind.is_error:
             return
         if item.op == "scale":
-            if amount.kind.tag != "number":
-                self.error("E201", f"a scale factor must be a number, found "
-                           f"{K.describe(amount.kind)}", item.amount.span)
-            elif isinstance(amount.value, float) and not amount.value > 0:
-                self.error("E304", f"a scale factor must be > 0, found {fmt(amount.value)}",
-                           item.amount.span)
-            elif not kind.atoms & K.EXTENT_PREDICATES:
+            if self.scale_factor(amount, item.amount.span) and \
+                    not kind.atoms & K.EXTENT_PREDICATES:
                 self.error("E408", f"'{item.name}' has no extent to scale", item.span,
                            help="scale acts on tolerances, radii and box sizes "
                                 "(reach, inside, avoid, hold_angle, reach_angle)")
@@ -1061,12 +1067,7 @@ class _Checker:
         if amount.kind.is_error:
             return
         if item.op == "scale":
-            if amount.kind.tag != "number":
-                self.error("E201", f"a scale factor must be a number, found "
-                           f"{K.describe(amount.kind)}", item.amount.span)
-            elif isinstance(amount.value, float) and not amount.value > 0:
-                self.error("E304", f"a scale factor must be > 0, found {fmt(amount.value)}",
-                           item.amount.span)
+            self.scale_factor(amount, item.amount.span)
             return
         want = self.env.init_dim if self.env is not None else None
         if amount.kind.tag != "vector":
