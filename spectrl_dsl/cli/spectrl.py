@@ -240,10 +240,11 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     console = Console(file=sys.stdout, highlight=False)
     for u, text in guards.items():
         console.print(f"guard at {u}: {text}")
-    table = Table(title=f"{generator.ir.name}: success over "
-                        f"{rollouts} rollouts of "
-                        f"{generator.settings['test_horizon']} steps (pass iff > "
-                        f"{generator.settings['threshold']})")
+    # The title on a line of its own: as a table title rich wraps it to the table's width.
+    console.print(f"{generator.ir.name}: success over {rollouts} rollouts of "
+                  f"{generator.settings['test_horizon']} steps (pass iff > "
+                  f"{generator.settings['threshold']})")
+    table = Table()
     for column, justify in (("instance", "right"), ("kind", "left"), ("path", "left"),
                             ("success", "right"), ("result", "left")):
         table.add_column(column, justify=justify)
