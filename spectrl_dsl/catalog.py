@@ -262,6 +262,8 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "a training instance is dropped from an edge whose success stays below this"),
     L("temperature", 1.0, "number", "positive", "softmin temperature over instances"),
     L("max_failures", 5, "int", "int>=1", "open test ranges stop after this many failures"),
+    L("max_open_instances", 200, "int", "int>=1",
+      "an open test range tries at most this many instances (reaching it means 'at least')"),
     L("guard_features", "index", "word", "any",
       "features of the guards: the instance index, or the environment inputs "
       "(the parameters of the instance's initial distribution)", ("index", "inputs")),

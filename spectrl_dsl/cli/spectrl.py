@@ -214,6 +214,11 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
     unseen = [r for r in results if not r.train]
     summary = {"train_passed": sum(r.passed for r in train), "train_total": len(train),
                "unseen_passed": sum(r.passed for r in unseen), "unseen_total": len(unseen)}
+    cap = int(generator.settings.get("max_open_instances", 200))
+    closed_set = {i for a, b in instances if b is not None for i in range(a, b + 1)}
+    if any(b is None for _, b in instances) and \
+            sum(r.index not in closed_set for r in results) >= cap:
+        summary["open_range_capped_at"] = cap
     guards = {u: str(g) for u, g in sorted(generator.guards.items())}
     if as_json:
         doc = {"artifact": str(artifact), "instances": _ranges_text(instances), "guards": guards,
@@ -258,7 +263,10 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     console.print(table)
     console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
                   f"unseen {summary['unseen_passed']}"
-                  + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else ""))
+                  + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else "")
+                  + (f"; the open range stopped at max_open_instances = "
+                     f"{summary['open_range_capped_at']}: at least that many"
+                     if "open_range_capped_at" in summary else ""))
 
 
 # --------------------------------------------------------------------------- commands

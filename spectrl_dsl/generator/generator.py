@@ -490,9 +490,13 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
 
     Closed ranges evaluate every instance. An open range is tried in increasing
     index until ``max_failures`` consecutive instances fail (the paper's
-    protocol) or an instance does not exist (its update rules leave their range).
+    protocol), an instance does not exist (its update rules leave their range),
+    or ``max_open_instances`` (200) instances of it were tried: a task whose
+    every instance succeeds (cartpole's ever longer poles) would otherwise never
+    end.  A count that reaches the cap means "at least that many".
     """
     max_failures = int(max_failures or generator.settings["max_failures"])
+    max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
     seen: set[int] = set()
     for start, stop in requested:
         if stop is not None:
@@ -501,10 +505,11 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     seen.add(i)
                     yield generator.evaluate(i, rollouts, seed)
             continue
-        failures, i = 0, start
-        while failures < max_failures:
+        failures, i, tried = 0, start, 0
+        while failures < max_failures and tried < max_open:
             if i not in seen:
                 seen.add(i)
+                tried += 1
                 result = generator.evaluate(i, rollouts, seed)
                 yield result
                 if result.error is not None:
