@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from spectrl_dsl import catalog
-from spectrl_dsl.values import AndP, Atom, Ball, Box, EnvDefault, Normal, OrP, Pred, TrueP, Uniform
+from spectrl_dsl.values import AndP, Atom, Ball, Box, Normal, OrP, TrueP, Uniform
 
 __all__ = [
     "TRAIN_COLOR",
@@ -539,10 +539,9 @@ def _plot_series(instances, trajs, train, title):
             for row, ok in zip(values, t.success):  # over time: drawn whole
                 ax.plot(steps, row, color=c, lw=0.9, ls="-" if ok else ":",
                         marker="o" if ok else "x", ms=2 if ok else 3, markevery=every, alpha=0.7)
-            rate = float(np.mean(t.success)) if len(t.success) else float("nan")
             sub = f"  {int(np.sum(t.success))}/{len(t.success)} ok"
         else:
-            rate, sub = float("nan"), ""
+            sub = ""
         ylim = ax.get_ylim() if t is not None else None
         for kind, lo, hi in _bands(inst):
             lo_d = lo if math.isfinite(lo) else min(ax.get_ylim()[0], hi - 1.0)

@@ -28,8 +28,8 @@ from ..diagnostics import Diagnostic, SpecError
 from . import symbolic as sym
 from .graph import TaskIR
 from .symbolic import INSTANCE, Expr, Iterate, Number
-from .terms import (DEnvDefault, DNormal, DUniform, PAnd, PAtom, POr, PRef, PTrue, SAchieve,
-                    SBall, SBox, SChoice, SEnsuring, SSeq, atoms, dist_exprs, value_exprs)
+from .terms import (DNormal, DUniform, PAnd, PAtom, POr, PRef, PTrue, SAchieve, SBall, SBox,
+                    SEnsuring, SSeq, atoms, dist_exprs, value_exprs)
 
 __all__ = [
     "Instance", "InstanceVertex", "InstanceEdge", "instantiate", "UpdateState",

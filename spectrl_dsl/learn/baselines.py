@@ -269,8 +269,7 @@ def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
     from spectrl_dsl.learn import genrl
     from spectrl_dsl.learn.features import feature_names, instance_features
     from spectrl_dsl.learn.guards import learn_guards
-    from spectrl_dsl.learn.paths import (best_path, empty_table, guard_datasets, instance_edges,
-                                         vertex_probabilities)
+    from spectrl_dsl.learn.paths import best_path, empty_table, guard_datasets, instance_edges
 
     start_time = time.perf_counter()
     settings = genrl.effective_settings(ir, overrides, seed)
@@ -304,25 +303,11 @@ def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
     visits: dict[Key, tuple[tuple[int, int], ...]] = {}
     curves: dict[Key, tuple[float, ...]] = {}
     for u in table.order:
-        vertex_probabilities(table, u, edge_score)
-        if u != ir.initial:
-            pools[u] = {}
-            for i in train_ids:
-                best = table.best_in[u][i]
-                if best:
-                    pools[u][i] = reached[(best[0], u)][i]
         outs = table.out_edges(u)
+        reachable = genrl.visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
+                                       unreachable, pool_size, horizon)
         if not outs:
             continue
-        reachable = tuple(i for i in train_ids if i in pools[u] and len(pools[u][i]) > 0)
-        missing = tuple(i for i in train_ids if i not in reachable)
-        if missing:
-            unreachable[u] = missing
-        if 0 not in reachable:
-            raise genrl.TrainingError(
-                f"instance 0 never reaches vertex {u}: its in-edge(s) "
-                + ", ".join(genrl.edge_id(k) for k in sorted(ir.graph.in_edges(u)))
-                + f" reached their target in none of {pool_size} rollouts")
         for key in outs:
             label = genrl.edge_id(key)
             problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon, scale)

@@ -54,7 +54,7 @@ import torch
 from spectrl_dsl import catalog
 from spectrl_dsl.learn.task_env import make_task_env
 from spectrl_dsl.ir.instantiate import Instance, instantiate
-from spectrl_dsl.learn.ars import ARSConfig, ARSResult, IterationRecord
+from spectrl_dsl.learn.ars import ARSConfig, IterationRecord
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_policy, train_kappa
 from spectrl_dsl.learn.features import feature_names, instance_features
 from spectrl_dsl.learn.guards import Guard, learn_guards
@@ -296,6 +296,41 @@ def _edge_span(ir, key: Key) -> str:
     return f"{edge_id(key)} (reach {pred_str(edge.target)}; {where})"
 
 
+def visit_vertex(ir, table, u: str, train_ids: tuple[int, ...], pools: dict, reached: dict,
+                 edge_score: dict, unreachable: dict, pool_size: int,
+                 horizon: int) -> tuple[int, ...]:
+    """Algorithm 1 at vertex ``u``, before its out-edges are learned.
+
+    ``P(u, i)`` and ``bestIn(u, i)`` from the measured in-edges, then the start-state pool
+    ``eta_i^u`` of every training instance: the states where its own policy on its best
+    in-edge first reached ``u``.  Returns the training instances that reach ``u`` (records
+    the others in ``unreachable``).  A vertex with out-edges that instance 0 cannot reach
+    is a ``TrainingError`` naming the in-edges: start states are never invented.
+    """
+    vertex_probabilities(table, u, edge_score)
+    if u != ir.initial:
+        pools[u] = {}
+        for i in train_ids:
+            best = table.best_in[u][i]
+            if best:
+                pools[u][i] = reached[(best[0], u)][i]
+    if not table.out_edges(u):
+        return ()
+    reachable = tuple(i for i in train_ids if i in pools[u] and len(pools[u][i]) > 0)
+    missing = tuple(i for i in train_ids if i not in reachable)
+    if missing:
+        unreachable[u] = missing
+    if 0 not in reachable:
+        ins = sorted(ir.graph.in_edges(u))
+        raise TrainingError(
+            f"instance 0 never reaches vertex {u}: the edge(s) "
+            + ", ".join(_edge_span(ir, k) for k in ins)
+            + f" reached their target in none of {pool_size} rollouts, so the edges out of "
+            f"{u} have no start states; check the geometry (is the target reachable within "
+            f"horizon = {horizon} steps?) or raise iterations")
+    return reachable
+
+
 def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = None,
           progress: Progress | None = None,
           completed: Mapping[Key, EdgeResult] | None = None) -> Training:
@@ -343,28 +378,11 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
 
     try:
         for u in table.order:
-            vertex_probabilities(table, u, edge_score)
-            if u != ir.initial:
-                pools[u] = {}
-                for i in train_ids:
-                    best = table.best_in[u][i]
-                    if best:
-                        pools[u][i] = reached[(best[0], u)][i]
             outs = table.out_edges(u)
+            reachable = visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
+                                     unreachable, pool_size, horizon)
             if not outs:
                 continue
-            reachable = tuple(i for i in train_ids if i in pools[u] and len(pools[u][i]) > 0)
-            missing = tuple(i for i in train_ids if i not in reachable)
-            if missing:
-                unreachable[u] = missing
-            if 0 not in reachable:
-                ins = [e for e in sorted(graph.in_edges(u))]
-                raise TrainingError(
-                    f"instance 0 never reaches vertex {u}: the edge(s) "
-                    + ", ".join(_edge_span(ir, k) for k in ins)
-                    + f" reached their target in none of {pool_size} rollouts, so the edges out of "
-                    f"{u} have no start states; check the geometry (is the target reachable within "
-                    f"horizon = {horizon} steps?) or raise iterations")
             for key in outs:
                 problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon)
                 if key in done:

@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from spectrl_dsl.envs import GYM_IDS, EnvError, EnvParameterError, make_env
-from spectrl_dsl.values import AndP, Atom, Box, TrueP, Uniform
+from spectrl_dsl.values import Atom, Box, Uniform
 
 
 @pytest.mark.parametrize("gym_id", sorted(GYM_IDS))
