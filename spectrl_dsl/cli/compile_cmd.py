@@ -22,7 +22,7 @@ import click
 
 from ..diagnostics import Diagnostic, Span, SpecError
 from ..pipeline import check_source, read_source, validate_instances
-from .common import EXIT_OK, UserError, traceback_option
+from .common import EXIT_OK, UserError, traceback_option, write_text_atomic
 
 __all__ = ["compile_command", "EMIT_CHOICES", "format_ast"]
 
@@ -121,7 +121,7 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
             out_dir.mkdir(parents=True, exist_ok=True)
         if "ir" in emit:
             path = out_dir / f"{stem}.ir.json"
-            path.write_text(dump_json(ir), encoding="utf-8")
+            write_text_atomic(path, dump_json(ir))
             written.append(path)
         drawing = [f for f in emit if f in ("dot", "svg", "png")]
         if drawing:

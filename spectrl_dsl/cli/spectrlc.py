@@ -9,9 +9,7 @@ A thin shell over the library: ``pipeline.check_source``,
 from __future__ import annotations
 
 import difflib
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import click
@@ -19,7 +17,8 @@ import click
 from .. import __version__
 from ..diagnostics import SpecError
 from ..pipeline import check_source, read_source
-from .common import EXIT_OK, EXIT_SPEC, report_spec_error, run, traceback_option
+from .common import (EXIT_OK, EXIT_SPEC, report_spec_error, run, traceback_option,
+                     write_text_atomic)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -48,25 +47,6 @@ def check_command(files: tuple[Path, ...], quiet: bool) -> int:
     if failed and len(files) > 1:
         click.echo(f"{failed} of {len(files)} files have errors", err=True)
     return EXIT_SPEC if failed else EXIT_OK
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Replace ``path`` by ``text`` so that a crash never leaves half a file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        try:
-            os.chmod(tmp, path.stat().st_mode & 0o7777)
-        except OSError:  # pragma: no cover
-            pass
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 @cli.command("fmt")
@@ -100,7 +80,7 @@ def fmt_command(files: tuple[Path, ...], check_only: bool, to_stdout: bool) -> i
                 click.echo(f"{path}: would be reformatted", err=True)
                 status = EXIT_SPEC
         elif formatted != source:
-            _write_atomic(path, formatted)
+            write_text_atomic(path, formatted)
             click.echo(f"{path}: reformatted", err=True)
     return status
 
