@@ -69,6 +69,25 @@ def _instances_option(ctx, param, value):
         raise click.BadParameter(str(err), ctx=ctx, param=param) from None
 
 
+def _group_paths(per_instance: dict[int, tuple[str, ...]]) -> list[tuple[str, tuple[str, ...]]]:
+    """One drawing label per distinct path, naming its instances as runs:
+    ``instances 0..4, 7: v0 -> v1 -> v3`` reads better than one line per instance."""
+    by_path: dict[tuple[str, ...], list[int]] = {}
+    for i in sorted(per_instance):
+        by_path.setdefault(per_instance[i], []).append(i)
+    out = []
+    for path, members in sorted(by_path.items(), key=lambda kv: kv[1][0]):
+        runs: list[tuple[int, int]] = []
+        for i in members:
+            if runs and i == runs[-1][1] + 1:
+                runs[-1] = (runs[-1][0], i)
+            else:
+                runs.append((i, i))
+        word = "instance" if len(members) == 1 else "instances"
+        out.append((f"{word} {_ranges_text(runs)}", path))
+    return out
+
+
 def _ranges_text(ranges: Ranges) -> str:
     return ", ".join(f"{a}" if a == b else f"{a}.." if b is None else f"{a}..{b}" for a, b in ranges)
 
@@ -382,16 +401,17 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
         raise click.BadParameter("render needs closed ranges (e.g. 0..9), not an open one",
                                  param_hint="--instances")
     chosen = sorted({i for a, b in instances for i in range(a, b + 1)})
-    paths = []
+    per_instance: dict[int, tuple[str, ...]] = {}
     for i in chosen:
         try:
-            paths.append((f"instance {i}", generator.path(i)))
+            per_instance[i] = tuple(generator.path(i))
         except Exception as err:  # noqa: BLE001 - an instance outside the rules' range
             from ..diagnostics import SpecError
 
             if isinstance(err, SpecError):
                 raise UserError(f"instance {i}: {err.diagnostics[0].message}") from None
             raise
+    paths = _group_paths(per_instance)
     guards = tuple((u, str(g)) for u, g in sorted(generator.guards.items()))
     overlay = Overlay(guards=guards, paths=tuple(paths),
                       title=f"{generator.ir.name}: learned guards and paths")
@@ -400,7 +420,9 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
     if as_json:
         click.echo(json.dumps({"written": [str(p) for p in written], "note": note,
                                "guards": dict(guards),
-                               "paths": {label: list(p) for label, p in paths}}, indent=2))
+                               "paths": {label: list(p) for label, p in paths},
+                               "instances": {str(i): list(p) for i, p in per_instance.items()}},
+                              indent=2))
     else:
         for p in written:
             click.echo(f"wrote {p}")

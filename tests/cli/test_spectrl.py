@@ -86,8 +86,17 @@ def test_render_writes_the_dot_with_guards_and_paths(trained, tmp_path, capsys):
     _, artifact = trained
     assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "0..1") == 0
     dot = (tmp_path / "tiny.dot").read_text()
-    assert "instance 0" in dot and "instance 1" in dot
+    assert "instances 0..1" in dot or ("instance 0" in dot and "instance 1" in dot)
     assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "3..") == 2
+
+
+def test_render_groups_instances_by_path():
+    from spectrl_dsl.cli.spectrl import _group_paths
+
+    a, b = ("v0", "v1", "v3"), ("v0", "v2", "v3")
+    groups = _group_paths({0: a, 1: a, 2: a, 3: b, 4: b, 5: a, 7: a})
+    assert groups == [("instances 0..2, 5, 7", a), ("instances 3..4", b)]
+    assert _group_paths({6: b}) == [("instance 6", b)]
 
 
 def _corrupt(src, dst, how):
