@@ -100,6 +100,23 @@ def build_ir(module: ast.Module, source: str | None = None,
 # --------------------------------------------------------------------------- helpers
 
 
+def _arg_keys(owner: str, names: list[str], args, closed: bool = True):
+    """Pair each argument with its parameter name: positional ones in ``names`` order, keyword
+    ones by name (with ``closed``, a name not in ``names`` is E605)."""
+    k = 0
+    for a in args:
+        if a.name is None:
+            if k >= len(names):
+                _fail("E605", f"{owner} takes at most {len(names)} arguments", a.span)
+            key = names[k]
+            k += 1
+        else:
+            key = a.name
+            if closed and key not in names:
+                _fail("E605", f"{owner} has no parameter '{key}'", a.span)
+        yield key, a
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (Const, sym.Sum, sym.Mul, sym.Div, sym.Pow, sym.Func, sym.Iterate,
                           Var))
@@ -482,19 +499,8 @@ class _Builder:
                 _fail("E605", f"unknown environment '{decl.name}'", decl.span)
             specs = sig.params
         names = [p.name for p in specs] if specs is not None else []
-        k = 0
-        for a in decl.args:
-            if decl.name == catalog.GYM_ENV and a.name is None:
-                continue
-            if a.name is None:
-                if k >= len(names):
-                    _fail("E605", f"{decl.name} takes {len(names)} parameters", a.span)
-                key = names[k]
-                k += 1
-            else:
-                key = a.name
-                if specs is not None and key not in names:
-                    _fail("E605", f"{decl.name} has no parameter '{key}'", a.span)
+        args = [a for a in decl.args if not (decl.name == catalog.GYM_ENV and a.name is None)]
+        for key, a in _arg_keys(decl.name, names, args, closed=specs is not None):
             v = self.eval(a.value, {})
             if not (isinstance(v, Const)):
                 _fail("E605", f"environment parameter '{key}' must be a constant number",
@@ -692,17 +698,7 @@ class _Builder:
     def bind(self, sig: catalog.FunctionSignature, e: ast.Call, scope) -> dict[str, object]:
         names = [p[0] for p in sig.params]
         out: dict[str, object] = {}
-        k = 0
-        for a in e.args:
-            if a.name is None:
-                if k >= len(names):
-                    _fail("E605", f"{sig.name} takes at most {len(names)} arguments", a.span)
-                key = names[k]
-                k += 1
-            else:
-                key = a.name
-                if key not in names:
-                    _fail("E605", f"{sig.name} has no parameter '{key}'", a.span)
+        for key, a in _arg_keys(sig.name, names, e.args):
             if key in out:
                 _fail("E605", f"{sig.name}: '{key}' given twice", a.span)
             out[key] = (self.eval(a.value, scope), a.value.span)
