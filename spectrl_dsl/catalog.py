@@ -257,6 +257,12 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("rollouts", 1000, "int", "int>=1", "rollouts per success-probability estimate"),
     L("train_rollouts", 5, "int", "int>=1", "rollouts per perturbed policy during ARS"),
     L("edge_rollouts", 100, "int", "int>=1", "rollouts per edge-success estimate"),
+    # Measured (docs/algorithm.md, "Safety penalty"): DiRL's 0 lets a policy that
+    # cuts through an obstacle and ends near the target outscore a safe detour;
+    # 3 made every training instance of the three 1-reach obstacle rows succeed.
+    L("safety_penalty", 3.0, "number", "nonnegative",
+      "reward lost per training step after the edge's safety constraint is violated, "
+      "besides DiRL's cap of -1"),
     L("threshold", 0.9, "number", "prob", "success iff probability > threshold"),
     L("feasibility", 0.1, "number", "prob",
       "a training instance is dropped from an edge whose success stays below this"),

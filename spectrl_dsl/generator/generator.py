@@ -154,7 +154,9 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                                    "base_curve": [_json_float(x) for x in result.base_curve],
                                    "kappa_curve": [_json_float(x) for x in result.kappa_curve],
                                    "base_best": _json_float(result.base_best),
-                                   "kappa_best": _json_float(result.kappa_best)}})
+                                   "kappa_best": _json_float(result.kappa_best),
+                                   "safety_fallback": (dict(result.safety_fallback)
+                                                       if result.safety_fallback else None)}})
     manifest = {"kind": "checkpoint",
                 "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
                 "ir": json.loads(dump_json(ir)), "hyperparameters": _settings_json(settings),
@@ -203,7 +205,8 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
             base_curve=tuple(_from_json_float(x) for x in r["base_curve"]),
             kappa_curve=tuple(_from_json_float(x) for x in r["kappa_curve"]),
             base_best=_from_json_float(r["base_best"]), kappa_best=_from_json_float(r["kappa_best"]),
-            dropped_success={int(i): v for i, v in r["dropped_success"].items()})
+            dropped_success={int(i): v for i, v in r["dropped_success"].items()},
+            safety_fallback=r.get("safety_fallback"))
     return completed
 
 

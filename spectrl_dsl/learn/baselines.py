@@ -230,7 +230,8 @@ def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tens
 # --------------------------------------------------------------------------- the algorithm
 
 
-def _problem(ir, env, shape, instances, reachable, key, pool, horizon, scale) -> EdgeProblem:
+def _problem(ir, env, shape, instances, reachable, key, pool, horizon, scale,
+             safety_penalty: float) -> EdgeProblem:
     from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool
 
     order = tuple(reachable)
@@ -245,7 +246,8 @@ def _problem(ir, env, shape, instances, reachable, key, pool, horizon, scale) ->
                        safety=StackedPred([e.safety for e in edges]),
                        row_params=row_params,
                        pool=StartPool.from_list([pool[i] for i in order], env.state_dim),
-                       horizon=horizon, allow_start=key[0] == ir.initial)
+                       horizon=horizon, allow_start=key[0] == ir.initial,
+                       safety_penalty=safety_penalty)
 
 
 def train_baseline(ir, method: str, overrides: Mapping[str, object] | None = None,
@@ -310,7 +312,8 @@ def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
             continue
         for key in outs:
             label = genrl.edge_id(key)
-            problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon, scale)
+            problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon, scale,
+                               float(settings["safety_penalty"]))
             rng = np.random.default_rng(genrl.derive_seed(seed, f"{method}:{label}"))
             gen = torch.Generator().manual_seed(genrl.derive_seed(seed, f"{method}:{label}"))
             theta0 = shape.init_params(gen)

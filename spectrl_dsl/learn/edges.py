@@ -37,6 +37,7 @@ class EdgeProblem:
     pool: StartPool              # per position
     horizon: int
     allow_start: bool            # an edge out of the initial vertex may succeed at s_0
+    safety_penalty: float = 0.0  # extra reward lost per step after a safety violation
 
     def position(self, i: int) -> int:
         return self.instances.index(i)
@@ -56,7 +57,7 @@ class EdgeProblem:
         row_instance = np.repeat(np.asarray(positions, dtype=np.int64), rollouts)
         return rollout_edge(self.env, self.shape, params, starts, row_instance, self.target,
                             self.safety, self.row_params, self.horizon, rng, mean, std,
-                            self.allow_start)
+                            self.allow_start, self.safety_penalty)
 
 
 def _mean_over_rollouts(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:

@@ -241,9 +241,13 @@ class EdgeResult:
     base_best: float
     kappa_best: float | None
     dropped_success: Mapping[int, float] = field(default_factory=dict)
+    # Set when the base policy trained under ``safety_penalty`` failed instance 0 and
+    # was trained again under DiRL's reward: both successes and which one was kept.
+    safety_fallback: Mapping[str, object] | None = None
 
     def metrics(self) -> dict:
         return {"kappa_instances": list(self.kappa_instances), "dropped": list(self.dropped),
+                "safety_fallback": dict(self.safety_fallback) if self.safety_fallback else None,
                 "dropped_success": {str(i): v for i, v in sorted(self.dropped_success.items())},
                 "base_best_reward": _finite(self.base_best),
                 "kappa_best_reward": _finite(self.kappa_best),
@@ -384,7 +388,8 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
             if not outs:
                 continue
             for key in outs:
-                problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon)
+                problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon,
+                                   float(settings["safety_penalty"]))
                 if key in done:
                     result = done[key]
                 else:
@@ -446,7 +451,8 @@ def _score(success: float, steps: float, horizon: int) -> float:
     return max(0.0, success * (1.0 - TIME_TIE_BREAK * min(1.0, steps / max(1, horizon))))
 
 
-def _problem(ir, env, shape, instances, reachable, key, pool, horizon) -> EdgeProblem:
+def _problem(ir, env, shape, instances, reachable, key, pool, horizon,
+             safety_penalty: float) -> EdgeProblem:
     order = tuple(reachable)  # sorted, instance 0 first
     edges = [instances[i].edge(*key) for i in order]
     return EdgeProblem(
@@ -455,7 +461,7 @@ def _problem(ir, env, shape, instances, reachable, key, pool, horizon) -> EdgePr
         safety=StackedPred([e.safety for e in edges]),
         row_params=RowParams.from_instances([instances[i].params for i in order]),
         pool=StartPool.from_list([pool[i] for i in order], env.state_dim),
-        horizon=horizon, allow_start=key[0] == ir.initial)
+        horizon=horizon, allow_start=key[0] == ir.initial, safety_penalty=safety_penalty)
 
 
 def _instance_params(template: KappaTemplate, result: EdgeResult, instances: Sequence[int]) -> dict[int, torch.Tensor]:
@@ -483,6 +489,31 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
                                           _ars_reporter(report, "base", label, base_config.iterations))
     report(ProgressEvent("end", "base", label, info={"best": base_result.best_reward}))
     base = base_result.best_params.to(torch.float32)
+    threshold = float(settings["threshold"])
+    safety_fallback = None
+    if problem.safety_penalty > 0:
+        # The penalty can leave instance 0 at a timid optimum that never reaches the
+        # target (docs/algorithm.md, "Safety penalty"): then train the base policy once
+        # more under DiRL's reward and keep the one whose policy succeeds more often.
+        mrng, _ = _generators(seed, f"base-check:{label}")
+        first = estimate_success(problem, {0: base}, norm, int(settings["edge_rollouts"]), mrng)
+        success = first.success.get(0, 0.0)
+        if success <= threshold:
+            dirl = replace(problem, safety_penalty=0.0)
+            rng, gen = _generators(seed, f"base-dirl:{label}")
+            again, again_norm = train_base_policy(
+                dirl, base_config, theta0, rollouts, rng, gen,
+                _ars_reporter(report, "base", f"{label} (DiRL reward)", base_config.iterations))
+            second = estimate_success(problem, {0: again.best_params.to(torch.float32)}, again_norm,
+                                      int(settings["edge_rollouts"]), mrng)
+            safety_fallback = {"penalty_success": success,
+                               "dirl_success": second.success.get(0, 0.0)}
+            if second.success.get(0, 0.0) > success:
+                base_result, norm = again, again_norm
+                base = again.best_params.to(torch.float32)
+                safety_fallback["kept"] = "dirl"
+            else:
+                safety_fallback["kept"] = "penalty"
     others = [i for i in problem.instances if i != 0]
     kappa = template.identity()
     kappa_curve: tuple[float, ...] = ()
@@ -492,7 +523,6 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
     trained_on = tuple(others)
     feasibility = float(settings["feasibility"])
     temperature = float(settings["temperature"])
-    threshold = float(settings["threshold"])
     if others:
         for attempt in range(2):
             krng, kgen = _generators(seed, f"kappa{attempt}:{label}")
@@ -528,7 +558,8 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
     return EdgeResult(key=key, base=base, kappa=kappa, norm=norm, kappa_instances=trained_on,
                       dropped=dropped, base_curve=tuple(r.reward for r in base_result.history),
                       kappa_curve=kappa_curve, base_best=base_result.best_reward,
-                      kappa_best=kappa_best, dropped_success=dropped_success)
+                      kappa_best=kappa_best, dropped_success=dropped_success,
+                      safety_fallback=safety_fallback)
 
 
 def _partial(key, base, kappa, norm) -> EdgeResult:

@@ -21,10 +21,11 @@ rollout ``s_0 .. s_T`` (``T`` = the training horizon) with target robustness
   or ``t >= 0`` on edges out of the initial vertex, as the path monitor reads
   the first switch); the edge *succeeds* iff it is reached within the horizon;
 * per step ``v_t = r_{t*}`` once reached (the path policy has switched: the
-  value is frozen), else ``r_t`` while safe, else ``min(r_t, -1)`` (DiRL's
-  sticky safety penalty);
+  value is frozen), else ``r_t`` while safe, else ``min(r_t, -1) - c`` with
+  ``c`` the learn setting ``safety_penalty`` (``c = 0`` is DiRL's sticky safety
+  penalty);
 * reward = mean of ``v_1 .. v_T``: closer is better, reaching sooner is better,
-  leaving the safe set costs at least 1 per remaining step.
+  leaving the safe set costs at least ``1 + c`` per remaining step.
 """
 
 from __future__ import annotations
@@ -334,10 +335,11 @@ class EdgeRollouts:
     observations: np.ndarray  # (B, T + 1, obs_dim): for the normaliser
 
 
-def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool,
+                safety_penalty: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reward, success and hit time from target robustness and safety ``(B, T + 1)``.
 
-    See the module docstring for the definition.
+    See the module docstring for the definition; ``safety_penalty`` is ``c``.
     """
     B, N = target_r.shape
     safe_so_far = np.logical_and.accumulate(safe, axis=1)
@@ -350,7 +352,7 @@ def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool) -> tu
     frozen = target_r[np.arange(B), np.maximum(first, 0)][:, None]
     after = success[:, None] & (t >= first[:, None])
     values = np.where(after, frozen,
-                      np.where(safe_so_far, target_r, np.minimum(target_r, -1.0)))
+                      np.where(safe_so_far, target_r, np.minimum(target_r, -1.0) - safety_penalty))
     reward = values[:, 1:].mean(axis=1) if N > 1 else values[:, 0]
     return reward, success, first
 
@@ -367,7 +369,8 @@ def _policy_actions(shape: PolicyShape, params: torch.Tensor, obs: np.ndarray,
 def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, starts: np.ndarray,
                  row_instance: np.ndarray, target: StackedPred, safety: StackedPred,
                  row_params: RowParams, horizon: int, rng: np.random.Generator,
-                 norm_mean: np.ndarray, norm_std: np.ndarray, allow_start: bool = False) -> EdgeRollouts:
+                 norm_mean: np.ndarray, norm_std: np.ndarray, allow_start: bool = False,
+                 safety_penalty: float = 0.0) -> EdgeRollouts:
     """Roll out ``C`` policies ``params (C, P)`` from ``starts (C, R, state_dim)``.
 
     ``row_instance (C * R,)``: the instance position of every row (selects
@@ -393,7 +396,7 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     q = env.quantities(states, env_params)
     r = target.robustness(q, row_instance)
     safe = safety.holds(q, row_instance)
-    reward, success, first = edge_reward(r, safe, allow_start)
+    reward, success, first = edge_reward(r, safe, allow_start, safety_penalty)
     reached = states[np.arange(B), np.maximum(first, 0)]
     return EdgeRollouts(reward=reward, success=success, reached=reached, hit_time=first,
                         observations=obs_all)

@@ -53,6 +53,22 @@ def test_edge_reward_freezes_on_success_and_penalises_unsafe_steps():
     assert reward[3] == pytest.approx(0.5)
 
 
+def test_safety_penalty_is_charged_on_every_step_after_a_violation_only():
+    r = np.array([[-3.0, 1.0, 2.0, 3.0],     # unsafe from t = 1 on
+                  [-3.0, -2.0, 0.5, 2.0],    # safe and reached: the penalty never applies
+                  [-3.0, -2.0, -0.5, -0.2]])  # unsafe only from t = 3 on
+    safe = np.array([[True, False, True, True], [True] * 4, [True, True, True, False]])
+    plain, _, _ = edge_reward(r, safe, allow_start=False)
+    charged, success, _ = edge_reward(r, safe, allow_start=False, safety_penalty=3.0)
+    np.testing.assert_allclose(charged - plain, [-3.0, 0.0, -1.0])  # 3 per unsafe step, over 3 steps
+    assert success.tolist() == [False, True, False]
+    # A crash that ends near the target no longer beats a safe detour that stops short:
+    crash = np.array([[-3.0, -2.0, -1.0, -0.5]]), np.array([[True, False, False, False]])
+    detour = np.array([[-3.0, -2.5, -2.0, -1.5]]), np.array([[True] * 4])
+    assert edge_reward(*crash, False)[0] > edge_reward(*detour, False)[0]
+    assert edge_reward(*crash, False, 3.0)[0] < edge_reward(*detour, False, 3.0)[0]
+
+
 def test_start_pool_samples_only_from_each_rows_instance():
     pool = StartPool.from_list([np.zeros((3, 2)), np.ones((5, 2)), np.full((1, 2), 7.0)], 2)
     rows = np.array([0, 1, 2, 1, 0, 2] * 50)
@@ -134,7 +150,7 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
 
     shape = PolicyShape(2, 2, (4,))
     template = KappaTemplate(1, shape.num_params)
-    problem = SimpleNamespace(instances=(0, 1, 2), shape=shape)
+    problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
     seen = []
 
     def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
@@ -161,3 +177,49 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
     assert result.dropped == dropped
     assert result.kappa_instances == calls[-1]
     assert len(result.kappa_curve) == len(calls)
+    assert result.safety_fallback is None  # no penalty, no second base run
+
+
+@pytest.mark.parametrize("first, second, kept", [(0.95, None, None), (0.2, 0.9, "dirl"),
+                                                 (0.5, 0.3, "penalty")])
+def test_base_policy_is_trained_again_under_dirls_reward_when_the_penalty_fails(
+        monkeypatch, first, second, kept):
+    """docs/algorithm.md, "Safety penalty": a base policy trained with the penalty that
+    does not pass on instance 0 is trained once more with ``safety_penalty = 0``; the
+    more successful of the two is kept, and the artifact records both."""
+    from types import SimpleNamespace
+
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.kappa import KappaTemplate
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    shape = PolicyShape(2, 2, (4,))
+    template = KappaTemplate(1, shape.num_params)
+    problem = genrl.EdgeProblem(env=None, shape=shape, instances=(0,), target=None, safety=None,
+                                row_params=None, pool=None, horizon=5, allow_start=True,
+                                safety_penalty=3.0)
+    penalties = []
+
+    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
+        penalties.append(problem.safety_penalty)
+        value = float(len(penalties))  # tells the two base policies apart
+        return (SimpleNamespace(best_params=torch.full_like(theta0, value), best_reward=0.0, history=[]),
+                ObsNormalizer(2))
+
+    def fake_success(problem, params, norm, rollouts, rng):
+        assert problem.safety_penalty == 3.0  # measured on the task's own reward settings
+        p = first if float(params[0][0]) == 1.0 else second
+        return SimpleNamespace(success={0: p})
+
+    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "estimate_success", fake_success)
+    settings = effective_settings(compile_file("examples/tower.spec"), TINY)
+    result = genrl._train_edge(problem, ("v0", "v1"), template, settings, 0,
+                               genrl.ars_config(settings, "iterations"), genrl.kappa_config(settings),
+                               lambda event: None)
+    assert penalties == ([3.0] if kept is None else [3.0, 0.0])
+    if kept is None:
+        assert result.safety_fallback is None and float(result.base[0]) == 1.0
+    else:
+        assert result.safety_fallback == {"penalty_success": first, "dirl_success": second, "kept": kept}
+        assert float(result.base[0]) == (2.0 if kept == "dirl" else 1.0)
