@@ -9,8 +9,11 @@ Differences from gymnasium, on purpose:
 * states and observations stay float64 (gymnasium casts observations to float32);
 * actions are in [-1, 1]: CartPole pushes right iff ``a > 0`` (gym action 1);
   Pendulum applies torque ``max_torque * a``; Acrobot applies the torque
-  ``round(a)`` in {-1, 0, +1} (gym action ``round(a) + 1``; numpy rounds
-  half to even, so +-0.5 give torque 0).
+  ``round(1.5 a)`` in {-1, 0, +1}: the three equal thirds of [-1, 1] (gym
+  action ``round(1.5 a) + 1``; numpy rounds half to even, so +-1/3 give
+  torque 0). With plain ``round(a)`` the middle action took half the range,
+  and a freshly initialised MLP (outputs near 0) never moved the acrobot: ARS
+  saw a flat reward on instance 0 in 4 of 5 seeds (docs/environments.md).
 
 Default initial distributions (``values.EnvDefault``) are gymnasium's reset
 distributions: CartPole U(-0.05, 0.05)^4; Pendulum angle U(-pi, pi), velocity
@@ -118,6 +121,11 @@ class Pendulum(BuiltinEnv):
         return {"angle": s[..., 0], "obs": self.observe(s)}
 
 
+def acrobot_torque(a: np.ndarray) -> np.ndarray:
+    """Acrobot's torque in {-1, 0, +1} for actions ``a`` in [-1, 1]: the thirds of the range."""
+    return np.round(1.5 * np.asarray(a, dtype=np.float64))
+
+
 def _wrap(x, m, M):
     """gymnasium's acrobot ``wrap`` (repeated shifts by M - m), vectorised exactly."""
     diff = M - m
@@ -165,7 +173,7 @@ class Acrobot(BuiltinEnv):
     def step(self, states, actions, rng=None, params: Params | None = None):
         n = states.shape[0]
         p = self.resolve(params, n)
-        torque = np.round(self._actions(actions, n, 1)[:, 0])
+        torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         dt = ACROBOT_DT
         dt2 = dt / 2.0
         y0 = np.asarray(states, dtype=np.float64)

@@ -20,7 +20,7 @@ batched environments.
 Actions in [-1, 1]^action_dim: a ``Box`` space is mapped affinely onto its
 bounds (unbounded: unchanged); ``Discrete(n)`` takes bin
 ``ceil((a + 1) / 2 * n) - 1`` (CartPole: right iff a > 0), except Acrobot,
-which takes ``round(a) + 1`` like the built-in.
+which takes ``round(1.5 a) + 1`` (the thirds of [-1, 1]) like the built-in.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import numpy as np
 from gymnasium.vector import SyncVectorEnv
 
 from spectrl_dsl.envs.base import EnvError, EnvParameterError, Params
+from spectrl_dsl.envs.classic import acrobot_torque
 from spectrl_dsl.envs.distributions import Init, init_parts, sample
 from spectrl_dsl.values import EnvDefault
 
@@ -245,7 +246,7 @@ class GymAdapter:
         space = self._action_space
         if isinstance(space, gym.spaces.Discrete):
             if self._cls == "AcrobotEnv":
-                idx = np.round(a[:, 0]) + 1
+                idx = acrobot_torque(a[:, 0]) + 1
             else:
                 idx = np.ceil((a[:, 0] + 1.0) / 2.0 * space.n) - 1
             return (np.clip(idx, 0, space.n - 1) + space.start).astype(np.int64)

@@ -27,7 +27,7 @@ def _gym_action(gym_id, a):
     if gym_id == "CartPole-v1":
         return int(a > 0)
     if gym_id == "Acrobot-v1":
-        return int(np.round(a) + 1)
+        return int(np.round(1.5 * a) + 1)
     return np.array([2.0 * a], dtype=np.float32)
 
 
