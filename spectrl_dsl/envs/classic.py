@@ -13,7 +13,7 @@ Differences from gymnasium, on purpose:
   action ``round(1.5 a) + 1``; numpy rounds half to even, so +-1/3 give
   torque 0). With plain ``round(a)`` the middle action took half the range,
   and a freshly initialised MLP (outputs near 0) never moved the acrobot: ARS
-  saw a flat reward on instance 0 in 4 of 5 seeds (docs/environments.md).
+  saw a flat reward on instance 0 (docs/environments.md).
 
 Default initial distributions (``values.EnvDefault``) are gymnasium's reset
 distributions: CartPole U(-0.05, 0.05)^4; Pendulum angle U(-pi, pi), velocity
