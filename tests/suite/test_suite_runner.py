@@ -115,3 +115,23 @@ def test_run_job_turns_a_bad_spec_into_an_error_result(tmp_path):
     assert missing.error.startswith("E004")
     unknown = run_job(Job(str(bad), method="base9"))
     assert "unknown method" in unknown.error
+
+
+TABLE1 = Path(__file__).resolve().parents[2] / "benchmarks" / "table1"
+
+
+@pytest.mark.parametrize("name, train, test", [("reach_init", range(10), range(10, 20)),
+                                               ("reach_init_obs", range(10), range(10, 20)),
+                                               ("reach_both", range(5), range(5, 15))])
+def test_table1_specs_are_the_examples_with_the_papers_ranges(name, train, test):
+    """benchmarks/table1 (docs/results.md, "Table 1"): the same task as the example,
+    only the training and test ranges differ."""
+    from spectrl_dsl.pipeline import compile_file
+
+    ir, example = compile_file(TABLE1 / f"{name}.spec"), compile_file(EXAMPLES / f"{name}.spec")
+    assert list(ir.train.indices()) == list(train) and list(ir.test.indices()) == list(test)
+    code = lambda p: [line for line in p.read_text().splitlines()  # noqa: E731
+                      if line.strip() and not line.startswith("#") and
+                      not line.startswith(("train ", "test "))]
+    assert code(TABLE1 / f"{name}.spec") == code(EXAMPLES / f"{name}.spec")
+    assert ir.initial == example.initial and sorted(ir.graph.edges) == sorted(example.graph.edges)
