@@ -210,8 +210,16 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     dropped = {f"{k[0]}->{k[1]}": list(r.dropped) for k, r in training.edges.items() if r.dropped}
     for edge, insts in dropped.items():
         say(f"edge {edge}: dropped training instances {insts} (infeasible)")
+    fallbacks = {f"{k[0]}->{k[1]}": dict(r.safety_fallback)
+                 for k, r in getattr(training, "edges", {}).items()
+                 if getattr(r, "safety_fallback", None)}
+    for edge, f in fallbacks.items():
+        say(f"edge {edge}: instance 0's base policy succeeded in {f['penalty_success']:.2f} of "
+            f"its rollouts; trained once more with safety_penalty = 0: "
+            f"{f['dirl_success']:.2f}; kept the "
+            + ("second" if f["kept"] == "dirl" else "first"))
     return written, {"trained": True, "seconds": round(seconds, 3), "dropped": dropped,
-                     "method": method}
+                     "safety_fallback": fallbacks, "method": method}
 
 
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,

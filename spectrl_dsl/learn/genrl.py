@@ -495,6 +495,8 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
         # The penalty can leave instance 0 at a timid optimum that never reaches the
         # target (docs/algorithm.md, "Safety penalty"): then train the base policy once
         # more under DiRL's reward and keep the one whose policy succeeds more often.
+        # (On an edge without a safety constraint both rewards are the same: a second
+        # try from another seed.)
         mrng, _ = _generators(seed, f"base-check:{label}")
         first = estimate_success(problem, {0: base}, norm, int(settings["edge_rollouts"]), mrng)
         success = first.success.get(0, 0.0)

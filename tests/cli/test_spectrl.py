@@ -134,3 +134,22 @@ def test_missing_files_exit_1(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert spectrl("run", str(tmp_path / "nope.spec")) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def test_train_reports_each_base_policy_trained_again(tmp_path, capsys):
+    """docs/algorithm.md, "Safety penalty": a base policy that fails instance 0 is trained
+    once more with safety_penalty = 0; the artifact keeps both successes and train says so."""
+    spec = tmp_path / "tiny.spec"
+    spec.write_text(SPEC)
+    artifact = tmp_path / "tiny.genrl"
+    assert spectrl("train", str(spec), "-o", str(artifact)) == 0
+    err = capsys.readouterr().err
+    manifest = json.loads(zipfile.ZipFile(artifact).read("manifest.json"))
+    fallbacks = {e["id"]: e["training"]["safety_fallback"] for e in manifest["edges"]
+                 if e["training"]["safety_fallback"]}
+    assert fallbacks  # 4 ARS iterations leave instance 0 failing on some edge
+    for edge, f in fallbacks.items():
+        assert f["kept"] == ("dirl" if f["dirl_success"] > f["penalty_success"] else "penalty")
+        assert (f"edge {edge}: instance 0's base policy succeeded in {f['penalty_success']:.2f}"
+                in err)
+        assert f"safety_penalty = 0: {f['dirl_success']:.2f}" in err
