@@ -144,3 +144,26 @@ def test_end_to_end_small_car2d_spec_succeeds_on_training_and_unseen_instances(t
     unseen = [r for r in results if not r.train]
     assert [r.passed for r in train] == [True] * 4, [(r.index, r.success) for r in train]
     assert sum(r.passed for r in unseen) >= 1, [(r.index, r.success) for r in unseen]
+
+
+def test_a_retrained_base_policy_survives_interrupt_and_resume(tmp_path):
+    """The record of a base policy trained again (docs/algorithm.md, "Safety penalty")
+    is part of the checkpoint: resuming after that edge gives the same artifact."""
+    import json
+    import zipfile
+
+    settings = {"iterations": 4}  # with seed 5, v0->v1's first base policy fails instance 0
+    _, whole = train_to_artifact(_ir(), tmp_path / "whole.genrl", settings, seed=5)
+    edges = json.loads(zipfile.ZipFile(whole).read("manifest.json"))["edges"]
+    fallback = {e["id"]: e["training"]["safety_fallback"] for e in edges}["v0->v1"]
+    assert fallback and fallback["kept"] == "dirl"
+    target = tmp_path / "cut.genrl"
+
+    def stop_after_first_edge(event):
+        if event.kind == "end" and event.phase == "edge":
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted):
+        train_to_artifact(_ir(), target, settings, seed=5, progress=stop_after_first_edge)
+    train_to_artifact(_ir(), target, settings, seed=5, resume=True)
+    assert target.read_bytes() == whole.read_bytes()
