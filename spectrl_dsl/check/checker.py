@@ -313,18 +313,13 @@ class _Checker:
         if isinstance(decl, ast.SpecDef):
             self.spec(decl.body, scope)
             result = _Result(SPEC)
-        elif isinstance(decl, ast.ConstDef):
+        elif isinstance(decl, (ast.ConstDef, ast.RegionDef)):
+            kind, what = (("const", "a constant must be a number or a vector")
+                          if isinstance(decl, ast.ConstDef) else
+                          ("region", "a region must be a box or a ball"))
             result = self.expr(decl.value, scope)
-            if not K.accepts("const", result.kind):
-                self.error("E201", f"a constant must be a number or a vector, found "
-                           f"{K.describe(result.kind)}", decl.value.span,
-                           help=_declare_as_help(result.kind, decl.name))
-                result = _ERR
-        elif isinstance(decl, ast.RegionDef):
-            result = self.expr(decl.value, scope)
-            if not K.accepts("region", result.kind):
-                self.error("E201", f"a region must be a box or a ball, found "
-                           f"{K.describe(result.kind)}", decl.value.span,
+            if not K.accepts(kind, result.kind):
+                self.error("E201", f"{what}, found {K.describe(result.kind)}", decl.value.span,
                            help=_declare_as_help(result.kind, decl.name))
                 result = _ERR
         else:

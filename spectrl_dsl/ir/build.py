@@ -433,12 +433,7 @@ class _Builder:
             _fail("E610", f"'{item.name}' takes {len(d.params)} index(es), the rewrite gives "
                   f"{len(res.indices)}", res.span)
         scope = {p: Var(q) for p, q in zip(item.params, d.params)}
-        step = []
-        for e in res.indices:
-            v = self.eval(e, scope)
-            if not _is_number(v):
-                _fail("E610", f"a family index must be a number, not {_kind(v)}", e.span)
-            step.append(v)
+        step = self.indices(res.indices, scope, "E610")
         old = self.rewrites.get(item.name)
         if old is None:
             self.rewrites[item.name] = _Rewrite(d.params, tuple(step), [rule])
@@ -616,6 +611,16 @@ class _Builder:
 
     # ---- expressions
 
+    def indices(self, exprs, scope: dict[str, object], code: str) -> list:
+        """The values of family indices, each a number (else error ``code`` at it)."""
+        values = []
+        for x in exprs:
+            v = self.eval(x, scope)
+            if not _is_number(v):
+                _fail(code, f"a family index must be a number, not {_kind(v)}", x.span)
+            values.append(v)
+        return values
+
     def eval(self, e: ast.Expr, scope: dict[str, object]):
         """An AST expression -> a number/vector Expr, region, predicate, distribution or str."""
         if isinstance(e, ast.Number):
@@ -625,13 +630,7 @@ class _Builder:
         if isinstance(e, ast.Name):
             return self.name(e, scope)
         if isinstance(e, ast.Index):
-            idx = []
-            for x in e.indices:
-                v = self.eval(x, scope)
-                if not _is_number(v):
-                    _fail("E605", f"a family index must be a number, not {_kind(v)}", x.span)
-                idx.append(v)
-            return self.reference(e.name, tuple(idx), e.span)
+            return self.reference(e.name, tuple(self.indices(e.indices, scope, "E605")), e.span)
         if isinstance(e, ast.Tuple):
             items = tuple(self.eval(x, scope) for x in e.items)
             for x, node in zip(items, e.items):

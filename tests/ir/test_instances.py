@@ -20,20 +20,7 @@ from .helpers import compile_text
 
 EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.spec"))
 
-TOWER = """env arm2link(l1 = 10, l2 = 10)
-const h = 8
-pred source[j] = inside(box((12, 2*j), (14, 2*j + 2)))
-pred target[j] = inside(box((4, 2*j), (6, 2*j + 2)))
-task destack {
-    init  normal(center(source[h]), 0.3)
-    spec  achieve target[0]; achieve source[h - 1]
-    update_pred  source[j] -> source[j - 1]
-    update_pred  target[j] -> target[j + 1]
-    update_init  shift (0, -2)
-}
-train 0..3
-test 4..7
-"""
+TOWER = (Path(__file__).parents[1] / "data" / "specs" / "tower.spec").read_text()
 
 RULES = """env cartpole(length = 0.5)
 pred goal[j] = reach((j, 2 * j), 1)
