@@ -273,5 +273,23 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("guard_features", "index", "word", "any",
       "features of the guards: the instance index, or the environment inputs "
       "(the parameters of the instance's initial distribution)", ("index", "inputs")),
+    # Measured over the suite (docs/algorithm.md, "Kappa templates").
+    L("kappa_template", "io_biases", "word", "any",
+      "which coordinates of the edge policy kappa changes: all of them (the paper's "
+      "reading), the biases of the first and output layers, or every bias",
+      ("full", "io_biases", "biases")),
+    L("ir_kappa", "off", "word", "any",
+      "genrl-ir: the kappa template on top of the IR-informed observation (off: every "
+      "instance runs the same policy on its own observation)",
+      ("off", "full", "io_biases", "biases")),
+    L("ir_family", "odd", "word", "any",
+      "genrl-ir: the edge policy family: odd (no biases, tanh; pi(-o) = -pi(o)) or the "
+      "paper's mlp", ("odd", "mlp")),
+    L("ir_fit", "base", "word", "any",
+      "genrl-ir: train each edge policy on instance 0 (base) or on every reachable "
+      "training instance at once (all, softmin)", ("base", "all")),
+    L("goal_clip", 0.0, "number", "nonnegative",
+      "genrl-ir: the goal vector is clipped to this times the median start distance of "
+      "instance 0 (0: never clipped)"),
     L("seed", 0, "int", "int>=0", "seed of every random choice"),
 )}

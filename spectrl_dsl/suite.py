@@ -232,11 +232,14 @@ def _set_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
-def _train_genrl(ir, overrides: Mapping[str, object], seed: int, workdir: Path):
-    """GenRL (Algorithm 1): the artifact written by ``train_to_artifact``, and its generator."""
+def _train_genrl(ir, overrides: Mapping[str, object], seed: int, workdir: Path,
+                 method: str = "genrl"):
+    """GenRL (Algorithm 1) with ``method``'s edge learner (``genrl`` or ``genrl-ir``):
+    the artifact written by ``train_to_artifact``, and its generator."""
     from spectrl_dsl.generator.generator import load_generator, train_to_artifact
 
-    training, path = train_to_artifact(ir, workdir / "generator.genrl", overrides=overrides, seed=seed)
+    training, path = train_to_artifact(ir, workdir / f"generator.{method}.genrl",
+                                       overrides=overrides, seed=seed, method=method)
     dropped = tuple((f"{k[0]}->{k[1]}", tuple(r.dropped)) for k, r in sorted(training.edges.items())
                     if r.dropped)
     return load_generator(path), path, dropped
@@ -258,6 +261,7 @@ def _train_baseline(method: str, ir, overrides: Mapping[str, object], seed: int,
 #: ``functools.partial`` of a module-level function pickles, so spawn pools and Ray ship it.
 METHODS: dict[str, Callable] = {
     "genrl": _train_genrl,
+    "genrl-ir": functools.partial(_train_genrl, method="genrl-ir"),
     "base1": functools.partial(_train_baseline, "base1"),
     "base2": functools.partial(_train_baseline, "base2"),
     "base3": functools.partial(_train_baseline, "base3"),

@@ -176,12 +176,13 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
     from ..pipeline import compile_file
 
-    if resume and method != "genrl":
+    genrl_like = method in ("genrl", "genrl-ir")
+    if resume and not genrl_like:
         raise click.UsageError(f"--resume continues a GenRL training; the baseline {method} "
                                f"keeps no checkpoint (train it again without --resume)")
     ir = compile_file(spec_file)
     try:
-        settings = (effective_settings if method == "genrl" else baseline_settings)(ir, overrides, seed)
+        settings = (effective_settings if genrl_like else baseline_settings)(ir, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
     path = output or _default_artifact(spec_file, method)
@@ -192,8 +193,9 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     start = time.perf_counter()
     try:
         with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
-            if method == "genrl":
-                training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume)
+            if genrl_like:
+                training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume,
+                                                      method=method)
             else:
                 training, written = baseline_to_artifact(ir, method, path, settings, progress=ui)
     except TrainingInterrupted as stop:
@@ -317,9 +319,12 @@ _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_ty
                        "build/STEM.METHOD.genrl for a baseline).")
 _resume = click.option("--resume", is_flag=True,
                        help="Continue an interrupted training from its checkpoint.")
-_method = click.option("--method", type=click.Choice(["genrl", "base1", "base2", "base3"]),
+_method = click.option("--method", type=click.Choice(["genrl", "genrl-ir", "base1", "base2", "base3"]),
                        default="genrl", show_default=True,
-                       help="GenRL, or a baseline of the paper: one policy per edge for all "
+                       help="genrl-ir: edge policies that observe each instance's own "
+                            "predicates (goal and obstacle vectors from the IR); genrl: the "
+                            "paper's GenRL (kappa-polynomials); "
+                            "or a baseline of the paper: one policy per edge for all "
                             "instances, updated per instance in turn (base1), on the softmin "
                             "over instances (base2), or base2 with the index as an input (base3). "
                             "A baseline's artifact defaults to build/STEM.METHOD.genrl.")

@@ -74,18 +74,25 @@ def _edges_section(training) -> tuple[list, dict]:
         tensors[names["norm_count"]] = state["count"].reshape(1)
         tensors[names["norm_mean"]] = state["mean"]
         tensors[names["norm_m2"]] = state["m2"]
-        entries.append({
+        entry = {
             "id": edge_id(key), "source": key[0], "dest": key[1],
             "architecture": training.shape.to_dict(),
             "kappa": {"degree": training.template.degree, "template": training.template.name,
-                      "coefficients": training.template.n_coefficients},
-            "normalizer": {"count": float(state["count"]), "kind": "per-dimension running mean/std"},
+                      "coefficients": training.template.n_coefficients,
+                      "structure": result.template},
+            "normalizer": {"count": float(state["count"]),
+                           "kind": ("per-dimension running mean/std" if result.norm.centered
+                                    else "per-dimension running root mean square (not centred)"),
+                           "centered": result.norm.centered},
             "tensors": names,
             "seed": derive_seed(training.seed, f"base:{edge_id(key)}"),
             "training": result.metrics(),
             "success": {str(i): round(p, 6) for i, p in sorted(training.edge_success[key].items())},
             "mean_steps": {str(i): round(s, 6) for i, s in sorted(training.edge_steps[key].items())},
-        })
+        }
+        if result.observation is not None:
+            entry["observation"] = dict(result.observation)
+        entries.append(entry)
     return entries, tensors
 
 
@@ -117,6 +124,10 @@ def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]
                    "vertices": {u: g.to_dict() for u, g in sorted(training.guards.items())}},
         "metrics": {"train_instances": list(training.train_instances), "instances": instances},
     }
+    if getattr(training, "method", "genrl") != "genrl":
+        manifest["method"] = training.method
+    if getattr(training, "layout", None) is not None:
+        manifest["observation"] = training.layout.to_dict()
     return manifest, tensors
 
 
@@ -156,7 +167,14 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                                    "base_best": _json_float(result.base_best),
                                    "kappa_best": _json_float(result.kappa_best),
                                    "safety_fallback": (dict(result.safety_fallback)
-                                                       if result.safety_fallback else None)}})
+                                                       if result.safety_fallback else None),
+                                   "template": result.template,
+                                   "template_fallback": (dict(result.template_fallback)
+                                                         if result.template_fallback else None),
+                                   "observation": (dict(result.observation)
+                                                   if result.observation is not None else None),
+                                   "fit": result.fit,
+                                   "centered": result.norm.centered}})
     manifest = {"kind": "checkpoint",
                 "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
                 "ir": json.loads(dump_json(ir)), "hyperparameters": _settings_json(settings),
@@ -198,7 +216,8 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
         names, r = entry["tensors"], entry["result"]
         norm = ObsNormalizer.from_state_dict({"count": tensors[names["norm_count"]][0],
                                               "mean": tensors[names["norm_mean"]],
-                                              "m2": tensors[names["norm_m2"]]})
+                                              "m2": tensors[names["norm_m2"]]},
+                                             centered=bool(r.get("centered", True)))
         completed[key] = EdgeResult(
             key=key, base=tensors[names["base"]], kappa=tensors[names["kappa"]], norm=norm,
             kappa_instances=tuple(r["kappa_instances"]), dropped=tuple(r["dropped"]),
@@ -206,16 +225,19 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
             kappa_curve=tuple(_from_json_float(x) for x in r["kappa_curve"]),
             base_best=_from_json_float(r["base_best"]), kappa_best=_from_json_float(r["kappa_best"]),
             dropped_success={int(i): v for i, v in r["dropped_success"].items()},
-            safety_fallback=r.get("safety_fallback"))
+            safety_fallback=r.get("safety_fallback"), template=str(r.get("template", "full")),
+            template_fallback=r.get("template_fallback"), observation=r.get("observation"),
+            fit=str(r.get("fit", "base")))
     return completed
 
 
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
-                      seed: int | None = None, progress=None, resume: bool = False):
+                      seed: int | None = None, progress=None, resume: bool = False,
+                      method: str = "genrl"):
     """Train and write the artifact; on Ctrl-C write a checkpoint next to it and re-raise.
 
     ``resume``: continue from the checkpoint (its finished edges are not trained
-    again). Returns ``(training, artifact path)``; the checkpoint is removed
+    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``. Returns ``(training, artifact path)``; the checkpoint is removed
     once the artifact is written.
     """
     from spectrl_dsl.learn.genrl import TrainingInterrupted, effective_settings, train
@@ -231,7 +253,7 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
                                       "is interrupted with Ctrl-C)")
         completed = read_checkpoint(ckpt, source, settings)
     try:
-        training = train(ir, settings, progress=progress, completed=completed)
+        training = train(ir, settings, progress=progress, completed=completed, method=method)
     except TrainingInterrupted as stop:
         write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
         stop.checkpoint = ckpt
@@ -257,6 +279,7 @@ class EdgeModel:
     kappa: torch.Tensor
     mean: torch.Tensor
     std: torch.Tensor
+    clip: float = float("inf")   # genrl-ir: the goal vector's clip length
 
 
 @dataclass(frozen=True)
@@ -303,13 +326,16 @@ class PolicyGenerator:
             for entry in manifest["edges"]:
                 shape = PolicyShape.from_dict(entry["architecture"])
                 names = entry["tensors"]
+                centered = bool(entry.get("normalizer", {}).get("centered", True))
                 norm = ObsNormalizer.from_state_dict({"count": tensors[names["norm_count"]][0],
                                                       "mean": tensors[names["norm_mean"]],
-                                                      "m2": tensors[names["norm_m2"]]})
+                                                      "m2": tensors[names["norm_m2"]]},
+                                                     centered=centered)
                 mean, std = norm.frozen()
                 key = (entry["source"], entry["dest"])
+                clip = (entry.get("observation") or {}).get("clip")
                 self.edges[key] = EdgeModel(key, tensors[names["base"]], tensors[names["kappa"]],
-                                            mean, std)
+                                            mean, std, float("inf") if clip is None else float(clip))
                 degree = int(entry["kappa"]["degree"])
             if shape is None:
                 raise ValueError("no edges")
@@ -326,6 +352,13 @@ class PolicyGenerator:
                 raise ValueError(f"policy_input.instance_index.scale must be positive, "
                                  f"got {self.index_scale}")
             extra = 0 if self.index_scale is None else 1
+            layout = manifest.get("observation")
+            self.layout = None
+            if layout is not None:
+                from spectrl_dsl.learn.observation import ObservationLayout, ObservedEnv
+
+                self.layout = ObservationLayout.from_dict(layout)
+                self.env = ObservedEnv(self.env, self.layout)
             if shape.obs_dim != self.env.obs_dim + extra:
                 raise ValueError(f"the edge policies read {shape.obs_dim} inputs, the environment "
                                  f"observes {self.env.obs_dim}"
@@ -374,10 +407,17 @@ class PolicyGenerator:
 
         return IndexedEnv(self.env)
 
-    def policy_params(self, i: int) -> dict:
+    def policy_params(self, i: int, key: tuple[str, str] | None = None) -> dict:
         """Instance ``i``'s environment parameters as its policies see them (with
-        the normalised index ``i / scale`` when the policies read it)."""
-        params = dict(self.instance(i).params)
+        the normalised index ``i / scale`` when the policies read it, and for a
+        ``genrl-ir`` generator edge ``key``'s numbers of instance ``i``: its goal,
+        the boxes it avoids)."""
+        instance = self.instance(i)
+        params = dict(instance.params)
+        if self.layout is not None and key is not None:
+            from spectrl_dsl.learn.observation import edge_features
+
+            params.update(edge_features(self.layout, instance.edge(*key), self.edges[key].clip))
         if self.index_scale is not None:
             from spectrl_dsl.learn.baselines import INDEX_PARAM
 
@@ -434,8 +474,16 @@ class InstancePolicy:
     def __repr__(self) -> str:
         return f"InstancePolicy(instance={self.index}, path={'->'.join(self.path)})"
 
+    def observe(self, states, edge: int = 0) -> np.ndarray:
+        """What the path's ``edge``-th policy reads in environment ``states (B, state_dim)``
+        (for a ``genrl-ir`` generator: built from the state and this instance's predicates)."""
+        x = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        key = self.edges[edge]
+        return self.generator.policy_env().observe(x, self.generator.policy_params(self.index, key))
+
     def __call__(self, obs, edge: int = 0) -> np.ndarray:
-        """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on observations ``(B, obs_dim)``."""
+        """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on what it reads,
+        ``(B, obs_dim)`` (:meth:`observe` builds that from states)."""
         from spectrl_dsl.learn.rollout import _policy_actions
 
         x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
@@ -456,10 +504,13 @@ class InstancePolicy:
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
         targets = [inst.edge(*k).target for k in self.edges]
+        per_edge = None
+        if self.generator.layout is not None:
+            per_edge = [self.generator.policy_params(self.index, k) for k in self.edges]
         with torch_threads():
             return rollout_path(self.generator.policy_env(), self.generator.shape, self.params,
                                 targets, starts, self.generator.policy_params(self.index), horizon,
-                                rng, self.mean, self.std).states
+                                rng, self.mean, self.std, edge_params=per_edge).states
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""

@@ -168,7 +168,7 @@ def _mean_over(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:
 def _train_sequential(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
                       rng: np.random.Generator, gen: torch.Generator, callback=None):
     """Base1: per iteration, one ARS update on every instance position in turn."""
-    norm = ObsNormalizer(problem.shape.obs_dim)
+    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
     used = norm.copy()
     theta = theta0.detach().clone()
     n, b, nu = config.directions, config.top_directions, config.exploration_noise
@@ -206,7 +206,7 @@ def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tens
     """Base2/Base3: ARS on the softmin over instance positions of the mean rewards."""
     positions = np.arange(len(problem.instances), dtype=np.int64)
     m = len(positions)
-    norm = ObsNormalizer(problem.shape.obs_dim)
+    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
     best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
     aggregate = functools.partial(softmin, temperature=temperature)
 

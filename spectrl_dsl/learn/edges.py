@@ -75,7 +75,7 @@ def train_base_policy(problem: EdgeProblem, config: ARSConfig, theta0: torch.Ten
     run). The returned normaliser is the one ARS's best parameters (the centre
     row of their iteration) were evaluated with, so the pair is consistent.
     """
-    norm = ObsNormalizer(problem.shape.obs_dim)
+    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
     best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
 
     def evaluate(candidates: torch.Tensor) -> torch.Tensor:
@@ -118,7 +118,7 @@ def train_kappa(problem: EdgeProblem, template: KappaTemplate, base: torch.Tenso
         return torch.from_numpy(_mean_over_rollouts(out.reward, C * n, rollouts).reshape(C, n))
 
     objective = kappa_objective(template, base, instances, evaluate_params, regularization)
-    theta0 = (template.identity() if kappa0 is None else kappa0).reshape(-1)
+    theta0 = template.flatten(template.identity() if kappa0 is None else kappa0)
     return ars(objective, theta0, config, generator=generator,
                aggregate=functools.partial(softmin, temperature=temperature), callback=callback)
 

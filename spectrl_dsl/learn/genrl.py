@@ -58,7 +58,7 @@ from spectrl_dsl.learn.ars import ARSConfig, IterationRecord
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_policy, train_kappa
 from spectrl_dsl.learn.features import feature_names, instance_features
 from spectrl_dsl.learn.guards import Guard, learn_guards
-from spectrl_dsl.learn.kappa import KappaTemplate
+from spectrl_dsl.learn.kappa import KappaTemplate, structured_template
 from spectrl_dsl.learn.paths import (PathTable, best_path, empty_table, guard_datasets,
                                      instance_edges, vertex_probabilities)
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
@@ -207,12 +207,14 @@ def ars_config(settings: Mapping[str, object], iterations_key: str) -> ARSConfig
 
 def kappa_config(settings: Mapping[str, object]) -> ARSConfig:
     """Kappa's ARS: the same settings, its rates ``KAPPA_RATE_SCALE`` times the base
-    policy's (kappa entries near 1 are unrolled ``i`` times; docs/algorithm.md)."""
+    policy's and its exploration noise ``KAPPA_NOISE_SCALE`` times (kappa entries near 1
+    are unrolled ``i`` times; docs/algorithm.md, "Step sizes")."""
     config = ARSConfig.from_settings(settings, iterations_key="kappa_iterations")
     scale = KAPPA_RATE_SCALE
-    return replace(config, schedule=replace(config.schedule,
-                                            step_size=config.schedule.step_size * scale,
-                                            final_step_size=config.schedule.final_step_size * scale))
+    return replace(config, exploration_noise=config.exploration_noise * KAPPA_NOISE_SCALE,
+                   schedule=replace(config.schedule,
+                                    step_size=config.schedule.step_size * scale,
+                                    final_step_size=config.schedule.final_step_size * scale))
 
 
 #: Weight of the penalty ``||kappa - identity||^2`` in kappa's objective
@@ -221,6 +223,11 @@ KAPPA_REGULARIZATION = 0.1
 
 #: Kappa's learning rate is the base policy's times this (docs/algorithm.md, "Step sizes").
 KAPPA_RATE_SCALE = 0.2
+
+#: Kappa's ARS perturbs by the base policy's ``exploration_noise`` times this: the
+#: perturbation is unrolled ``i`` times too, and at the unscaled 0.05 five steps moved
+#: every parameter by ~0.25, more than the hidden weights' own 0.17 rms.
+KAPPA_NOISE_SCALE = 0.2
 
 
 # --------------------------------------------------------------------------- results
@@ -244,10 +251,22 @@ class EdgeResult:
     # Set when the base policy trained under ``safety_penalty`` failed instance 0 and
     # was trained again under DiRL's reward: both successes and which one was kept.
     safety_fallback: Mapping[str, object] | None = None
+    # The kappa template the coefficients were learned with (``full``, ``io_biases``,
+    # ``biases``, or ``off``: identity coefficients), and, when a restricted template
+    # left a training instance at or below ``threshold`` and the full one was tried,
+    # both templates' worst training success and which was kept.
+    template: str = "full"
+    template_fallback: Mapping[str, object] | None = None
+    # genrl-ir: the edge's observation constants (the goal vector's clip length) and
+    # how the policy was fit (``base``: instance 0; ``all``: every reachable instance).
+    observation: Mapping[str, object] | None = None
+    fit: str = "base"
 
     def metrics(self) -> dict:
         return {"kappa_instances": list(self.kappa_instances), "dropped": list(self.dropped),
                 "safety_fallback": dict(self.safety_fallback) if self.safety_fallback else None,
+                "template": self.template, "fit": self.fit,
+                "template_fallback": dict(self.template_fallback) if self.template_fallback else None,
                 "dropped_success": {str(i): v for i, v in sorted(self.dropped_success.items())},
                 "base_best_reward": _finite(self.base_best),
                 "kappa_best_reward": _finite(self.kappa_best),
@@ -282,6 +301,8 @@ class Training:
     feature_names: tuple[str, ...]
     paths: dict[int, tuple[str, ...] | None]  # best path of each training instance
     seconds: float
+    method: str = "genrl"
+    layout: object | None = None   # genrl-ir: the learn.observation.ObservationLayout
 
 
 # --------------------------------------------------------------------------- algorithm 1
@@ -337,14 +358,72 @@ def visit_vertex(ir, table, u: str, train_ids: tuple[int, ...], pools: dict, rea
 
 def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = None,
           progress: Progress | None = None,
-          completed: Mapping[Key, EdgeResult] | None = None) -> Training:
-    """Algorithm 1 (see the module docstring). Raises :class:`TrainingError` or
-    :class:`TrainingInterrupted`. Runs with one torch thread (``rollout.torch_threads``)."""
+          completed: Mapping[Key, EdgeResult] | None = None,
+          method: "EdgeMethod | str | None" = None) -> Training:
+    """Algorithm 1 (see the module docstring) with ``method`` learning the edges
+    (:class:`GenRL`, the default, or ``"genrl-ir"``, ...; :func:`edge_method`).
+    Raises :class:`TrainingError` or :class:`TrainingInterrupted`. Runs with one torch
+    thread (``rollout.torch_threads``)."""
     with torch_threads():
-        return _train(ir, overrides, seed, progress, completed)
+        return _train(ir, overrides, seed, progress, completed, edge_method(method))
 
 
-def _train(ir, overrides, seed, progress, completed) -> Training:
+class EdgeMethod:
+    """The part of Algorithm 1 that differs between methods: how an edge's policies are
+    learned and how each instance's policy is generated from what was learned.
+
+    :func:`train` calls, once, :meth:`setup` (after the settings, the training
+    instances and the environment are known), then per edge :meth:`problem`,
+    :meth:`train_edge` (skipped for an edge resumed from a checkpoint) and
+    :meth:`instance_params` (the parameters every reachable training instance's policy
+    is measured with). Everything else (vertex order, start pools, ``P(u, i)``, the
+    measurements, the guards) is the one loop of :func:`_train`.
+    """
+
+    name = "genrl"
+
+    def setup(self, ir, settings: Mapping[str, object], instances: Mapping[int, Instance],
+              env) -> None:
+        self.settings = settings
+        self.env = env                      # what the edge policies observe
+        self.shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
+        self.degree = int(settings["degree"])
+        self.structure = str(settings["kappa_template"])
+        self.layout = None
+
+    @property
+    def template(self) -> KappaTemplate:
+        """The template a generator unrolls with (any full coefficient matrix unrolls)."""
+        return KappaTemplate(self.degree, self.shape.num_params)
+
+    def problem(self, ir, instances, reachable, key, pool, horizon) -> EdgeProblem:
+        return _problem(ir, self.env, self.shape, instances, reachable, key, pool, horizon,
+                        float(self.settings["safety_penalty"]))
+
+    def train_edge(self, problem: EdgeProblem, key: Key, seed: int, report: Progress) -> EdgeResult:
+        return _train_edge(problem, key, self.structure, self.degree, self.settings, seed, report)
+
+    def instance_params(self, result: EdgeResult, instances: Sequence[int]) -> dict[int, torch.Tensor]:
+        return _instance_params(self.template, result, instances)
+
+
+GenRL = EdgeMethod
+
+
+def edge_method(method: "EdgeMethod | str | None") -> EdgeMethod:
+    """An :class:`EdgeMethod` from its name (``genrl``, ``genrl-ir``) or itself."""
+    if method is None or method == "genrl":
+        return GenRL()
+    if isinstance(method, EdgeMethod):
+        return method
+    if method == "genrl-ir":
+        from spectrl_dsl.learn.irgen import IRInformed
+
+        return IRInformed()
+    raise ValueError(f"unknown training method {method!r}")
+
+
+def _train(ir, overrides, seed, progress, completed, method: EdgeMethod) -> Training:
     start_time = time.perf_counter()
     settings = effective_settings(ir, overrides, seed)
     seed = int(settings["seed"])
@@ -356,8 +435,7 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
     instances = _instances(ir, train_ids)
     inst0 = instances[0]
     env = make_task_env(ir, inst0.params)
-    shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
-    template = KappaTemplate(int(settings["degree"]), shape.num_params)
+    method.setup(ir, settings, instances, env)
     horizon = int(settings["horizon"])
     graph = ir.graph
     table = empty_table(graph, ir.initial, ir.finals, train_ids)
@@ -377,8 +455,6 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
     edge_score: dict[Key, dict[int, float]] = {}
     reached: dict[Key, dict[int, np.ndarray]] = {}
     unreachable: dict[str, tuple[int, ...]] = {}
-    base_config = ars_config(settings, "iterations")
-    k_config = kappa_config(settings)
 
     try:
         for u in table.order:
@@ -388,16 +464,14 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
             if not outs:
                 continue
             for key in outs:
-                problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon,
-                                   float(settings["safety_penalty"]))
+                problem = method.problem(ir, instances, reachable, key, pools[u], horizon)
                 if key in done:
                     result = done[key]
                 else:
-                    result = _train_edge(problem, key, template, settings, seed, base_config,
-                                         k_config, report)
+                    result = method.train_edge(problem, key, seed, report)
                 results[key] = result
                 report(ProgressEvent("start", "measure", edge_id(key), total=1))
-                params = _instance_params(template, result, reachable)
+                params = method.instance_params(result, reachable)
                 rng, _ = _generators(seed, f"measure:{edge_id(key)}")
                 estimate = estimate_success(problem, params, result.norm, pool_size, rng)
                 edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
@@ -427,10 +501,11 @@ def _train(ir, overrides, seed, progress, completed) -> Training:
     guards = learn_guards(datasets)
     paths = {i: best_path(table, i, edges_of) for i in train_ids}
     report(ProgressEvent("end", "guards", "guards", info={"guards": {u: str(g) for u, g in guards.items()}}))
-    return Training(ir=ir, settings=settings, seed=seed, shape=shape, template=template,
+    return Training(ir=ir, settings=settings, seed=seed, shape=method.shape, template=method.template,
                     edges=results, guards=guards, table=table, edge_success=edge_success, edge_steps=edge_steps,
                     unreachable=unreachable, train_instances=train_ids, feature_mode=mode,
-                    feature_names=names, paths=paths, seconds=time.perf_counter() - start_time)
+                    feature_names=names, paths=paths, seconds=time.perf_counter() - start_time,
+                    method=method.name, layout=method.layout)
 
 
 #: Weight of the expected time in an edge's score (docs/algorithm.md, "Ties").
@@ -479,9 +554,18 @@ def _ars_reporter(report: Progress, phase: str, label: str, total: int):
     return callback
 
 
-def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, settings, seed: int,
-                base_config: ARSConfig, k_config: ARSConfig, report: Progress) -> EdgeResult:
+def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, settings,
+                seed: int, report: Progress, kappa_off: bool = False) -> EdgeResult:
+    """An edge's base policy (ARS on instance 0) and kappa coefficients.
+
+    ``structure``: the kappa template (``learn/kappa.py:structured_template``);
+    ``kappa_off`` (or a structure that leaves no coordinate free): every instance runs
+    the base policy (identity coefficients). A restricted template that leaves a
+    training instance at or below ``threshold`` is followed by the full template, and
+    the one with the better worst training success is kept (``template_fallback``).
+    """
     label = edge_id(key)
+    base_config = ars_config(settings, "iterations")
     rollouts = int(settings["train_rollouts"])
     rng, gen = _generators(seed, f"base:{label}")
     theta0 = problem.shape.init_params(gen)
@@ -516,7 +600,53 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
                 safety_fallback["kept"] = "dirl"
             else:
                 safety_fallback["kept"] = "penalty"
-    others = [i for i in problem.instances if i != 0]
+    others = tuple(i for i in problem.instances if i != 0)
+    template = None if kappa_off else structured_template(structure, degree, problem.shape)
+    fields = dict(key=key, base=base, norm=norm, base_curve=tuple(r.reward for r in base_result.history),
+                  base_best=base_result.best_reward, safety_fallback=safety_fallback)
+    if template is None or not others:
+        return EdgeResult(kappa=KappaTemplate(degree, problem.shape.num_params).identity(),
+                          kappa_instances=others, dropped=(), kappa_curve=(), kappa_best=None,
+                          template="off" if template is None else template.structure, **fields)
+    fit = _fit_kappa(problem, key, template, base, norm, others, settings, seed, report)
+    template_fallback = None
+    if template.structure != "full":
+        worst = _worst_success(problem, key, template, base, norm, fit, settings, seed)
+        if worst <= threshold:
+            full = KappaTemplate(degree, problem.shape.num_params)
+            again = _fit_kappa(problem, key, full, base, norm, others, settings, seed, report,
+                               label_suffix=" (full template)")
+            worst_full = _worst_success(problem, key, full, base, norm, again, settings, seed)
+            template_fallback = {"requested": template.structure, "requested_worst": worst,
+                                 "full_worst": worst_full}
+            if worst_full > worst:
+                fit, template = again, full
+            template_fallback["kept"] = template.structure
+    kappa, trained_on, dropped, dropped_success, kappa_curve, kappa_best = fit
+    return EdgeResult(kappa=kappa, kappa_instances=trained_on, dropped=dropped,
+                      kappa_curve=kappa_curve, kappa_best=kappa_best,
+                      dropped_success=dropped_success, template=template.structure,
+                      template_fallback=template_fallback, **fields)
+
+
+def _worst_success(problem, key, template, base, norm, fit, settings, seed) -> float:
+    """The lowest success over the instances kappa was fit on (1 when there are none)."""
+    kappa, trained_on = fit[0], fit[1]
+    if not trained_on:
+        return 1.0
+    srng, _ = _generators(seed, f"template-check:{edge_id(key)}:{template.structure}")
+    params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
+    estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
+    return min(estimate.success.get(i, 0.0) for i in trained_on)
+
+
+def _fit_kappa(problem, key, template, base, norm, others, settings, seed, report,
+               label_suffix: str = ""):
+    """Kappa by ARS with the paper's pre-processing (drop instances that stay infeasible,
+    fit again); ``(kappa, trained_on, dropped, dropped_success, curve, best)``."""
+    label = edge_id(key)
+    k_config = kappa_config(settings)
+    rollouts = int(settings["train_rollouts"])
     kappa = template.identity()
     kappa_curve: tuple[float, ...] = ()
     kappa_best = None
@@ -524,44 +654,42 @@ def _train_edge(problem: EdgeProblem, key: Key, template: KappaTemplate, setting
     dropped_success: dict[int, float] = {}
     trained_on = tuple(others)
     feasibility = float(settings["feasibility"])
+    threshold = float(settings["threshold"])
     temperature = float(settings["temperature"])
-    if others:
-        for attempt in range(2):
-            krng, kgen = _generators(seed, f"kappa{attempt}:{label}")
-            callback = _ars_reporter(report, "kappa", label if attempt == 0 else f"{label} (again)",
-                                     k_config.iterations)
-            k_result = train_kappa(problem, template, base, norm, trained_on, k_config, rollouts,
-                                   temperature, krng, kgen,
-                                   kappa0=None if attempt == 0 else kappa, callback=callback,
-                                   regularization=KAPPA_REGULARIZATION)
-            report(ProgressEvent("end", "kappa", label, info={"best": k_result.best_reward}))
-            kappa = template.reshape(k_result.best_params.to(torch.float32))
-            kappa_curve += tuple(r.reward for r in k_result.history)
-            kappa_best = k_result.best_reward
-            if attempt == 1:
-                break
-            # Pre-processing: drop instances whose generated policy stays infeasible.
-            srng, _ = _generators(seed, f"feasible:{label}")
-            params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
-            estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
-            bad = tuple(i for i in trained_on if estimate.success.get(i, 0.0) < feasibility)
-            # An instance that is feasible but not yet passing (the penalty slows the
-            # fit) gets the second run too, on the same instances, from the kappa found.
-            weak = tuple(i for i in trained_on if estimate.success.get(i, 0.0) <= threshold)
-            if not bad and not weak:
-                break
-            if not bad:
-                continue
-            dropped = bad
-            dropped_success = {i: estimate.success.get(i, 0.0) for i in bad}
-            trained_on = tuple(i for i in trained_on if i not in bad)
-            if not trained_on:
-                break
-    return EdgeResult(key=key, base=base, kappa=kappa, norm=norm, kappa_instances=trained_on,
-                      dropped=dropped, base_curve=tuple(r.reward for r in base_result.history),
-                      kappa_curve=kappa_curve, base_best=base_result.best_reward,
-                      kappa_best=kappa_best, dropped_success=dropped_success,
-                      safety_fallback=safety_fallback)
+    tag = "" if template.structure == "full" or not label_suffix else f":{template.structure}"
+    for attempt in range(2):
+        krng, kgen = _generators(seed, f"kappa{attempt}{tag}:{label}")
+        callback = _ars_reporter(report, "kappa",
+                                 (label if attempt == 0 else f"{label} (again)") + label_suffix,
+                                 k_config.iterations)
+        k_result = train_kappa(problem, template, base, norm, trained_on, k_config, rollouts,
+                               temperature, krng, kgen,
+                               kappa0=None if attempt == 0 else kappa, callback=callback,
+                               regularization=KAPPA_REGULARIZATION)
+        report(ProgressEvent("end", "kappa", label, info={"best": k_result.best_reward}))
+        kappa = template.reshape(k_result.best_params.to(torch.float32))
+        kappa_curve += tuple(r.reward for r in k_result.history)
+        kappa_best = k_result.best_reward
+        if attempt == 1:
+            break
+        # Pre-processing: drop instances whose generated policy stays infeasible.
+        srng, _ = _generators(seed, f"feasible{tag}:{label}")
+        params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
+        estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
+        bad = tuple(i for i in trained_on if estimate.success.get(i, 0.0) < feasibility)
+        # An instance that is feasible but not yet passing (the penalty slows the
+        # fit) gets the second run too, on the same instances, from the kappa found.
+        weak = tuple(i for i in trained_on if estimate.success.get(i, 0.0) <= threshold)
+        if not bad and not weak:
+            break
+        if not bad:
+            continue
+        dropped = bad
+        dropped_success = {i: estimate.success.get(i, 0.0) for i in bad}
+        trained_on = tuple(i for i in trained_on if i not in bad)
+        if not trained_on:
+            break
+    return kappa, trained_on, dropped, dropped_success, kappa_curve, kappa_best
 
 
 def _partial(key, base, kappa, norm) -> EdgeResult:

@@ -18,7 +18,19 @@ so ``[pi_i] = [pi_0] + i kappa_0``. Degree 1 is the paper's *linear template*
 ``kappa_1 ⊙ [pi_i] + kappa_0``.
 
 Coefficients are stored as ``(m + 1, P)`` (row ``k`` multiplies ``[pi_i]^k``)
-and handed to ARS flattened to ``((m + 1) P,)``. :meth:`KappaTemplate.identity`
+and handed to ARS flattened to ``((m + 1) P,)``.
+
+*Structured templates* (``free``): the template's coefficients are free on a
+subset of the coordinates only (e.g. the biases of the first and the output
+layer, ``learn { kappa_template = io_biases }``); on every other coordinate the
+step is the identity (``kappa_1 = 1``, the rest 0, or ``kappa_0 = 0`` for the
+constant template), so those parameters stay at the base policy's values for
+every instance. ARS then searches ``(m + 1) |free|`` numbers
+(:meth:`KappaTemplate.flatten` / :meth:`KappaTemplate.reshape`); the stored
+coefficients are still the full ``(m + 1, P)`` matrix, which unrolls like any
+other. A first-layer bias change is exactly an input translation
+(``W1 (s - c) + b1 = W1 s + (b1 - W1 c)``), which is what moving starts and
+goals are. :meth:`KappaTemplate.identity`
 starts training from the base policy (``kappa_1 = 1``, the rest 0, plus
 optional small noise), where the paper starts from a normal random vector.
 
@@ -36,7 +48,8 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["KappaTemplate", "Unrolled", "softmin", "kappa_objective", "kappa_penalty"]
+__all__ = ["KappaTemplate", "Unrolled", "softmin", "kappa_objective", "kappa_penalty",
+           "KAPPA_STRUCTURES", "structured_template"]
 
 
 @dataclass(frozen=True)
@@ -47,17 +60,34 @@ class Unrolled:
 
 @dataclass(frozen=True)
 class KappaTemplate:
-    """The degree-``degree`` kappa template on parameter vectors of length ``num_params``."""
+    """The degree-``degree`` kappa template on parameter vectors of length ``num_params``.
+
+    ``free``: the coordinates whose coefficients are learned (sorted, unique);
+    None means all of them (the paper's template on the full vector).
+    ``structure`` names the choice (``full``, ``io_biases``, ``biases``) for reports.
+    """
 
     degree: int
     num_params: int
     max_abs: float = 1e6
+    free: tuple[int, ...] | None = None
+    structure: str = "full"
 
     def __post_init__(self) -> None:
         if int(self.degree) != self.degree or self.degree < 0:
             raise ValueError(f"kappa degree must be an integer >= 0, got {self.degree!r}")
         if self.num_params < 1:
             raise ValueError("num_params must be positive")
+        if self.free is not None:
+            free = tuple(sorted(set(int(k) for k in self.free)))
+            if not free or free[0] < 0 or free[-1] >= self.num_params:
+                raise ValueError(f"free kappa coordinates must be a non-empty subset of "
+                                 f"0..{self.num_params - 1}")
+            object.__setattr__(self, "free", None if len(free) == self.num_params else free)
+
+    @property
+    def n_free(self) -> int:
+        return self.num_params if self.free is None else len(self.free)
 
     @property
     def name(self) -> str:
@@ -69,7 +99,8 @@ class KappaTemplate:
 
     @property
     def flat_size(self) -> int:
-        return self.n_coefficients * self.num_params
+        """How many numbers ARS searches: ``(m + 1)`` times the free coordinates."""
+        return self.n_coefficients * self.n_free
 
     def identity(self, generator: torch.Generator | None = None, noise: float = 0.0,
                  dtype: torch.dtype = torch.float32) -> torch.Tensor:
@@ -84,10 +115,25 @@ class KappaTemplate:
         return kappa
 
     def reshape(self, flat: torch.Tensor) -> torch.Tensor:
-        """``(K, (m+1) P)`` or ``((m+1) P,)`` -> ``(K, m+1, P)`` or ``(m+1, P)``."""
+        """``(K, flat_size)`` or ``(flat_size,)`` -> full coefficients ``(K, m+1, P)`` or
+        ``(m+1, P)``; coordinates outside ``free`` get the identity step."""
         if flat.shape[-1] != self.flat_size:
             raise ValueError(f"expected {self.flat_size} kappa entries, got {flat.shape[-1]}")
-        return flat.reshape(*flat.shape[:-1], self.n_coefficients, self.num_params)
+        block = flat.reshape(*flat.shape[:-1], self.n_coefficients, self.n_free)
+        if self.free is None:
+            return block
+        full = self.identity(dtype=flat.dtype).expand(*flat.shape[:-1], -1, -1).clone()
+        full[..., list(self.free)] = block
+        return full
+
+    def flatten(self, kappa: torch.Tensor) -> torch.Tensor:
+        """Inverse of :meth:`reshape`: full coefficients ``(..., m+1, P)`` -> ``(..., flat_size)``
+        (the free coordinates only)."""
+        if tuple(kappa.shape[-2:]) != (self.n_coefficients, self.num_params):
+            raise ValueError(f"kappa must end in ({self.n_coefficients}, {self.num_params}), "
+                             f"got {tuple(kappa.shape)}")
+        block = kappa if self.free is None else kappa[..., list(self.free)]
+        return block.reshape(*kappa.shape[:-2], self.flat_size)
 
     def step(self, kappa: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         """One application of the template: ``kappa (K, m+1, P)``, ``params (K, ..., P)``."""
@@ -218,5 +264,29 @@ def kappa_penalty(template: KappaTemplate, candidates: torch.Tensor, weight: flo
     flat = torch.as_tensor(candidates).to(torch.float64)
     if flat.dim() == 1:
         flat = flat.unsqueeze(0)
-    identity = template.identity(dtype=torch.float64).reshape(-1)
+    identity = template.flatten(template.identity(dtype=torch.float64))
     return weight * ((flat - identity) ** 2).sum(dim=1)
+
+
+#: ``learn { kappa_template = ... }``: which coordinates a template's coefficients change.
+KAPPA_STRUCTURES = ("full", "io_biases", "biases")
+
+
+def structured_template(structure: str, degree: int, shape) -> KappaTemplate | None:
+    """The degree-``degree`` template on ``shape``'s parameters (a ``PolicyShape``), free on
+
+    * ``full``: every coordinate (the paper's template, eq. 1, on the whole vector);
+    * ``io_biases``: the biases of the first and the output layer;
+    * ``biases``: every layer's biases.
+
+    None when the structure leaves no coordinate free (the ``odd`` family has no biases).
+    """
+    if structure == "full":
+        return KappaTemplate(degree, shape.num_params)
+    if structure not in KAPPA_STRUCTURES:
+        raise ValueError(f"kappa_template must be one of {', '.join(KAPPA_STRUCTURES)}, "
+                         f"got {structure!r}")
+    free = shape.bias_indices("io" if structure == "io_biases" else "all")
+    if not free:
+        return None
+    return KappaTemplate(degree, shape.num_params, free=free, structure=structure)

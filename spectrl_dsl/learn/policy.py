@@ -9,8 +9,16 @@ an ``nn.Module``: a :class:`PolicyShape` says how a vector of length
 
 Layout of the flat vector, layer after layer: the weight matrix ``W`` of shape
 ``(out, in)`` in row-major order, then the bias ``b`` of shape ``(out,)``.
-Hidden layers use ReLU, the output layer tanh (paper, appendix
-"Implementation Level Details"), so actions lie in ``[-1, 1]^action_dim``.
+Two families (``PolicyShape.family``):
+
+* ``mlp`` (the paper's, appendix "Implementation Level Details"): hidden
+  layers ReLU, output tanh, every layer with a bias;
+* ``odd``: no biases, tanh hidden and output layers, so ``pi(0) = 0`` and
+  ``pi(-o) = -pi(o)``: a feedback law learned on one side of a target
+  reverses on the other (the ``genrl-ir`` method; docs/algorithm.md). Its flat
+  vector holds the weight matrices only.
+
+Either way actions lie in ``[-1, 1]^action_dim``.
 
 Observations are normalised per dimension before the network
 (:class:`ObsNormalizer`, ARS V2): running mean and standard deviation merged
@@ -27,7 +35,10 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["PolicyShape", "ObsNormalizer", "EdgePolicy"]
+__all__ = ["FAMILIES", "PolicyShape", "ObsNormalizer", "EdgePolicy"]
+
+#: Policy families: ``mlp`` (ReLU hidden layers, biases) and ``odd`` (tanh, no biases).
+FAMILIES = ("mlp", "odd")
 
 
 @dataclass(frozen=True)
@@ -37,9 +48,13 @@ class PolicyShape:
     obs_dim: int
     action_dim: int
     hidden: tuple[int, ...] = (30, 30)
+    family: str = "mlp"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        if self.family not in FAMILIES:
+            raise ValueError(f"PolicyShape.family must be one of {', '.join(FAMILIES)}, "
+                             f"got {self.family!r}")
         for name, value in (("obs_dim", self.obs_dim), ("action_dim", self.action_dim)):
             if int(value) != value or value < 1:
                 raise ValueError(f"PolicyShape.{name} must be a positive integer, got {value!r}")
@@ -52,20 +67,40 @@ class PolicyShape:
         return (self.obs_dim, *self.hidden, self.action_dim)
 
     @property
+    def has_biases(self) -> bool:
+        return self.family == "mlp"
+
+    @property
     def layers(self) -> tuple[tuple[int, int, int], ...]:
         """Per layer ``(offset, out, in)``: ``W`` occupies ``[offset, offset + out*in)``,
-        then ``b`` the next ``out`` entries."""
+        then ``b`` the next ``out`` entries (none in the ``odd`` family)."""
         out, offset = [], 0
         sizes = self.layer_sizes
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
             out.append((offset, fan_out, fan_in))
-            offset += fan_out * fan_in + fan_out
+            offset += fan_out * fan_in + (fan_out if self.has_biases else 0)
         return tuple(out)
 
     @property
     def num_params(self) -> int:
         sizes = self.layer_sizes
-        return sum(o * i + o for i, o in zip(sizes[:-1], sizes[1:]))
+        bias = 1 if self.has_biases else 0
+        return sum(o * i + bias * o for i, o in zip(sizes[:-1], sizes[1:]))
+
+    def bias_indices(self, which: str = "all") -> tuple[int, ...]:
+        """Flat indices of the biases: ``all`` layers', or ``io`` (the first and the
+        output layer's). Empty in the ``odd`` family."""
+        if not self.has_biases:
+            return ()
+        layers = self.layers
+        chosen = layers if which == "all" else (layers[0], layers[-1]) if len(layers) > 1 else layers
+        if which not in ("all", "io"):
+            raise ValueError(f"bias_indices: 'all' or 'io', got {which!r}")
+        out: list[int] = []
+        for offset, fan_out, fan_in in chosen:
+            start = offset + fan_out * fan_in
+            out.extend(range(start, start + fan_out))
+        return tuple(out)
 
     # -- (un)flattening -------------------------------------------------------------
 
@@ -76,7 +111,10 @@ class PolicyShape:
         result = []
         for offset, fan_out, fan_in in self.layers:
             w = params[..., offset:offset + fan_out * fan_in].reshape(*lead, fan_out, fan_in)
-            b = params[..., offset + fan_out * fan_in:offset + fan_out * fan_in + fan_out]
+            if self.has_biases:
+                b = params[..., offset + fan_out * fan_in:offset + fan_out * fan_in + fan_out]
+            else:
+                b = params.new_zeros(*lead, fan_out)
             result.append((w, b))
         return result
 
@@ -91,7 +129,8 @@ class PolicyShape:
                     f"layer shapes {tuple(w.shape)}, {tuple(b.shape)} do not match "
                     f"({fan_out}, {fan_in}) and ({fan_out},)")
             parts.append(w.reshape(*w.shape[:-2], fan_out * fan_in))
-            parts.append(b)
+            if self.has_biases:
+                parts.append(b)
         return torch.cat(parts, dim=-1)
 
     def init_params(self, generator: torch.Generator, dtype: torch.dtype = torch.float32,
@@ -106,7 +145,7 @@ class PolicyShape:
         parts = []
         for _, fan_out, fan_in in self.layers:
             bound = scale / math.sqrt(fan_in)
-            n = fan_out * fan_in + fan_out
+            n = fan_out * fan_in + (fan_out if self.has_biases else 0)
             parts.append((torch.rand(n, generator=generator, dtype=dtype) * 2 - 1) * bound)
         return torch.cat(parts)
 
@@ -135,26 +174,36 @@ class PolicyShape:
                 f"obs must be (K={k}, B, obs_dim={self.obs_dim}), got {tuple(obs.shape)}")
         h = obs.to(params.dtype)
         layers = self.unflatten(params)
+        hidden = torch.relu if self.has_biases else torch.tanh
         for index, (w, b) in enumerate(layers):
             # h (K, B, in) @ W^T (K, in, out) + b (K, 1, out)
-            h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
-            h = torch.tanh(h) if index == len(layers) - 1 else torch.relu(h)
+            if self.has_biases:
+                h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+            else:
+                h = torch.bmm(h, w.transpose(1, 2))
+            h = torch.tanh(h) if index == len(layers) - 1 else hidden(h)
         return h[0] if single else h
 
     # -- plain data ---------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        return {"kind": "mlp", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
-                "hidden": list(self.hidden), "hidden_activation": "relu",
+        if self.has_biases:
+            return {"kind": "mlp", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                    "hidden": list(self.hidden), "hidden_activation": "relu",
+                    "output_activation": "tanh", "num_params": self.num_params,
+                    "layout": "per layer: W (out, in) row-major, then b (out)"}
+        return {"kind": self.family, "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                "hidden": list(self.hidden), "hidden_activation": "tanh",
                 "output_activation": "tanh", "num_params": self.num_params,
-                "layout": "per layer: W (out, in) row-major, then b (out)"}
+                "layout": "per layer: W (out, in) row-major; no biases"}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "PolicyShape":
-        if data.get("kind", "mlp") != "mlp":
-            raise ValueError(f"unknown policy kind {data.get('kind')!r}")
+        kind = data.get("kind", "mlp")
+        if kind not in FAMILIES:
+            raise ValueError(f"unknown policy kind {kind!r}")
         shape = cls(int(data["obs_dim"]), int(data["action_dim"]),
-                    tuple(int(h) for h in data["hidden"]))
+                    tuple(int(h) for h in data["hidden"]), family=kind)
         if "num_params" in data and int(data["num_params"]) != shape.num_params:
             raise ValueError(f"num_params {data['num_params']} does not match the architecture "
                              f"({shape.num_params})")
@@ -181,13 +230,18 @@ class ObsNormalizer:
     observation) gets std 1, so it is only centred and never blown up by a
     division by ~0. Normalising never changes the state: the statistics are
     frozen during evaluation and only :meth:`update` moves them.
+
+    ``centered=False`` (the ``odd`` policy family) scales without centring:
+    ``obs / rms`` with ``rms = sqrt(var + mean^2)``, so the zero observation stays
+    zero and ``-obs`` maps to ``-(obs / rms)``.
     """
 
-    def __init__(self, dim: int, min_var: float = 1e-8):
+    def __init__(self, dim: int, min_var: float = 1e-8, centered: bool = True):
         if dim < 1:
             raise ValueError(f"ObsNormalizer dim must be positive, got {dim}")
         self.dim = int(dim)
         self.min_var = float(min_var)
+        self.centered = bool(centered)
         self.count = torch.zeros((), dtype=torch.float64)
         self.mean = torch.zeros(self.dim, dtype=torch.float64)
         self.m2 = torch.zeros(self.dim, dtype=torch.float64)
@@ -223,27 +277,36 @@ class ObsNormalizer:
 
     @property
     def std(self) -> torch.Tensor:
+        """The divisor: the sample std (centred), or the root mean square (not centred)."""
         if self.count < 2:
             return torch.ones(self.dim, dtype=torch.float64)
         var = self.m2 / (self.count - 1)
+        if not self.centered:
+            var = var + self.mean ** 2
         return torch.where(var < self.min_var, torch.ones_like(var), var.sqrt())
 
+    @property
+    def offset(self) -> torch.Tensor:
+        """What is subtracted: the mean (centred), or zero."""
+        return self.mean if self.centered else torch.zeros_like(self.mean)
+
     def normalize(self, obs: torch.Tensor, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-        """``(obs - mean) / std`` per dimension, in ``dtype``."""
+        """``(obs - offset) / std`` per dimension, in ``dtype``."""
         obs = torch.as_tensor(obs)
-        return ((obs.to(torch.float64) - self.mean) / self.std).to(dtype)
+        return ((obs.to(torch.float64) - self.offset) / self.std).to(dtype)
 
     def frozen(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Copies of ``(mean, std)``: the statistics an evaluation uses."""
-        return self.mean.clone(), self.std.clone()
+        """Copies of ``(offset, std)``: the statistics an evaluation uses."""
+        return self.offset.clone(), self.std.clone()
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {"count": self.count.clone(), "mean": self.mean.clone(), "m2": self.m2.clone()}
 
     @classmethod
-    def from_state_dict(cls, state: Mapping[str, torch.Tensor], min_var: float = 1e-8) -> "ObsNormalizer":
+    def from_state_dict(cls, state: Mapping[str, torch.Tensor], min_var: float = 1e-8,
+                        centered: bool = True) -> "ObsNormalizer":
         mean = torch.as_tensor(state["mean"], dtype=torch.float64)
-        norm = cls(mean.shape[0], min_var=min_var)
+        norm = cls(mean.shape[0], min_var=min_var, centered=centered)
         norm.mean = mean.clone()
         norm.m2 = torch.as_tensor(state["m2"], dtype=torch.float64).clone()
         norm.count = torch.as_tensor(state["count"], dtype=torch.float64).reshape(()).clone()
@@ -252,7 +315,7 @@ class ObsNormalizer:
         return norm
 
     def copy(self) -> "ObsNormalizer":
-        return ObsNormalizer.from_state_dict(self.state_dict(), self.min_var)
+        return ObsNormalizer.from_state_dict(self.state_dict(), self.min_var, self.centered)
 
 
 class EdgePolicy:

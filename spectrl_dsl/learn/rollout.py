@@ -413,7 +413,8 @@ class PathRollouts:
 
 def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence[Pred],
                  starts: np.ndarray, env_params: Mapping[str, float] | None, horizon: int,
-                 rng: np.random.Generator, norm_mean: np.ndarray, norm_std: np.ndarray) -> PathRollouts:
+                 rng: np.random.Generator, norm_mean: np.ndarray, norm_std: np.ndarray,
+                 edge_params: Sequence[Mapping[str, float]] | None = None) -> PathRollouts:
     """Rollouts of one instance's path policy: edge ``z`` runs until ``targets[z]`` holds.
 
     ``params (L, P)``: the policies of the path's ``L`` edges; ``targets``: the
@@ -423,7 +424,10 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     the first *later* state in its own; after the last edge its policy keeps
     running (the final vertex's safety must still hold to the horizon). All
     ``L`` policies are evaluated on every row and the row's current one is
-    selected: a loop over time only.
+    selected: a loop over time only. ``edge_params`` (one mapping per edge):
+    the parameters edge ``z``'s policy observes with (an observation that
+    depends on the edge, e.g. ``learn/observation.py``); the dynamics always
+    get ``env_params``.
     """
     B, sd = starts.shape
     L = params.shape[0]
@@ -451,8 +455,11 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             break
         acting = np.minimum(current, L - 1)
         edge_index[:, t] = acting
-        obs = env.observe(states[:, t], env_params)
-        x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
+        if edge_params is None:
+            obs = env.observe(states[:, t], env_params)
+            x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
+        else:
+            x = np.stack([env.observe(states[:, t], edge_params[z]) for z in range(L)])
         all_actions = _policy_actions(shape, params, x, mean, std)   # (L, B, a)
         actions = all_actions[acting, rows]
         states[:, t + 1] = env.step(states[:, t], actions, rng, env_params)

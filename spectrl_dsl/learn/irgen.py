@@ -1,0 +1,124 @@
+"""``genrl-ir``: a policy generator that reads the IR (Algorithm 1 with another edge learner).
+
+The paper's generator (``genrl``) learns instance 0's edge policy and kappa
+coefficients that turn it, by ``i`` unrolled steps, into instance ``i``'s. The
+compiler already knows how instance ``i`` differs from instance 0: every
+predicate and the initial distribution have closed forms in ``i``
+(``ir.instantiate``). This method hands that knowledge to the policies: an
+edge policy observes the instance's own geometry (``learn/observation.py``:
+the vector to the edge's target region, the boxes its safety constraint
+avoids; for environments without a position, the environment parameters that
+vary), so one learned policy is a different policy in every instance.
+
+Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
+
+* ``ir_fit = base`` (default): ARS on instance 0, as GenRL's base policy
+  (with the DiRL-reward retrain when it fails instance 0);
+  ``ir_fit = all``: one ARS run on the softmin over every reachable training
+  instance (Base2's objective, on the IR-informed observation);
+* ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
+  not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
+  reverses above it) or the paper's ``mlp``;
+* ``ir_kappa``: ``off`` (default: every instance runs the same parameters on
+  its own observation), or a kappa template on top (``full``, ``io_biases``,
+  ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
+* on an ``env`` layout (no position: classic control) the policies are the
+  paper's ``mlp`` with GenRL's kappa (``kappa_template``), reading the
+  environment observation and the varying environment parameters.
+
+Everything else (vertex order, start pools, measurements, guards) is
+Algorithm 1's one loop in ``learn/genrl.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from spectrl_dsl.learn import genrl
+from spectrl_dsl.learn.edges import EdgeProblem
+from spectrl_dsl.learn.features import varying_env_params
+from spectrl_dsl.learn.kappa import KappaTemplate
+from spectrl_dsl.learn.observation import ObservedEnv, edge_features, goal_clip, plan_layout
+from spectrl_dsl.learn.policy import PolicyShape
+from spectrl_dsl.learn.rollout import RowParams
+
+__all__ = ["IRInformed", "edge_row_params"]
+
+
+def edge_row_params(layout, instances: Sequence, key, clip: float) -> RowParams:
+    """Per position: the environment parameters that vary and the layout's edge numbers."""
+    base = RowParams.from_instances([inst.params for inst in instances])
+    extra = [edge_features(layout, inst.edge(*key), clip) for inst in instances]
+    names = tuple(extra[0]) if extra else ()
+    if not names:
+        return base
+    values = np.concatenate([base.values.reshape(len(instances), -1),
+                             np.array([[row[n] for n in names] for row in extra], dtype=np.float64)],
+                            axis=1)
+    return RowParams(base.names + names, values)
+
+
+class IRInformed(genrl.EdgeMethod):
+    """The ``genrl-ir`` edge learner (see the module docstring)."""
+
+    name = "genrl-ir"
+
+    def setup(self, ir, settings: Mapping[str, object], instances, env) -> None:
+        self.settings = settings
+        keys = [tuple(e) for e in ir.graph.edges]
+        varying = varying_env_params(ir)
+        self.layout = plan_layout(env, list(instances.values()), keys, varying)
+        self.raw_env = env
+        self.env = ObservedEnv(env, self.layout)
+        relative = self.layout.kind == "relative"
+        family = str(settings["ir_family"]) if relative else "mlp"
+        self.shape = PolicyShape(self.env.obs_dim, env.action_dim, tuple(settings["hidden"]),
+                                 family=family)
+        self.degree = int(settings["degree"])
+        self.fit = str(settings["ir_fit"]) if relative else "base"
+        kappa = str(settings["ir_kappa"]) if relative else str(settings["kappa_template"])
+        self.kappa_off = kappa == "off"
+        self.structure = "full" if self.kappa_off else kappa
+        self.clip_factor = float(settings["goal_clip"])
+        self._clips: dict = {}
+
+    def problem(self, ir, instances, reachable, key, pool, horizon) -> EdgeProblem:
+        problem = super().problem(ir, instances, reachable, key, pool, horizon)
+        clip = goal_clip(self.layout, self.raw_env, pool[0], instances[0].edge(*key),
+                         self.clip_factor)
+        self._clips[key] = clip
+        rows = edge_row_params(self.layout, [instances[i] for i in problem.instances], key, clip)
+        return replace(problem, row_params=rows)
+
+    def train_edge(self, problem: EdgeProblem, key, seed: int, report) -> genrl.EdgeResult:
+        clip = self._clips[key]
+        observation = {"clip": clip if np.isfinite(clip) else None}
+        if self.fit == "all":
+            result = self._train_all(problem, key, seed, report)
+        else:
+            result = genrl._train_edge(problem, key, self.structure, self.degree, self.settings,
+                                       seed, report, kappa_off=self.kappa_off)
+        return replace(result, observation=observation, fit=self.fit)
+
+    def _train_all(self, problem: EdgeProblem, key, seed: int, report) -> genrl.EdgeResult:
+        from spectrl_dsl.learn.baselines import _train_aggregate
+
+        label = genrl.edge_id(key)
+        config = genrl.ars_config(self.settings, "iterations")
+        rng, gen = genrl._generators(seed, f"ir-all:{label}")
+        theta0 = problem.shape.init_params(gen)
+        callback = genrl._ars_reporter(report, "base", label, config.iterations)
+        theta, norm, curve, res = _train_aggregate(problem, config, theta0,
+                                                   int(self.settings["train_rollouts"]),
+                                                   float(self.settings["temperature"]), rng, gen,
+                                                   callback)
+        report(genrl.ProgressEvent("end", "base", label, info={"best": res.best_reward}))
+        template = KappaTemplate(self.degree, problem.shape.num_params)
+        return genrl.EdgeResult(key=key, base=theta.to(torch.float32), kappa=template.identity(),
+                                norm=norm, kappa_instances=tuple(problem.instances), dropped=(),
+                                base_curve=curve, kappa_curve=(), base_best=res.best_reward,
+                                kappa_best=None, template="off")
