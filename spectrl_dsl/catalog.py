@@ -286,8 +286,12 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "genrl-ir: the edge policy family: odd (no biases, tanh; pi(-o) = -pi(o)) or the "
       "paper's mlp", ("odd", "mlp")),
     L("ir_fit", "base", "word", "any",
-      "genrl-ir: train each edge policy on instance 0 (base) or on every reachable "
-      "training instance at once (all, softmin)", ("base", "all")),
+      "genrl-ir: train each edge policy on instance 0 (base), on every reachable "
+      "training instance at once (all, softmin), or on instance 0 and then on all of "
+      "them from there (refine)", ("base", "all", "refine")),
+    L("ir_env_inputs", "off", "word", "any",
+      "genrl-ir, environments without a position (classic control): also observe the "
+      "environment parameters that vary across instances", ("off", "on")),
     L("goal_clip", 0.0, "number", "nonnegative",
       "genrl-ir: the goal vector is clipped to this times the median start distance of "
       "instance 0 (0: never clipped)"),

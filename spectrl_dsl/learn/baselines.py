@@ -202,11 +202,13 @@ def _train_sequential(problem: EdgeProblem, config: ARSConfig, theta0: torch.Ten
 
 def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
                      temperature: float, rng: np.random.Generator, gen: torch.Generator,
-                     callback=None):
-    """Base2/Base3: ARS on the softmin over instance positions of the mean rewards."""
+                     callback=None, norm0: ObsNormalizer | None = None):
+    """Base2/Base3: ARS on the softmin over instance positions of the mean rewards
+    (``norm0``: the normaliser to continue from, e.g. the one ``theta0`` was trained with)."""
     positions = np.arange(len(problem.instances), dtype=np.int64)
     m = len(positions)
-    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
+    norm = (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
+            if norm0 is None else norm0.copy())
     best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
     aggregate = functools.partial(softmin, temperature=temperature)
 

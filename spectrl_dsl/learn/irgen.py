@@ -72,6 +72,8 @@ class IRInformed(genrl.EdgeMethod):
         keys = [tuple(e) for e in ir.graph.edges]
         varying = varying_env_params(ir)
         self.layout = plan_layout(env, list(instances.values()), keys, varying)
+        if self.layout.kind == "env" and settings["ir_env_inputs"] == "off":
+            self.layout = replace(self.layout, env_params=())
         self.raw_env = env
         self.env = ObservedEnv(env, self.layout)
         relative = self.layout.kind == "relative"
@@ -102,23 +104,47 @@ class IRInformed(genrl.EdgeMethod):
         else:
             result = genrl._train_edge(problem, key, self.structure, self.degree, self.settings,
                                        seed, report, kappa_off=self.kappa_off)
+            if self.fit == "refine" and len(problem.instances) > 1:
+                result = self._train_all(problem, key, seed, report, start=result)
         return replace(result, observation=observation, fit=self.fit)
 
-    def _train_all(self, problem: EdgeProblem, key, seed: int, report) -> genrl.EdgeResult:
+    def _train_all(self, problem: EdgeProblem, key, seed: int, report,
+                   start: genrl.EdgeResult | None = None) -> genrl.EdgeResult:
+        """One parameter vector by ARS on the softmin over every reachable training
+        instance (from a fresh start, or from ``start``'s base policy and normaliser);
+        kept only if its worst training success is not below ``start``'s."""
         from spectrl_dsl.learn.baselines import _train_aggregate
 
         label = genrl.edge_id(key)
-        config = genrl.ars_config(self.settings, "iterations")
-        rng, gen = genrl._generators(seed, f"ir-all:{label}")
-        theta0 = problem.shape.init_params(gen)
-        callback = genrl._ars_reporter(report, "base", label, config.iterations)
+        config = genrl.ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
+        rng, gen = genrl._generators(seed, f"ir-{'all' if start is None else 'refine'}:{label}")
+        theta0 = problem.shape.init_params(gen) if start is None else start.base
+        phase = "base" if start is None else "kappa"
+        callback = genrl._ars_reporter(report, phase, label if start is None else f"{label} (all instances)",
+                                       config.iterations)
         theta, norm, curve, res = _train_aggregate(problem, config, theta0,
                                                    int(self.settings["train_rollouts"]),
                                                    float(self.settings["temperature"]), rng, gen,
-                                                   callback)
-        report(genrl.ProgressEvent("end", "base", label, info={"best": res.best_reward}))
+                                                   callback, norm0=None if start is None else start.norm)
+        report(genrl.ProgressEvent("end", phase, label, info={"best": res.best_reward}))
         template = KappaTemplate(self.degree, problem.shape.num_params)
-        return genrl.EdgeResult(key=key, base=theta.to(torch.float32), kappa=template.identity(),
-                                norm=norm, kappa_instances=tuple(problem.instances), dropped=(),
-                                base_curve=curve, kappa_curve=(), base_best=res.best_reward,
-                                kappa_best=None, template="off")
+        theta = theta.to(torch.float32)
+        if start is None:
+            return genrl.EdgeResult(key=key, base=theta, kappa=template.identity(),
+                                    norm=norm, kappa_instances=tuple(problem.instances), dropped=(),
+                                    base_curve=curve, kappa_curve=(), base_best=res.best_reward,
+                                    kappa_best=None, template="off")
+        refined = replace(start, base=theta, norm=norm, kappa=template.identity(), template="off",
+                          kappa_instances=tuple(i for i in problem.instances if i != 0),
+                          dropped=(), dropped_success={}, kappa_curve=curve,
+                          kappa_best=res.best_reward)
+        if self._worst(problem, key, refined, seed) >= self._worst(problem, key, start, seed):
+            return refined
+        return replace(start, kappa_curve=start.kappa_curve + curve)
+
+    def _worst(self, problem, key, result: genrl.EdgeResult, seed: int) -> float:
+        rng, _ = genrl._generators(seed, f"ir-check:{genrl.edge_id(key)}")
+        params = self.instance_params(result, problem.instances)
+        estimate = genrl.estimate_success(problem, params, result.norm,
+                                          int(self.settings["edge_rollouts"]), rng)
+        return min(estimate.success.get(i, 0.0) for i in problem.instances)

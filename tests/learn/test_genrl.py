@@ -168,8 +168,7 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
     monkeypatch.setattr(genrl, "estimate_success",
                         lambda problem, params, norm, rollouts, rng: SimpleNamespace(success=success))
     settings = effective_settings(compile_file("examples/tower.spec"), TINY)
-    result = genrl._train_edge(problem, ("v0", "v1"), template, settings, 0,
-                               genrl.ars_config(settings, "iterations"), genrl.kappa_config(settings),
+    result = genrl._train_edge(problem, ("v0", "v1"), "full", template.degree, settings, 0,
                                lambda event: None)
     assert [s[0] for s in seen] == calls
     assert [s[1] for s in seen] == [True] + [False] * (len(calls) - 1)  # the rerun starts from kappa found
@@ -214,8 +213,7 @@ def test_base_policy_is_trained_again_under_dirls_reward_when_the_penalty_fails(
     monkeypatch.setattr(genrl, "train_base_policy", fake_base)
     monkeypatch.setattr(genrl, "estimate_success", fake_success)
     settings = effective_settings(compile_file("examples/tower.spec"), TINY)
-    result = genrl._train_edge(problem, ("v0", "v1"), template, settings, 0,
-                               genrl.ars_config(settings, "iterations"), genrl.kappa_config(settings),
+    result = genrl._train_edge(problem, ("v0", "v1"), "full", template.degree, settings, 0,
                                lambda event: None)
     assert penalties == ([3.0] if kept is None else [3.0, 0.0])
     if kept is None:
@@ -223,3 +221,48 @@ def test_base_policy_is_trained_again_under_dirls_reward_when_the_penalty_fails(
     else:
         assert result.safety_fallback == {"penalty_success": first, "dirl_success": second, "kept": kept}
         assert float(result.base[0]) == (2.0 if kept == "dirl" else 1.0)
+
+
+@pytest.mark.parametrize("restricted_worst, full_worst, kept", [(0.95, None, None), (0.5, 0.95, "full"),
+                                                               (0.5, 0.4, "io_biases")])
+def test_restricted_template_falls_back_to_the_full_one(monkeypatch, restricted_worst, full_worst, kept):
+    """docs/algorithm.md, "Kappa templates": a restricted template that leaves a training
+    instance at or below ``threshold`` is followed by the full template; the template with
+    the better worst training success is kept and the artifact records both."""
+    from types import SimpleNamespace
+
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    shape = PolicyShape(2, 2, (4,))
+    problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
+    fitted = []
+
+    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
+        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
+
+    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
+                   kappa0=None, callback=None, regularization=0.0):
+        fitted.append(template.structure)
+        return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
+                               history=[SimpleNamespace(reward=-1.0)])
+
+    def fake_worst(problem, key, template, base, norm, fit, settings, seed):
+        return restricted_worst if template.structure == "io_biases" else full_worst
+
+    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
+    monkeypatch.setattr(genrl, "_worst_success", fake_worst)
+    monkeypatch.setattr(genrl, "estimate_success",
+                        lambda problem, params, norm, rollouts, rng: SimpleNamespace(success={1: 1.0, 2: 1.0}))
+    settings = effective_settings(compile_file("examples/tower.spec"), TINY)
+    result = genrl._train_edge(problem, ("v0", "v1"), "io_biases", 1, settings, 0, lambda event: None)
+    if kept is None:
+        assert fitted == ["io_biases"] and result.template == "io_biases"
+        assert result.template_fallback is None
+    else:
+        assert fitted == ["io_biases", "full"]
+        assert result.template == kept
+        assert result.template_fallback == {"requested": "io_biases", "requested_worst": restricted_worst,
+                                            "full_worst": full_worst, "kept": kept}
+    assert result.metrics()["template"] == result.template
