@@ -220,8 +220,27 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
             f"its rollouts; trained once more with safety_penalty = 0: "
             f"{f['dirl_success']:.2f}; kept the "
             + ("second" if f["kept"] == "dirl" else "first"))
+    templates = {f"{k[0]}->{k[1]}": getattr(r, "template", "full")
+                 for k, r in getattr(training, "edges", {}).items()}
+    template_fallbacks = {f"{k[0]}->{k[1]}": dict(r.template_fallback)
+                          for k, r in getattr(training, "edges", {}).items()
+                          if getattr(r, "template_fallback", None)}
+    if genrl_like:
+        layout = getattr(training, "layout", None)
+        if layout is not None:
+            say(f"method genrl-ir: the edge policies observe {layout.describe()} "
+                f"({training.shape.family} family)")
+        for edge, template in templates.items():
+            note = ""
+            f = template_fallbacks.get(edge)
+            if f:
+                note = (f"; the {f['requested']} template left a training instance at "
+                        f"{f['requested_worst']:.2f}, the full one at {f['full_worst']:.2f}: kept "
+                        f"{f['kept']}")
+            say(f"edge {edge}: kappa template {template}{note}")
     return written, {"trained": True, "seconds": round(seconds, 3), "dropped": dropped,
-                     "safety_fallback": fallbacks, "method": method}
+                     "safety_fallback": fallbacks, "method": method,
+                     "kappa_templates": templates, "template_fallback": template_fallbacks}
 
 
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
@@ -267,6 +286,17 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
     return EXIT_SPEC if missing else EXIT_OK
 
 
+def _method_text(generator) -> str:
+    """The method an artifact was trained with, as the run's output names it."""
+    method = getattr(generator, "method", "genrl")
+    layout = getattr(generator, "layout", None)
+    if method == "genrl-ir" and layout is not None:
+        return f"method genrl-ir, policies observe {layout.describe()}"
+    if method == "genrl":
+        return "method genrl, the paper's kappa-polynomials"
+    return f"method {method}"
+
+
 def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -275,7 +305,7 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     for u, text in guards.items():
         console.print(f"guard at {u}: {text}")
     # The title on a line of its own: as a table title rich wraps it to the table's width.
-    console.print(f"{generator.ir.name}: success over {rollouts} rollouts of "
+    console.print(f"{generator.ir.name} ({_method_text(generator)}): success over {rollouts} rollouts of "
                   f"{generator.settings['test_horizon']} steps (pass iff > "
                   f"{generator.settings['threshold']})")
     table = Table()
