@@ -283,8 +283,8 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "instance runs the same policy on its own observation)",
       ("off", "full", "io_biases", "biases")),
     L("ir_family", "odd", "word", "any",
-      "genrl-ir: the edge policy family: odd (no biases, tanh; pi(-o) = -pi(o)) or the "
-      "paper's mlp", ("odd", "mlp")),
+      "genrl-ir: the edge policy family: odd (no biases, tanh; pi(-o) = -pi(o)), odd_relu "
+      "(tanh(g(o) - g(-o)) for a ReLU MLP g) or the paper's mlp", ("odd", "odd_relu", "mlp")),
     L("ir_fit", "base", "word", "any",
       "genrl-ir: train each edge policy on instance 0 (base), on every reachable "
       "training instance at once (all, softmin), or on instance 0 and then on all of "

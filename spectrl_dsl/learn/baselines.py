@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import functools
 import os
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,8 +50,9 @@ import numpy as np
 import torch
 
 from spectrl_dsl.learn.ars import ARSConfig, IterationRecord, ars, ars_step
-from spectrl_dsl.learn.edges import EdgeProblem, estimate_success
-from spectrl_dsl.learn.kappa import KappaTemplate, softmin
+from spectrl_dsl.learn.edges import EdgeProblem
+from spectrl_dsl.learn.genrl import EdgeMethod
+from spectrl_dsl.learn.kappa import softmin
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
 
 __all__ = [
@@ -168,7 +168,7 @@ def _mean_over(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:
 def _train_sequential(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
                       rng: np.random.Generator, gen: torch.Generator, callback=None):
     """Base1: per iteration, one ARS update on every instance position in turn."""
-    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
+    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
     used = norm.copy()
     theta = theta0.detach().clone()
     n, b, nu = config.directions, config.top_directions, config.exploration_noise
@@ -207,7 +207,7 @@ def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tens
     (``norm0``: the normaliser to continue from, e.g. the one ``theta0`` was trained with)."""
     positions = np.arange(len(problem.instances), dtype=np.int64)
     m = len(positions)
-    norm = (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
+    norm = (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
             if norm0 is None else norm0.copy())
     best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
     aggregate = functools.partial(softmin, temperature=temperature)
@@ -256,117 +256,79 @@ def train_baseline(ir, method: str, overrides: Mapping[str, object] | None = Non
                    seed: int | None = None, progress=None) -> BaselineTraining:
     """Train baseline ``method`` (``base1``, ``base2`` or ``base3``) on the spec's IR.
 
-    Raises ``ValueError`` for an unknown method, :class:`~spectrl_dsl.learn.genrl.TrainingError`
-    when instance 0 cannot reach a vertex with out-edges (as GenRL does).
+    Algorithm 1's one loop (``learn/genrl.py:train``) with :class:`BaselineMethod` as the
+    edge learner. Raises ``ValueError`` for an unknown method,
+    :class:`~spectrl_dsl.learn.genrl.TrainingError` when instance 0 cannot reach a vertex
+    with out-edges (as GenRL does).
     """
-    from spectrl_dsl.learn.rollout import torch_threads
+    from spectrl_dsl.learn import genrl
 
     if method not in BASELINES:
         raise ValueError(f"unknown baseline {method!r}; expected one of {', '.join(BASELINES)}")
-    with torch_threads():
-        return _train(ir, method, overrides, seed, progress)
+    learner = BaselineMethod(method)
+    training = genrl.train(ir, overrides, seed, progress, method=learner)
+    return BaselineTraining(method, training, learner.scale, learner.visits, learner.curves)
 
 
-def _train(ir, method, overrides, seed, progress) -> BaselineTraining:
-    from spectrl_dsl.learn.task_env import make_task_env
-    from spectrl_dsl.ir.instantiate import instantiate
-    from spectrl_dsl.learn import genrl
-    from spectrl_dsl.learn.features import feature_names, instance_features
-    from spectrl_dsl.learn.guards import learn_guards
-    from spectrl_dsl.learn.paths import best_path, empty_table, guard_datasets, instance_edges
+class BaselineMethod(EdgeMethod):
+    """The baselines' edge learner: one parameter vector per edge for every instance."""
 
-    start_time = time.perf_counter()
-    settings = genrl.effective_settings(ir, overrides, seed)
-    settings["degree"] = 0   # the artifact's template: [pi_i] = [pi_0] + i * 0
-    seed = int(settings["seed"])
-    report = progress or (lambda event: None)
-    train_ids = tuple(sorted(ir.train.indices()))
-    if 0 not in train_ids:
-        raise genrl.TrainingError(f"the training instances ({ir.train}) must include instance 0")
-    instances = {i: instantiate(ir, i) for i in train_ids}
-    raw_env = make_task_env(ir, instances[0].params)
-    scale = index_scale(train_ids) if method == "base3" else None
-    env = IndexedEnv(raw_env) if scale is not None else raw_env
-    shape = PolicyShape(env.obs_dim, env.action_dim, tuple(settings["hidden"]))
-    template = KappaTemplate(0, shape.num_params)
-    horizon = int(settings["horizon"])
-    table = empty_table(ir.graph, ir.initial, ir.finals, train_ids)
-    pool_size = int(settings["edge_rollouts"])
-    rollouts = int(settings["train_rollouts"])
-    temperature = float(settings["temperature"])
-    config = genrl.ars_config(settings, "iterations")
+    def __init__(self, method: str):
+        self.name = method
+        self.visits: dict[Key, tuple[tuple[int, int], ...]] = {}
+        self.curves: dict[Key, tuple[float, ...]] = {}
+        self.scale: float | None = None
 
-    pools: dict[str, dict[int, np.ndarray]] = {ir.initial: {}}
-    for i in train_ids:
-        rng = np.random.default_rng(genrl.derive_seed(seed, f"init:{i}"))
-        pools[ir.initial][i] = raw_env.reset(rng, instances[i].init, n=max(pool_size, 1000),
-                                             params=instances[i].params)
+    def setup(self, ir, settings, instances, env) -> None:
+        settings["degree"] = 0   # the artifact's template: [pi_i] = [pi_0] + i * 0
+        self.settings = settings
+        train_ids = tuple(sorted(instances))
+        self.scale = index_scale(train_ids) if self.name == "base3" else None
+        self.env = IndexedEnv(env) if self.scale is not None else env
+        self.shape = PolicyShape(self.env.obs_dim, self.env.action_dim, tuple(settings["hidden"]))
+        self.degree = 0
+        self.layout = None
 
-    results, edge_success, edge_steps, edge_score, reached = {}, {}, {}, {}, {}
-    unreachable: dict[str, tuple[int, ...]] = {}
-    visits: dict[Key, tuple[tuple[int, int], ...]] = {}
-    curves: dict[Key, tuple[float, ...]] = {}
-    for u in table.order:
-        outs = table.out_edges(u)
-        reachable = genrl.visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
-                                       unreachable, pool_size, horizon)
-        if not outs:
-            continue
-        for key in outs:
-            label = genrl.edge_id(key)
-            problem = _problem(ir, env, shape, instances, reachable, key, pools[u], horizon, scale,
-                               float(settings["safety_penalty"]))
-            rng = np.random.default_rng(genrl.derive_seed(seed, f"{method}:{label}"))
-            gen = torch.Generator().manual_seed(genrl.derive_seed(seed, f"{method}:{label}"))
-            theta0 = shape.init_params(gen)
-            report(genrl.ProgressEvent("start", "base", label, total=config.iterations))
+    def problem(self, ir, instances, reachable, key, pool, horizon) -> EdgeProblem:
+        return _problem(ir, self.env, self.shape, instances, reachable, key, pool, horizon,
+                        self.scale, float(self.settings["safety_penalty"]))
 
-            def callback(record, label=label):
-                report(genrl.ProgressEvent("advance", "base", label, total=config.iterations,
-                                           info={"reward": record.reward, "best": record.best_reward,
-                                                 "lr": record.lr}))
+    def train_edge(self, problem: EdgeProblem, key, seed: int, report):
+        from spectrl_dsl.learn import genrl
 
-            if method == "base1":
-                theta, norm, curve, order = _train_sequential(problem, config, theta0, rollouts,
-                                                              rng, gen, callback)
-                visits[key] = order
-                best_reward = curve[-1] if curve else float("-inf")
-            else:
-                theta, norm, curve, res = _train_aggregate(problem, config, theta0, rollouts,
-                                                           temperature, rng, gen, callback)
-                best_reward = res.best_reward
-            report(genrl.ProgressEvent("end", "base", label, info={"best": best_reward}))
-            theta = theta.to(torch.float32)
-            curves[key] = curve
-            results[key] = genrl.EdgeResult(
-                key=key, base=theta, kappa=template.identity(), norm=norm,
-                kappa_instances=reachable, dropped=(), base_curve=curve, kappa_curve=(),
-                base_best=best_reward, kappa_best=None)
-            mrng = np.random.default_rng(genrl.derive_seed(seed, f"measure:{label}"))
-            estimate = estimate_success(problem, {i: theta for i in reachable}, norm, pool_size, mrng)
-            edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
-            edge_steps[key] = {i: estimate.steps.get(i, float(horizon)) for i in train_ids}
-            edge_score[key] = {i: genrl._score(edge_success[key][i], edge_steps[key][i], horizon)
-                               for i in train_ids}
-            reached[key] = estimate.reached
-            report(genrl.ProgressEvent("end", "edge", label,
-                                       info={"success": dict(edge_success[key]), "dropped": ()}))
+        label = genrl.edge_id(key)
+        settings = self.settings
+        config = genrl.ars_config(settings, "iterations")
+        rollouts = int(settings["train_rollouts"])
+        rng = np.random.default_rng(genrl.derive_seed(seed, f"{self.name}:{label}"))
+        gen = torch.Generator().manual_seed(genrl.derive_seed(seed, f"{self.name}:{label}"))
+        theta0 = self.shape.init_params(gen)
+        report(genrl.ProgressEvent("start", "base", label, total=config.iterations))
 
-    mode = str(settings["guard_features"])
-    edges_of = instance_edges(table)
-    names = feature_names(ir, mode)
-    features = None
-    if mode != "index":
-        features = {i: instance_features(ir, instances[i], mode) for i in train_ids}
-    guards = learn_guards(guard_datasets(table, edges_of, features=features,
-                                         feature_names=names if mode != "index" else None))
-    paths = {i: best_path(table, i, edges_of) for i in train_ids}
-    training = genrl.Training(
-        ir=ir, settings=settings, seed=seed, shape=shape, template=template, edges=results,
-        guards=guards, table=table, edge_success=edge_success, edge_steps=edge_steps,
-        unreachable=unreachable, train_instances=train_ids, feature_mode=mode,
-        feature_names=names, paths=paths, seconds=time.perf_counter() - start_time)
-    return BaselineTraining(method, training, scale, visits, curves)
+        def callback(record):
+            report(genrl.ProgressEvent("advance", "base", label, total=config.iterations,
+                                       info={"reward": record.reward, "best": record.best_reward,
+                                             "lr": record.lr}))
+
+        if self.name == "base1":
+            theta, norm, curve, order = _train_sequential(problem, config, theta0, rollouts,
+                                                          rng, gen, callback)
+            self.visits[key] = order
+            best_reward = curve[-1] if curve else float("-inf")
+        else:
+            theta, norm, curve, res = _train_aggregate(problem, config, theta0, rollouts,
+                                                       float(settings["temperature"]), rng, gen,
+                                                       callback)
+            best_reward = res.best_reward
+        report(genrl.ProgressEvent("end", "base", label, info={"best": best_reward}))
+        self.curves[key] = curve
+        return genrl.EdgeResult(
+            key=key, base=theta.to(torch.float32), kappa=self.template.identity(), norm=norm,
+            kappa_instances=tuple(problem.instances), dropped=(), base_curve=curve, kappa_curve=(),
+            base_best=best_reward, kappa_best=None, template="off")
+
+    def instance_params(self, result, instances):
+        return {i: result.base for i in instances}
 
 
 # --------------------------------------------------------------------------- artifacts

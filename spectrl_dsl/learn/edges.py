@@ -75,7 +75,7 @@ def train_base_policy(problem: EdgeProblem, config: ARSConfig, theta0: torch.Ten
     run). The returned normaliser is the one ARS's best parameters (the centre
     row of their iteration) were evaluated with, so the pair is consistent.
     """
-    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.has_biases)
+    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
     best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
 
     def evaluate(candidates: torch.Tensor) -> torch.Tensor:

@@ -17,6 +17,10 @@ Two families (``PolicyShape.family``):
   ``pi(-o) = -pi(o)``: a feedback law learned on one side of a target
   reverses on the other (the ``genrl-ir`` method; docs/algorithm.md). Its flat
   vector holds the weight matrices only.
+* ``odd_relu``: the ``mlp`` layout and parameters ``g`` (ReLU hidden layers,
+  biases, a linear last layer) read as ``pi(o) = tanh(g(o) - g(-o))``: odd like
+  ``odd``, but piecewise linear inside the tanh, so it extrapolates linearly
+  where ``odd``'s tanh hidden units saturate.
 
 Either way actions lie in ``[-1, 1]^action_dim``.
 
@@ -37,8 +41,9 @@ import torch
 
 __all__ = ["FAMILIES", "PolicyShape", "ObsNormalizer", "EdgePolicy"]
 
-#: Policy families: ``mlp`` (ReLU hidden layers, biases) and ``odd`` (tanh, no biases).
-FAMILIES = ("mlp", "odd")
+#: Policy families: ``mlp`` (ReLU hidden layers, biases), ``odd`` (tanh, no biases) and
+#: ``odd_relu`` (a ReLU MLP ``g`` with biases, made odd: ``tanh(g(o) - g(-o))``).
+FAMILIES = ("mlp", "odd", "odd_relu")
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,12 @@ class PolicyShape:
 
     @property
     def has_biases(self) -> bool:
+        return self.family != "odd"
+
+    @property
+    def centered_inputs(self) -> bool:
+        """Whether observations are centred before the network (not for the odd families,
+        whose symmetry is about the zero observation)."""
         return self.family == "mlp"
 
     @property
@@ -174,6 +185,15 @@ class PolicyShape:
                 f"obs must be (K={k}, B, obs_dim={self.obs_dim}), got {tuple(obs.shape)}")
         h = obs.to(params.dtype)
         layers = self.unflatten(params)
+        if self.family == "odd_relu":
+            n = h.shape[1]
+            h = torch.cat([h, -h], dim=1)
+            for index, (w, b) in enumerate(layers):
+                h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+                if index < len(layers) - 1:
+                    h = torch.relu(h)
+            h = torch.tanh(h[:, :n] - h[:, n:])
+            return h[0] if single else h
         hidden = torch.relu if self.has_biases else torch.tanh
         for index, (w, b) in enumerate(layers):
             # h (K, B, in) @ W^T (K, in, out) + b (K, 1, out)
@@ -187,6 +207,11 @@ class PolicyShape:
     # -- plain data ---------------------------------------------------------------------
 
     def to_dict(self) -> dict:
+        if self.family == "odd_relu":
+            return {"kind": "odd_relu", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                    "hidden": list(self.hidden), "hidden_activation": "relu",
+                    "output_activation": "tanh(g(o) - g(-o))", "num_params": self.num_params,
+                    "layout": "per layer: W (out, in) row-major, then b (out)"}
         if self.has_biases:
             return {"kind": "mlp", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
                     "hidden": list(self.hidden), "hidden_activation": "relu",
