@@ -285,7 +285,7 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("ir_family", "odd", "word", "any",
       "genrl-ir: the edge policy family: odd (no biases, tanh; pi(-o) = -pi(o)), odd_relu "
       "(tanh(g(o) - g(-o)) for a ReLU MLP g) or the paper's mlp", ("odd", "odd_relu", "mlp")),
-    L("ir_fit", "base", "word", "any",
+    L("ir_fit", "refine", "word", "any",
       "genrl-ir: train each edge policy on instance 0 (base), on every reachable "
       "training instance at once (all, softmin), or on instance 0 and then on all of "
       "them from there (refine)", ("base", "all", "refine")),
