@@ -150,13 +150,19 @@ def _progress_enabled(quiet: bool, as_json: bool) -> bool:
 # --------------------------------------------------------------------------- shared steps
 
 
-def _default_artifact(spec_file: Path, method: str = "genrl") -> Path:
-    """``build/STEM.genrl`` for GenRL, ``build/STEM.METHOD.genrl`` for a baseline."""
-    suffix = ".genrl" if method == "genrl" else f".{method}.genrl"
+#: The default method of ``spectrl run``/``train``: the one that generalised best over the
+#: whole suite (docs/results.md).
+DEFAULT_METHOD = "genrl-ir"
+
+
+def _default_artifact(spec_file: Path, method: str | None = None) -> Path:
+    """``build/STEM.genrl`` for the default method, ``build/STEM.METHOD.genrl`` for another."""
+    method = method or DEFAULT_METHOD
+    suffix = ".genrl" if method == DEFAULT_METHOD else f".{method}.genrl"
     return Path("build") / f"{spec_file.stem}{suffix}"
 
 
-def _matching_artifact(path: Path, ir, settings, method: str = "genrl") -> bool:
+def _matching_artifact(path: Path, ir, settings, method: str = DEFAULT_METHOD) -> bool:
     from ..generator.artifact import read_artifact, sha256_text
     from ..generator.generator import _settings_json
 
@@ -170,7 +176,7 @@ def _matching_artifact(path: Path, ir, settings, method: str = "genrl") -> bool:
 
 
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
-           quiet: bool, as_json: bool, reuse: bool, method: str = "genrl") -> tuple[Path, dict]:
+           quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD) -> tuple[Path, dict]:
     from ..generator.generator import train_to_artifact
     from ..learn.baselines import baseline_settings, baseline_to_artifact
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
@@ -346,18 +352,19 @@ _rollouts = click.option("--rollouts", type=click.IntRange(min=1), default=None,
                          help="Rollouts per success estimate (default: the learn setting, 1000).")
 _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
                        default=None, help="Artifact path (default: build/STEM.genrl; "
-                       "build/STEM.METHOD.genrl for a baseline).")
+                       "build/STEM.METHOD.genrl for a method other than the default).")
 _resume = click.option("--resume", is_flag=True,
                        help="Continue an interrupted training from its checkpoint.")
-_method = click.option("--method", type=click.Choice(["genrl", "genrl-ir", "base1", "base2", "base3"]),
-                       default="genrl", show_default=True,
+_method = click.option("--method", type=click.Choice(["genrl-ir", "genrl", "base1", "base2", "base3"]),
+                       default=DEFAULT_METHOD, show_default=True,
                        help="genrl-ir: edge policies that observe each instance's own "
                             "predicates (goal and obstacle vectors from the IR); genrl: the "
                             "paper's GenRL (kappa-polynomials); "
                             "or a baseline of the paper: one policy per edge for all "
                             "instances, updated per instance in turn (base1), on the softmin "
                             "over instances (base2), or base2 with the index as an input (base3). "
-                            "A baseline's artifact defaults to build/STEM.METHOD.genrl.")
+                            "The artifact of a method other than the default goes to "
+                            "build/STEM.METHOD.genrl.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

@@ -59,10 +59,29 @@ def test_reuse_keys_on_the_method(spec, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["training"]["trained"] and doc["training"]["method"] == "base3"
     assert read_artifact(spec.parent / out)[0]["method"] == "base3"
-    # and the GenRL run does not reuse the base3 artifact either
+    # and the default (genrl-ir) run does not reuse the base3 artifact either
     assert spectrl("run", str(spec), "-o", out, "--json", "-q") == 0
-    assert json.loads(capsys.readouterr().out)["training"]["method"] == "genrl"
+    assert json.loads(capsys.readouterr().out)["training"]["method"] == "genrl-ir"
+    assert read_artifact(spec.parent / out)[0]["method"] == "genrl-ir"
+    # nor does the paper's GenRL reuse the genrl-ir artifact; its manifest names no method
+    assert spectrl("run", str(spec), "-o", out, "--method", "genrl", "--json", "-q") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["training"]["trained"] and doc["training"]["method"] == "genrl"
     assert "method" not in read_artifact(spec.parent / out)[0]
+
+
+def test_default_method_is_genrl_ir_and_the_paper_method_gets_its_own_artifact(spec, capsys):
+    assert spectrl("run", str(spec), "--json", "-q") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["artifact"] == "build/tiny.genrl" and doc["training"]["method"] == "genrl-ir"
+    assert spectrl("run", str(spec), "--method", "genrl", "--json", "-q") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["artifact"] == "build/tiny.genrl.genrl" and doc["training"]["method"] == "genrl"
+    assert doc["training"]["kappa_templates"] == {"v0->v1": "io_biases"} or \
+        doc["training"]["template_fallback"]
+    assert spectrl("run", str(spec), "-q") == 0
+    text = capsys.readouterr().out
+    assert "method genrl-ir, policies observe goal vector" in text
 
 
 def test_train_method_json(spec, capsys):

@@ -142,7 +142,7 @@ def test_train_reports_each_base_policy_trained_again(tmp_path, capsys):
     spec = tmp_path / "tiny.spec"
     spec.write_text(SPEC)
     artifact = tmp_path / "tiny.genrl"
-    assert spectrl("train", str(spec), "-o", str(artifact)) == 0
+    assert spectrl("train", str(spec), "-o", str(artifact), "--method", "genrl") == 0
     err = capsys.readouterr().err
     manifest = json.loads(zipfile.ZipFile(artifact).read("manifest.json"))
     fallbacks = {e["id"]: e["training"]["safety_fallback"] for e in manifest["edges"]

@@ -125,7 +125,7 @@ def test_method_trains_odd_policies_on_the_relative_observation(tower_training):
     assert training.layout == ObservationLayout("relative", 0, ())
     assert training.shape.family == "odd" and training.shape.obs_dim == 2
     for result in training.edges.values():
-        assert result.template == "off" and result.fit == "base"
+        assert result.template == "off" and result.fit == "refine"
         assert not result.norm.centered
         assert np.allclose(result.kappa[1].numpy(), 1.0) and np.allclose(result.kappa[0].numpy(), 0.0)
     assert generator.method == "genrl-ir" and generator.layout == training.layout
