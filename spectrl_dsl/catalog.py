@@ -25,7 +25,18 @@ __all__ = [
     "MATH_CONSTANTS",
     "LEARN_SETTINGS",
     "BUILTIN_PREDICATE_NAMES",
+    "MAX_INSTANCE_INDEX",
+    "MAX_ROLLOUT_STATES",
+    "check_maximum",
 ]
+
+#: The largest instance index a command evaluates, trains or draws: an instance's
+#: policy unrolls kappa ``i`` times, so the index bounds the work of one instance.
+MAX_INSTANCE_INDEX = 1_000_000
+
+#: ``rollouts * (test_horizon + 1)`` of one success estimate (and ``edge_rollouts *
+#: (horizon + 1)`` in training): the states of one estimate stay in a few hundred MB.
+MAX_ROLLOUT_STATES = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -231,6 +242,16 @@ class LearnSetting:
     constraint: str
     doc: str
     choices: tuple[str, ...] = field(default=())
+    #: The largest value accepted (None: no maximum); an int setting bounds the
+    #: work or memory it asks for.
+    maximum: float | None = None
+
+
+def check_maximum(value: float, setting: "LearnSetting") -> str | None:
+    """Why ``value`` exceeds ``setting``'s maximum, or None."""
+    if setting.maximum is not None and value > setting.maximum:
+        return f"must be at most {setting.maximum}"
+    return None
 
 
 L = LearnSetting
@@ -239,9 +260,11 @@ L = LearnSetting
 #: "Implementation Level Details"); where the paper is silent, the public
 #: GenRL code's value (see docs/algorithm.md).
 LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
-    L("degree", 1, "int", "int>=0", "degree m of the kappa-polynomial"),
-    L("directions", 30, "int", "int>=1", "ARS directions sampled per iteration"),
-    L("top_directions", 8, "int", "int>=1", "ARS directions kept for the update"),
+    L("degree", 1, "int", "int>=0", "degree m of the kappa-polynomial", maximum=8),
+    L("directions", 30, "int", "int>=1", "ARS directions sampled per iteration",
+      maximum=10_000),
+    L("top_directions", 8, "int", "int>=1", "ARS directions kept for the update",
+      maximum=10_000),
     # Measured (docs/algorithm.md, "Step sizes"): the paper's 1 -> 0.1 with the
     # reference update (no extra nu factor) moves every parameter by ~0.35 per
     # iteration; on choice it left every edge at success 0, 0.03 -> 0.003 learned
@@ -249,14 +272,22 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("step_size", 0.03, "number", "positive", "initial ARS learning rate"),
     L("final_step_size", 0.003, "number", "positive", "learning rate after step decay"),
     L("exploration_noise", 0.05, "number", "positive", "ARS perturbation scale nu"),
-    L("iterations", 200, "int", "int>=1", "ARS iterations for each base edge policy"),
-    L("kappa_iterations", 200, "int", "int>=1", "ARS iterations for each edge's kappa"),
-    L("hidden", (30, 30), "ints", "int>=1", "hidden layer widths of each edge policy"),
-    L("horizon", 15, "int", "int>=1", "steps per training episode of an edge"),
-    L("test_horizon", 60, "int", "int>=1", "steps per test episode of a whole task"),
-    L("rollouts", 1000, "int", "int>=1", "rollouts per success-probability estimate"),
-    L("train_rollouts", 5, "int", "int>=1", "rollouts per perturbed policy during ARS"),
-    L("edge_rollouts", 100, "int", "int>=1", "rollouts per edge-success estimate"),
+    L("iterations", 200, "int", "int>=1", "ARS iterations for each base edge policy",
+      maximum=1_000_000),
+    L("kappa_iterations", 200, "int", "int>=1", "ARS iterations for each edge's kappa",
+      maximum=1_000_000),
+    L("hidden", (30, 30), "ints", "int>=1", "hidden layer widths of each edge policy",
+      maximum=4096),
+    L("horizon", 15, "int", "int>=1", "steps per training episode of an edge",
+      maximum=100_000),
+    L("test_horizon", 60, "int", "int>=1", "steps per test episode of a whole task",
+      maximum=100_000),
+    L("rollouts", 1000, "int", "int>=1", "rollouts per success-probability estimate",
+      maximum=1_000_000),
+    L("train_rollouts", 5, "int", "int>=1", "rollouts per perturbed policy during ARS",
+      maximum=10_000),
+    L("edge_rollouts", 100, "int", "int>=1", "rollouts per edge-success estimate",
+      maximum=1_000_000),
     # Measured (docs/algorithm.md, "Safety penalty"): DiRL's 0 lets a policy that
     # cuts through an obstacle and ends near the target outscore a safe detour;
     # 3 made every training instance of the three 1-reach obstacle rows succeed.
@@ -267,11 +298,13 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("feasibility", 0.1, "number", "prob",
       "a training instance is dropped from an edge whose success stays below this"),
     L("temperature", 1.0, "number", "positive", "softmin temperature over instances"),
-    L("max_failures", 5, "int", "int>=1", "open test ranges stop after this many failures"),
+    L("max_failures", 5, "int", "int>=1", "open test ranges stop after this many failures",
+      maximum=MAX_INSTANCE_INDEX),
     L("max_open_instances", 200, "int", "int>=1",
-      "an open test range tries at most this many instances (reaching it means 'at least')"),
+      "an open test range tries at most this many instances (reaching it means 'at least')",
+      maximum=MAX_INSTANCE_INDEX),
     L("guard_features", "index", "word", "any",
       "features of the guards: the instance index, or the environment inputs "
       "(the parameters of the instance's initial distribution)", ("index", "inputs")),
-    L("seed", 0, "int", "int>=0", "seed of every random choice"),
+    L("seed", 0, "int", "int>=0", "seed of every random choice", maximum=2**63 - 1),
 )}

@@ -38,7 +38,31 @@ from spectrl_dsl.envs.classic import acrobot_torque
 from spectrl_dsl.envs.distributions import Init, init_parts, sample
 from spectrl_dsl.values import EnvDefault
 
-__all__ = ["GymAdapter"]
+__all__ = ["GymAdapter", "gym_id_problem"]
+
+
+def gym_id_problem(gym_id) -> str | None:
+    """Why ``gym_id`` may not be made, or None.
+
+    Only ids already in gymnasium's registry are made, and never through the
+    ``"module:Env-v0"`` form, for which ``gymnasium.make`` imports ``module``:
+    a spec or an artifact names an environment, it never makes code run.
+    """
+    if not isinstance(gym_id, str) or not gym_id:
+        return "the gymnasium id must be a non-empty string"
+    if ":" in gym_id:
+        return (f"the gymnasium id {gym_id[:80]!r} names a module to import ('module:Env'); "
+                f"only ids already registered with gymnasium are made")
+    from spectrl_dsl.envs.gym_envs import register_envs
+
+    register_envs()
+    if gym_id not in gym.registry:
+        from spectrl_dsl.envs.base import suggest
+
+        close = suggest(gym_id, list(gym.registry))
+        return (f"{gym_id[:80]!r} is not a registered gymnasium environment id"
+                + (f"; did you mean {close!r}?" if close else ""))
+    return None
 
 
 class _NoTermination(gym.Wrapper):
@@ -105,8 +129,12 @@ class GymAdapter:
         self.gym_id = gym_id
         self.name = f"gym:{gym_id}"
         self._make_kwargs = make_kwargs
+        why = gym_id_problem(gym_id)
+        if why:
+            raise EnvError(f"cannot make gymnasium environment: {why}")
         try:
-            probe = gym.make(gym_id, **make_kwargs)
+            # The registry's spec, not the id: nothing is parsed out of the id and imported.
+            probe = gym.make(gym.registry[gym_id], **make_kwargs)
         except gym.error.Error as exc:
             raise EnvError(f"cannot make gymnasium environment {gym_id!r}: {exc}") from exc
         u = probe.unwrapped
@@ -183,7 +211,7 @@ class GymAdapter:
             if self._vec is not None:
                 self._vec.close()
             gid, kw = self.gym_id, self._make_kwargs
-            self._vec = SyncVectorEnv([lambda: _NoTermination(gym.make(gid, **kw))
+            self._vec = SyncVectorEnv([lambda: _NoTermination(gym.make(gym.registry[gid], **kw))
                                        for _ in range(n)])
             # gymnasium refuses step() before reset(); the states a caller steps are
             # written into the copies afterwards, so this reset only arms them.

@@ -18,10 +18,23 @@ them), ``tensors`` (name -> dtype and shape), ``members`` (sha256 and size of
 canonical JSON without that key).
 
 :func:`write_artifact` is atomic (temporary file in the target directory,
-fsync, ``os.replace``) and deterministic (identical input gives identical
-bytes). :func:`read_artifact` checks the container, the format name and
-version, both hashes, the zip CRCs and the tensor index, and raises
-:class:`ArtifactError` naming the file and the problem.
+fsync, ``os.replace``; the file gets the mode ``open()`` would give a new
+file under the umask, or keeps an existing file's mode) and deterministic
+(identical input gives identical bytes).
+
+:func:`read_artifact` treats the file as hostile (docs/algorithm.md, "Threat
+model"): it must be a regular file of at most :data:`MAX_ARTIFACT_BYTES`
+(opened without blocking, so a FIFO or device is refused, never waited on);
+the zip directory is checked before any member is read (exactly the two
+members, stored uncompressed, unencrypted, each within its cap:
+:data:`MAX_MANIFEST_BYTES`, :data:`MAX_TENSORS_BYTES`); the manifest's JSON is
+scanned for its nesting depth (:data:`MAX_JSON_DEPTH`) and element count
+(:data:`MAX_JSON_ELEMENTS`) before it is parsed, and NaN, Infinity and
+duplicate keys are refused. Then the format name and version, both hashes, the
+zip CRCs and the tensor index; every problem raises :class:`ArtifactError`
+naming the file. Memory stays bounded by the caps; nothing in the file is
+imported, unpickled or executed. :func:`write_artifact` refuses to write what
+the reader would refuse (sizes, depth, non-finite tensors).
 """
 
 from __future__ import annotations
@@ -31,6 +44,8 @@ import io
 import json
 import os
 import platform
+import re
+import stat
 import struct
 import tempfile
 import zipfile
@@ -50,6 +65,12 @@ __all__ = [
     "canonical_json",
     "sha256_text",
     "library_versions",
+    "MAX_ARTIFACT_BYTES",
+    "MAX_MANIFEST_BYTES",
+    "MAX_TENSORS_BYTES",
+    "MAX_JSON_DEPTH",
+    "MAX_JSON_ELEMENTS",
+    "temp_path_prefix",
 ]
 
 FORMAT_NAME = "spectrl-genrl-policy-generator"
@@ -60,6 +81,16 @@ REQUIRED_SECTIONS = ("spec", "ir", "hyperparameters", "seeds", "edges", "guards"
 WRITER_SECTIONS = ("format", "format_version", "tensors", "members", "manifest_sha256")
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 _TENSORS_TAG = f"{FORMAT_NAME}/{FORMAT_VERSION}"
+
+#: Caps checked before anything is read into memory (docs/algorithm.md, "Threat model").
+MAX_MANIFEST_BYTES = 32 * 1024 * 1024
+MAX_TENSORS_BYTES = 256 * 1024 * 1024
+#: The whole file: both members plus the zip headers and directory (a few hundred bytes).
+MAX_ARTIFACT_BYTES = MAX_MANIFEST_BYTES + MAX_TENSORS_BYTES + 64 * 1024
+#: Nesting of JSON arrays and objects (the deepest example manifest: about 30).
+MAX_JSON_DEPTH = 200
+#: JSON values (numbers, strings, arrays, objects) in the manifest or the tensor header.
+MAX_JSON_ELEMENTS = 2_000_000
 
 
 class ArtifactError(Exception):
@@ -129,6 +160,11 @@ def _encode(manifest: Mapping, tensors: Mapping[str, object], path) -> bytes:
         if not isinstance(name, str) or not name:
             raise ArtifactError(path, f"tensor names must be non-empty strings, got {name!r}")
     prepared = {name: _as_tensor(name, tensors[name], path) for name in sorted(tensors)}
+    for name, t in prepared.items():
+        if t.is_floating_point() and t.numel() and not bool(torch.isfinite(t).all()):
+            raise ArtifactError(path, f"tensor {name!r} holds non-finite values (inf or nan); "
+                                      f"training overflowed (are the environment's parameters "
+                                      f"physically sensible?)")
     from safetensors.torch import save
 
     try:
@@ -147,12 +183,24 @@ def _encode(manifest: Mapping, tensors: Mapping[str, object], path) -> bytes:
     try:
         full["manifest_sha256"] = sha256_text(canonical_json(full))
         text = canonical_json(full)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, RecursionError) as exc:
         raise ArtifactError(path, f"the manifest is not plain JSON data: {exc}") from None
+    # What the reader would refuse is never written.
+    if len(blob) > MAX_TENSORS_BYTES:
+        raise ArtifactError(path, f"the tensors take {len(blob)} bytes; an artifact holds at "
+                                  f"most {MAX_TENSORS_BYTES}")
+    encoded = text.encode("utf-8")
+    if len(encoded) > MAX_MANIFEST_BYTES:
+        raise ArtifactError(path, f"the manifest takes {len(encoded)} bytes; an artifact holds "
+                                  f"at most {MAX_MANIFEST_BYTES}")
+    depth, elements = json_shape(encoded)
+    if depth > MAX_JSON_DEPTH or elements > MAX_JSON_ELEMENTS:
+        raise ArtifactError(path, f"the manifest is nested {depth} deep with about {elements} "
+                                  f"values; the limits are {MAX_JSON_DEPTH} and {MAX_JSON_ELEMENTS}")
 
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
-        for member, data in ((MANIFEST, text.encode("utf-8")), (TENSORS, blob)):
+        for member, data in ((MANIFEST, encoded), (TENSORS, blob)):
             info = zipfile.ZipInfo(member, date_time=_ZIP_TIME)
             info.compress_type = zipfile.ZIP_STORED
             info.create_system = 3
@@ -171,16 +219,22 @@ def write_artifact(path: os.PathLike | str, manifest: Mapping, tensors: Mapping[
     """
     path = Path(path)
     data = _encode(manifest, tensors, path)
+    if not path.name:
+        raise ArtifactError(path, "the artifact path is empty or names a directory")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ArtifactError(path, f"cannot create the directory: {exc.strerror or exc}") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=temp_path_prefix(), suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise ArtifactError(path, f"cannot write in {path.parent}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, _target_mode(path))
         os.replace(tmp, path)
     except BaseException as exc:
         try:
@@ -192,6 +246,22 @@ def write_artifact(path: os.PathLike | str, manifest: Mapping, tensors: Mapping[
         raise
     _fsync_directory(path.parent)
     return path
+
+
+def temp_path_prefix() -> str:
+    """The prefix of the temporary files the writers create next to their target:
+    short and fixed, so that any legal file name can be written."""
+    return ".spectrl-"
+
+
+def _target_mode(path: Path) -> int:
+    """An existing file's mode, else what ``open()`` gives a new file under the umask."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def _fsync_directory(directory: Path) -> None:
@@ -216,40 +286,25 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
     The manifest comes back as parsed JSON (tuples written become lists).
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ArtifactError(path, "no such file") from None
-    except IsADirectoryError:
-        raise ArtifactError(path, "is a directory, not an artifact file") from None
-    except OSError as exc:
-        raise ArtifactError(path, f"cannot read: {exc.strerror or exc}") from None
-
+    raw = _read_bounded(path)
     looks_like_zip = raw[:4] == b"PK\x03\x04"
     try:
         archive = zipfile.ZipFile(io.BytesIO(raw))
-    except zipfile.BadZipFile:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError):
         if looks_like_zip:
             raise ArtifactError(path, "truncated or corrupt artifact (its zip directory is unreadable)") from None
         raise ArtifactError(path, "not a policy-generator artifact (not a zip container)") from None
     with archive:
-        names = archive.namelist()
-        if names != [MANIFEST, TENSORS]:
-            if MANIFEST not in names:
-                raise ArtifactError(path, f"not a policy-generator artifact (no {MANIFEST}; members {names})")
-            raise ArtifactError(path, f"unexpected members {names}; expected [{MANIFEST!r}, {TENSORS!r}]")
+        _check_directory(archive, path)
         manifest_bytes = _member(archive, MANIFEST, path)
-        try:
-            manifest = json.loads(manifest_bytes.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ArtifactError(path, f"{MANIFEST} is not valid JSON: {exc}") from None
+        manifest = parse_json(manifest_bytes, path, MANIFEST)
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
             raise ArtifactError(path, f"not a policy-generator artifact (format is "
-                                      f"{manifest.get('format') if isinstance(manifest, dict) else None!r}, "
+                                      f"{_short(manifest.get('format')) if isinstance(manifest, dict) else None}, "
                                       f"expected {FORMAT_NAME!r})")
         version = manifest.get("format_version")
         if not isinstance(version, int) or isinstance(version, bool):
-            raise ArtifactError(path, f"format_version {version!r} is not an integer")
+            raise ArtifactError(path, f"format_version {_short(version)} is not an integer")
         if version > FORMAT_VERSION:
             raise ArtifactError(path, f"format version {version} is newer than this spectrl_dsl "
                                       f"reads ({FORMAT_VERSION}); upgrade spectrl_dsl")
@@ -259,25 +314,31 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
         try:
             expected_manifest = sha256_text(canonical_json(body))
-        except ValueError as exc:
+        except (ValueError, RecursionError) as exc:
             raise ArtifactError(path, f"{MANIFEST} holds non-standard JSON: {exc}") from None
         if manifest.get("manifest_sha256") != expected_manifest:
             raise ArtifactError(path, f"{MANIFEST} was modified: its sha256 does not match "
                                       f"manifest_sha256")
         blob = _member(archive, TENSORS, path)
 
-    member = manifest.get("members", {}).get(TENSORS, {})
-    if member.get("sha256") != _sha256(blob) or member.get("size") != len(blob):
+    members = manifest.get("members")
+    member = members.get(TENSORS) if isinstance(members, dict) else None
+    if not isinstance(member, dict) or member.get("sha256") != _sha256(blob) \
+            or member.get("size") != len(blob):
         raise ArtifactError(path, f"{TENSORS} was modified: its sha256 or size does not match the manifest")
     tensors = _load_tensors(blob, path)
-    index = manifest.get("tensors", {})
+    index = manifest.get("tensors")
+    if not isinstance(index, dict) or not all(isinstance(v, dict) for v in index.values()):
+        raise ArtifactError(path, "the manifest's 'tensors' index must map each tensor name to "
+                                  "its dtype and shape")
     if sorted(index) != sorted(tensors):
-        raise ArtifactError(path, f"the tensors {sorted(tensors)} do not match the manifest's index {sorted(index)}")
+        raise ArtifactError(path, f"the tensors {_short(sorted(tensors))} do not match the manifest's "
+                                  f"index {_short(sorted(index))}")
     for name, t in tensors.items():
         entry = index[name]
         if entry.get("shape") != list(t.shape) or entry.get("dtype") != str(t.dtype).removeprefix("torch."):
             raise ArtifactError(path, f"tensor {name!r} is {t.dtype} {list(t.shape)}, the manifest says "
-                                      f"{entry.get('dtype')} {entry.get('shape')}")
+                                      f"{_short(entry.get('dtype'))} {_short(entry.get('shape'))}")
     spec = manifest.get("spec", {})
     if isinstance(spec, dict) and isinstance(spec.get("source"), str) \
             and spec.get("sha256") != sha256_text(spec["source"]):
@@ -285,13 +346,141 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
     return manifest, tensors
 
 
+def _short(value, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters: messages quote hostile data briefly."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _read_bounded(path: Path) -> bytes:
+    """The bytes of a regular file of at most :data:`MAX_ARTIFACT_BYTES`.
+
+    Opened with ``O_NONBLOCK``, so a FIFO (or a device) is refused by ``fstat``
+    instead of blocking the open; at most the cap plus one byte is ever read
+    (files in /proc report size 0 and are read up to the cap).
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise ArtifactError(path, "no such file") from None
+    except IsADirectoryError:
+        raise ArtifactError(path, "is a directory, not an artifact file") from None
+    except OSError as exc:
+        raise ArtifactError(path, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise ArtifactError(path, "is a directory, not an artifact file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ArtifactError(path, "is not a regular file (a FIFO, socket or device); "
+                                      "an artifact is a file")
+        if info.st_size > MAX_ARTIFACT_BYTES:
+            raise ArtifactError(path, f"is {info.st_size} bytes, larger than any artifact "
+                                      f"(the limit is {MAX_ARTIFACT_BYTES} bytes)")
+        chunks, size = [], 0
+        while size <= MAX_ARTIFACT_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_ARTIFACT_BYTES + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise ArtifactError(path, f"cannot read: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    if size > MAX_ARTIFACT_BYTES:
+        raise ArtifactError(path, f"is larger than any artifact (the limit is "
+                                  f"{MAX_ARTIFACT_BYTES} bytes)")
+    return b"".join(chunks)
+
+
+_CAPS = {MANIFEST: MAX_MANIFEST_BYTES, TENSORS: MAX_TENSORS_BYTES}
+
+
+def _check_directory(archive: zipfile.ZipFile, path) -> None:
+    """The zip directory, before any member is read: exactly the two members, in order,
+    stored (not compressed: no decompression bomb), unencrypted, each within its cap."""
+    infos = archive.infolist()
+    names = [i.filename for i in infos]
+    if names != [MANIFEST, TENSORS]:
+        shown = _short(names[:10] + (["..."] if len(names) > 10 else []), 200)
+        if MANIFEST not in names:
+            raise ArtifactError(path, f"not a policy-generator artifact (no {MANIFEST}; members {shown})")
+        raise ArtifactError(path, f"unexpected members {shown}; expected [{MANIFEST!r}, {TENSORS!r}]")
+    for info in infos:
+        if info.compress_type != zipfile.ZIP_STORED:
+            raise ArtifactError(path, f"member {info.filename} is compressed (method "
+                                      f"{info.compress_type}); artifact members are stored "
+                                      f"uncompressed")
+        if info.flag_bits & 0x1:
+            raise ArtifactError(path, f"member {info.filename} is encrypted")
+        if info.file_size != info.compress_size:
+            raise ArtifactError(path, f"member {info.filename} claims {info.file_size} bytes "
+                                      f"but stores {info.compress_size}")
+        cap = _CAPS[info.filename]
+        if info.file_size > cap:
+            raise ArtifactError(path, f"member {info.filename} is {info.file_size} bytes; "
+                                      f"the limit is {cap}")
+
+
+_JSON_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.S)
+_JSON_NON_BRACKET = re.compile(rb"[^\[\]{}]+")
+
+
+def json_shape(data: bytes) -> tuple[int, int]:
+    """``(depth, elements)`` of JSON text, without parsing it: the deepest nesting of
+    arrays and objects, and an upper bound of the number of values (separators plus
+    containers plus one). Linear time; memory about the size of ``data``."""
+    bare = _JSON_STRING.sub(b'""', data)
+    elements = bare.count(b",") + bare.count(b"[") + bare.count(b"{") + 1
+    brackets = _JSON_NON_BRACKET.sub(b"", bare)
+    del bare
+    if not brackets:
+        return 0, elements
+    b = np.frombuffer(brackets, dtype=np.uint8)
+    step = np.where((b == ord("[")) | (b == ord("{")), 1, -1).astype(np.int32)
+    return int(np.cumsum(step).max()), elements
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _no_duplicates(pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {_short(key)}")
+        out[key] = value
+    return out
+
+
+def parse_json(data: bytes, path, what: str):
+    """Strict, bounded JSON: UTF-8, depth <= :data:`MAX_JSON_DEPTH`, at most
+    :data:`MAX_JSON_ELEMENTS` values, no NaN/Infinity, no duplicate keys."""
+    depth, elements = json_shape(data)
+    if depth > MAX_JSON_DEPTH:
+        raise ArtifactError(path, f"{what} is nested {depth} deep; the limit is {MAX_JSON_DEPTH}")
+    if elements > MAX_JSON_ELEMENTS:
+        raise ArtifactError(path, f"{what} holds about {elements} JSON values; the limit is "
+                                  f"{MAX_JSON_ELEMENTS}")
+    try:
+        return json.loads(data.decode("utf-8"), parse_constant=_refuse_constant,
+                          object_pairs_hook=_no_duplicates)
+    except UnicodeDecodeError as exc:
+        raise ArtifactError(path, f"{what} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+        raise ArtifactError(path, f"{what} is not valid JSON: {exc}") from None
+
+
 def _member(archive: zipfile.ZipFile, name: str, path) -> bytes:
     try:
         return archive.read(name)
     except zipfile.BadZipFile as exc:  # bad CRC-32, bad local header
         raise ArtifactError(path, f"member {name} is corrupt ({exc})") from None
-    except (EOFError, OSError, ValueError) as exc:
-        raise ArtifactError(path, f"member {name} is truncated ({exc})") from None
+    except (EOFError, OSError, ValueError, NotImplementedError, RuntimeError) as exc:
+        raise ArtifactError(path, f"member {name} is truncated or unreadable ({exc})") from None
 
 
 def _load_tensors(blob: bytes, path) -> dict[str, torch.Tensor]:
@@ -301,12 +490,12 @@ def _load_tensors(blob: bytes, path) -> dict[str, torch.Tensor]:
     if header_len > len(blob) - 8:
         raise ArtifactError(path, f"{TENSORS} is truncated (header of {header_len} bytes)")
     try:
-        header = json.loads(blob[8:8 + header_len].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        header = parse_json(blob[8:8 + header_len], path, f"the header of {TENSORS}")
+    except ArtifactError:
         raise ArtifactError(path, f"{TENSORS} has an unreadable header") from None
-    meta = header.get("__metadata__") or {}
+    meta = (header.get("__metadata__") or {}) if isinstance(header, dict) else None
     if meta != {"format": _TENSORS_TAG}:
-        raise ArtifactError(path, f"{TENSORS} was not written by this format (metadata {meta})")
+        raise ArtifactError(path, f"{TENSORS} was not written by this format (metadata {_short(meta)})")
     from safetensors.torch import load
 
     try:

@@ -281,8 +281,8 @@ class PolicyGenerator:
     """A trained policy generator, loaded from its artifact (no .spec file, no training)."""
 
     def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
+        from spectrl_dsl.diagnostics import SpecError
         from spectrl_dsl.envs import make_env
-        from spectrl_dsl.ir.serialize import load_json
         from spectrl_dsl.learn.guards import Guard
         from spectrl_dsl.learn.kappa import KappaTemplate
         from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
@@ -291,10 +291,14 @@ class PolicyGenerator:
         if manifest.get("kind") == "checkpoint":
             raise ArtifactError(where, "this is a training checkpoint, not a policy generator; "
                                        "finish training with --resume")
+        from spectrl_dsl.generator.validate import validate_generator
+
+        # Every field and tensor is checked here, so a bad file fails now, not at eval.
+        ir = validate_generator(manifest, tensors, where)
         try:
             self.manifest = manifest
             self.artifact_path = path
-            self.ir = load_json(json.dumps(manifest["ir"]))
+            self.ir = ir
             self.settings = dict(manifest["hyperparameters"])
             self.feature_mode = manifest["guards"]["features"]
             self.guards = {u: Guard.from_dict(g) for u, g in manifest["guards"]["vertices"].items()}
@@ -332,7 +336,7 @@ class PolicyGenerator:
                                  + (" plus the instance index" if extra else ""))
         except ArtifactError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, ArithmeticError, RecursionError, SpecError) as exc:
             raise ArtifactError(where, f"the manifest is not a complete policy generator ({exc})") from None
         self.train_instances = tuple(manifest["metrics"]["train_instances"])
 

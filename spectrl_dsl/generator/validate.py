@@ -1,0 +1,322 @@
+"""Load-time validation of a policy generator's manifest and tensors.
+
+``read_artifact`` proves that a file is a well-formed, hash-consistent
+artifact; the hashes prove nothing about intent (anyone can edit a file and
+recompute them). :func:`validate_generator` therefore checks every field the
+generator uses before any of it is used, so that a forged or damaged artifact
+is refused by ``load_generator`` with :class:`ArtifactError` and never fails
+later, at evaluation time (docs/algorithm.md, "Threat model"):
+
+* the IR decodes, its instance sets lie in ``0..MAX_INSTANCE_INDEX``, and its
+  environment is a built-in or a gymnasium id that is **already registered**
+  and has no ``module:`` prefix (``gymnasium.make("mod:Env-v0")`` imports
+  ``mod``: the loader imports nothing an artifact names);
+* every learn setting is known, of its kind (an int is a JSON integer), in its
+  range and below its maximum (``catalog.LEARN_SETTINGS``), and one test
+  evaluation's states fit :data:`MAX_ROLLOUT_STATES`;
+* every IR edge has exactly one edge entry with the common architecture, its
+  tensors have the dtype and shape that architecture implies (base ``(P,)``,
+  kappa ``(m + 1, P)``, normaliser count ``(1,)``, mean and m2 ``(obs_dim,)``),
+  every value is finite, counts and m2 are ``>= 0``;
+* a guard for every branching vertex, choosing only among its out-edges, on
+  the features its mode defines; the training instances and the optional
+  ``method`` / ``policy_input`` sections.
+
+Pure checks: nothing here imports or runs what a manifest names.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+
+import torch
+
+from spectrl_dsl import catalog
+from spectrl_dsl.generator.artifact import ArtifactError
+
+__all__ = ["validate_generator", "check_gym_id", "rollout_budget_error", "MAX_ROLLOUT_STATES",
+           "MAX_KAPPA_DEGREE"]
+
+#: rollouts * (test_horizon + 1) of one success estimate: its states array
+#: (rollouts, test_horizon + 1, state_dim) float64 stays within a few hundred MB.
+MAX_ROLLOUT_STATES = catalog.MAX_ROLLOUT_STATES
+MAX_KAPPA_DEGREE = catalog.LEARN_SETTINGS["degree"].maximum
+#: A training method's name (genrl, base1, ...): recorded, never looked up or imported.
+_METHOD = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
+_FLOAT_DTYPES = (torch.float32, torch.float64)
+
+
+def check_gym_id(gym_id) -> str | None:
+    """Why ``gym_id`` may not be made, or None (``envs.gym_adapter.gym_id_problem``:
+    only ids already in gymnasium's registry, never ``module:Env``)."""
+    from spectrl_dsl.envs.gym_adapter import gym_id_problem
+
+    return gym_id_problem(gym_id)
+
+
+def rollout_budget_error(rollouts: int, horizon: int) -> str | None:
+    """Why ``rollouts`` rollouts of ``horizon`` steps are too many to hold, or None."""
+    if rollouts * (horizon + 1) > MAX_ROLLOUT_STATES:
+        return (f"{rollouts} rollouts of {horizon} steps would hold "
+                f"{rollouts * (horizon + 1)} states; the limit is {MAX_ROLLOUT_STATES} "
+                f"(use fewer rollouts)")
+    return None
+
+
+class _Check:
+    def __init__(self, where):
+        self.where = where
+
+    def fail(self, problem: str):
+        raise ArtifactError(self.where, problem)
+
+    def dict(self, value, what: str) -> dict:
+        if not isinstance(value, dict):
+            self.fail(f"{what} must be a JSON object, found {type(value).__name__}")
+        return value
+
+    def list(self, value, what: str) -> list:
+        if not isinstance(value, list):
+            self.fail(f"{what} must be a JSON array, found {type(value).__name__}")
+        return value
+
+    def str(self, value, what: str) -> str:
+        if not isinstance(value, str):
+            self.fail(f"{what} must be a string, found {type(value).__name__}")
+        return value
+
+    def int(self, value, what: str, low: int = 0, high: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(f"{what} must be an integer, found {_brief(value)}")
+        if value < low or (high is not None and value > high):
+            self.fail(f"{what} must be in {low}..{high if high is not None else ''}, found {value}")
+        return value
+
+    def number(self, value, what: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(float(value)):
+            self.fail(f"{what} must be a finite number, found {_brief(value)}")
+        return float(value)
+
+    def key(self, mapping: dict, key: str, what: str):
+        if key not in mapping:
+            self.fail(f"{what} lacks {key!r}")
+        return mapping[key]
+
+
+def _brief(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _settings(c: _Check, raw) -> dict:
+    settings = c.dict(raw, "the manifest's 'hyperparameters'")
+    for key, value in settings.items():
+        spec = catalog.LEARN_SETTINGS.get(key)
+        what = f"hyperparameter {key!r}"
+        if spec is None:
+            c.fail(f"unknown {what}")
+        if spec.kind == "word":
+            c.str(value, what)
+            if spec.choices and value not in spec.choices:
+                c.fail(f"{what} must be one of {', '.join(spec.choices)}, found {_brief(value)}")
+            continue
+        if spec.kind == "ints":
+            items = c.list(value, what) if not isinstance(value, int) else [value]
+            if not items:
+                c.fail(f"{what} must not be empty")
+            numbers = [c.int(v, what, 0) for v in items]
+        elif spec.kind == "int":
+            numbers = [c.int(value, what, 0)]
+        else:
+            numbers = [c.number(value, what)]
+        for v in numbers:
+            why = catalog.check_constraint(v, spec.constraint) or catalog.check_maximum(v, spec)
+            if why:
+                c.fail(f"{what} {why}, found {v}")
+    for key in ("rollouts", "test_horizon", "threshold", "max_failures"):
+        c.key(settings, key, "the manifest's 'hyperparameters'")
+    why = rollout_budget_error(settings["rollouts"], settings["test_horizon"])
+    if why:
+        c.fail(f"hyperparameters: {why}")
+    return settings
+
+
+def _ir(c: _Check, raw):
+    from spectrl_dsl.ir.serialize import from_json_obj
+
+    c.dict(raw, "the manifest's 'ir'")
+    try:
+        ir = from_json_obj(raw)
+        ir.graph  # noqa: B018 - builds (and so checks) the graph once
+        ir.topological_order()
+    except ArtifactError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of hostile data is a refusal
+        c.fail(f"the manifest's IR is malformed ({type(exc).__name__}: {_brief(str(exc))})")
+    for name, instances in (("train", ir.train), ("test", ir.test)):
+        for start, stop in instances.ranges:
+            for i in (start, stop):
+                if i is not None:
+                    c.int(i, f"the IR's {name} instances", 0, catalog.MAX_INSTANCE_INDEX)
+    env = ir.env
+    if env.name == catalog.GYM_ENV:
+        why = check_gym_id(env.gym_id)
+        if why:
+            c.fail(why)
+    elif env.name not in catalog.ENVIRONMENTS:
+        c.fail(f"unknown environment {_brief(env.name)}")
+    return ir
+
+
+def _tensor(c: _Check, tensors: Mapping[str, torch.Tensor], name, shape: tuple[int, ...],
+            what: str, nonnegative: bool = False) -> torch.Tensor:
+    if not isinstance(name, str) or name not in tensors:
+        c.fail(f"{what}: no tensor {_brief(name)} in the artifact")
+    t = tensors[name]
+    if t.dtype not in _FLOAT_DTYPES:
+        c.fail(f"{what}: tensor {name!r} is {str(t.dtype).removeprefix('torch.')}, "
+               f"expected float32 or float64")
+    if tuple(t.shape) != shape:
+        c.fail(f"{what}: tensor {name!r} has shape {list(t.shape)}, expected {list(shape)}")
+    if not bool(torch.isfinite(t).all()):
+        c.fail(f"{what}: tensor {name!r} holds non-finite values (inf or nan)")
+    if nonnegative and bool((t < 0).any()):
+        c.fail(f"{what}: tensor {name!r} holds negative values")
+    return t
+
+
+def _edges(c: _Check, raw, tensors, ir, settings) -> None:
+    from spectrl_dsl.learn.policy import PolicyShape
+
+    entries = c.list(raw, "the manifest's 'edges'")
+    expected = {e.key for e in ir.edges}
+    seen: set = set()
+    shape = degree = None
+    used: set = set()
+    for n, entry in enumerate(entries):
+        c.dict(entry, f"edge entry {n}")
+        key = (c.str(c.key(entry, "source", f"edge entry {n}"), f"edge entry {n} 'source'"),
+               c.str(c.key(entry, "dest", f"edge entry {n}"), f"edge entry {n} 'dest'"))
+        label = f"edge {key[0]}->{key[1]}"
+        if key not in expected:
+            c.fail(f"{label} is not an edge of the artifact's abstract graph")
+        if key in seen:
+            c.fail(f"{label} appears twice")
+        seen.add(key)
+        arch = c.dict(c.key(entry, "architecture", label), f"{label} 'architecture'")
+        obs_dim = c.int(c.key(arch, "obs_dim", label), f"{label} obs_dim", 1, 4096)
+        action_dim = c.int(c.key(arch, "action_dim", label), f"{label} action_dim", 1, 4096)
+        hidden = c.list(c.key(arch, "hidden", label), f"{label} hidden")
+        high = catalog.LEARN_SETTINGS["hidden"].maximum
+        widths = tuple(c.int(h, f"{label} hidden width", 1, high) for h in hidden)
+        if len(widths) > 16:
+            c.fail(f"{label} has {len(widths)} hidden layers; at most 16")
+        try:
+            this = PolicyShape.from_dict({**arch, "obs_dim": obs_dim, "action_dim": action_dim,
+                                          "hidden": widths})
+        except (ValueError, TypeError) as exc:
+            c.fail(f"{label} architecture: {exc}")
+        if shape is not None and this != shape:
+            c.fail(f"{label} has another architecture than the other edges")
+        shape = this
+        kappa = c.dict(c.key(entry, "kappa", label), f"{label} 'kappa'")
+        this_degree = c.int(c.key(kappa, "degree", label), f"{label} kappa degree", 0,
+                            MAX_KAPPA_DEGREE)
+        if degree is not None and this_degree != degree:
+            c.fail(f"{label} has another kappa degree than the other edges")
+        degree = this_degree
+        if "degree" in settings and settings["degree"] != degree:
+            c.fail(f"{label} has kappa degree {degree}, the hyperparameters say {settings['degree']}")
+        names = c.dict(c.key(entry, "tensors", label), f"{label} 'tensors'")
+        p = this.num_params
+        _tensor(c, tensors, names.get("base"), (p,), f"{label} base")
+        _tensor(c, tensors, names.get("kappa"), (degree + 1, p), f"{label} kappa")
+        _tensor(c, tensors, names.get("norm_count"), (1,), f"{label} normaliser count",
+                nonnegative=True)
+        _tensor(c, tensors, names.get("norm_mean"), (obs_dim,), f"{label} normaliser mean")
+        _tensor(c, tensors, names.get("norm_m2"), (obs_dim,), f"{label} normaliser m2",
+                nonnegative=True)
+        used.update(names.get(w) for w in ("base", "kappa", "norm_count", "norm_mean", "norm_m2"))
+    missing = sorted(expected - seen)
+    if missing:
+        c.fail(f"the edges {', '.join(f'{a}->{b}' for a, b in missing)} have no policy")
+    extra = sorted(set(tensors) - used)
+    if extra:
+        c.fail(f"the tensors {_brief(extra)} belong to no edge")
+
+
+def _guards(c: _Check, raw, ir) -> None:
+    from spectrl_dsl.learn.features import feature_names
+    from spectrl_dsl.learn.guards import Guard
+
+    guards = c.dict(raw, "the manifest's 'guards'")
+    mode = c.str(c.key(guards, "features", "the manifest's 'guards'"), "guards 'features'")
+    choices = catalog.LEARN_SETTINGS["guard_features"].choices
+    if mode not in choices:
+        c.fail(f"guards 'features' must be one of {', '.join(choices)}, found {_brief(mode)}")
+    try:
+        names = tuple(feature_names(ir, mode))
+    except Exception as exc:  # noqa: BLE001 - a malformed IR for this mode
+        c.fail(f"guards: no {mode} features for this IR ({_brief(str(exc))})")
+    vertices = c.dict(c.key(guards, "vertices", "the manifest's 'guards'"), "guards 'vertices'")
+    outs = {v.id: {e.key for e in ir.out_edges(v.id)} for v in ir.vertices}
+    for u, data in vertices.items():
+        if u not in outs or len(outs[u]) < 2:
+            c.fail(f"a guard at {_brief(u)}, which is not a branching vertex")
+        try:
+            guard = Guard.from_dict(c.dict(data, f"the guard at {u}"))
+        except (ValueError, TypeError, KeyError, OverflowError) as exc:
+            c.fail(f"the guard at {u} is malformed ({_brief(str(exc))})")
+        if guard.vertex != u or not all(
+                len(e) == 2 and all(isinstance(x, str) for x in e) for e in guard.classes) \
+                or not set(guard.classes) <= outs[u]:
+            c.fail(f"the guard at {u} chooses edges that do not leave {u}")
+        if tuple(guard.feature_names) != names:
+            c.fail(f"the guard at {u} reads the features {list(guard.feature_names)}, "
+                   f"mode {mode!r} gives {list(names)}")
+        if len(guard.integer_features) != len(names) or \
+                not all(math.isfinite(t) for t in guard.threshold) or \
+                not all(math.isfinite(x) for v in guard.value for x in v):
+            c.fail(f"the guard at {u} holds non-finite thresholds or weights")
+    missing = sorted(u for u, es in outs.items() if len(es) > 1 and u not in vertices)
+    if missing:
+        c.fail(f"the branching vertices {', '.join(missing)} have no guard")
+
+
+def validate_generator(manifest: dict, tensors: Mapping[str, torch.Tensor], where):
+    """The IR of a policy generator's manifest, once everything it holds is checked;
+    :class:`ArtifactError` naming the first problem otherwise."""
+    c = _Check(where)
+    c.dict(manifest, "the manifest")
+    for section in ("spec", "ir", "hyperparameters", "edges", "guards", "metrics"):
+        c.key(manifest, section, "the manifest")
+    spec = c.dict(manifest["spec"], "the manifest's 'spec'")
+    c.str(c.key(spec, "source", "the manifest's 'spec'"), "spec 'source'")
+    if "filename" in spec:
+        c.str(spec["filename"], "spec 'filename'")
+    settings = _settings(c, manifest["hyperparameters"])
+    ir = _ir(c, manifest["ir"])
+    _edges(c, manifest["edges"], tensors, ir, settings)
+    _guards(c, manifest["guards"], ir)
+    metrics = c.dict(manifest["metrics"], "the manifest's 'metrics'")
+    train = c.list(c.key(metrics, "train_instances", "the manifest's 'metrics'"),
+                   "metrics 'train_instances'")
+    for i in train:
+        c.int(i, "a training instance", 0, catalog.MAX_INSTANCE_INDEX)
+    method = manifest.get("method", "genrl")
+    if not isinstance(method, str) or not _METHOD.match(method):
+        c.fail(f"the training method {_brief(method)} is not a method name")
+    if "policy_input" in manifest:
+        extra = c.dict(manifest["policy_input"], "the manifest's 'policy_input'")
+        if set(extra) - {"instance_index"}:
+            c.fail(f"unknown policy inputs {_brief(sorted(extra))}")
+        if "instance_index" in extra:
+            index = c.dict(extra["instance_index"], "policy_input 'instance_index'")
+            scale = c.number(c.key(index, "scale", "policy_input 'instance_index'"),
+                             "policy_input instance_index scale")
+            if not scale > 0:
+                c.fail(f"policy_input.instance_index.scale must be positive, found {scale}")
+    return ir
