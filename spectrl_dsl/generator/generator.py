@@ -303,6 +303,7 @@ class PolicyGenerator:
             self.feature_mode = manifest["guards"]["features"]
             self.guards = {u: Guard.from_dict(g) for u, g in manifest["guards"]["vertices"].items()}
             self.edges: dict[tuple[str, str], EdgeModel] = {}
+            self._unrollers: dict = {}  # edge -> IncrementalUnroll (edge_params)
             shape = None
             for entry in manifest["edges"]:
                 shape = PolicyShape.from_dict(entry["architecture"])
@@ -345,7 +346,7 @@ class PolicyGenerator:
     def instance(self, i: int):
         from spectrl_dsl.ir.instantiate import instantiate
 
-        return instantiate(self.ir, int(i))
+        return instantiate(self.ir, check_instance_index(i))
 
     def features(self, i: int) -> tuple[float, ...]:
         from spectrl_dsl.learn.features import instance_features
@@ -362,12 +363,18 @@ class PolicyGenerator:
         return route(self.guards, outs, self.ir.initial, self.ir.finals, self.features(i))
 
     def edge_params(self, key: tuple[str, str], i: int) -> torch.Tensor:
-        model = self.edges[key]
-        unrolled = self.template.unroll(model.base, model.kappa.unsqueeze(0), [int(i)])
-        if bool(unrolled.diverged[0, 0]):
+        """``Omega_e^i([pi_0^e])``, equal to ``template.unroll``'s; unrolled on from the
+        last instance asked for, so increasing indices cost O(1) steps each."""
+        from spectrl_dsl.generator.unroll import IncrementalUnroll
+
+        if key not in self._unrollers:
+            model = self.edges[key]
+            self._unrollers[key] = IncrementalUnroll(self.template, model.base, model.kappa)
+        params, diverged = self._unrollers[key].at(check_instance_index(i))
+        if diverged:
             raise UnrollDiverged(self.artifact_path or "<artifact>",
                                  f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
-        return unrolled.params[0, 0]
+        return params
 
     def policy_env(self):
         """The environment the edge policies observe: ``self.env``, or for an
@@ -413,6 +420,15 @@ class PolicyGenerator:
             return Evaluation(int(i), path, 0.0, rollouts, False, train)
         p = policy.success_probability(rollouts, seed=seed, horizon=horizon)
         return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
+
+
+def check_instance_index(i) -> int:
+    """``i`` as an instance index in ``0..catalog.MAX_INSTANCE_INDEX``, or ``ValueError``."""
+    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i <= MAX_INSTANCE_INDEX:
+        raise ValueError(f"an instance index is an integer in 0..{MAX_INSTANCE_INDEX}, got {i!r}")
+    return int(i)
 
 
 def _eval_seed(seed: int | None, i: int) -> int:
