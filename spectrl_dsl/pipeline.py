@@ -16,6 +16,7 @@ state, no torch.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
@@ -55,7 +56,8 @@ def read_source(path: str | Path) -> str:
 
 
 def decode_source(data: bytes, filename: str = "<input>") -> str:
-    """Bytes -> text: UTF-8 (a BOM is allowed); NUL bytes and other encodings are E005."""
+    """Bytes -> text: UTF-8 (a BOM is allowed); NUL bytes and other encodings are E005.
+    A lone CR ends a line like LF does (CR-only files read as lines)."""
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -65,6 +67,9 @@ def decode_source(data: bytes, filename: str = "<input>") -> str:
                                     f"(invalid byte 0x{data[err.start]:02x})",
                                     Span.point(line, col),
                                     help="save the file as UTF-8")], "", filename) from None
+    if "\r" in text:
+        # Old-Mac line endings (a CR alone) end lines too; CRLF is left to the parser.
+        text = re.sub(r"\r(?!\n)", "\n", text)
     nul = text.find("\x00")
     if nul >= 0:
         line = text.count("\n", 0, nul) + 1

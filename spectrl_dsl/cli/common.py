@@ -7,7 +7,11 @@ Exit codes (as in docs/cli.md):
 * 2  usage error: a wrong flag or argument (click's own message)
 * 70 internal error: a bug in spectrl_dsl; the message says how to see the
   traceback (``--traceback`` or ``SPECTRL_TRACEBACK=1``)
-* 130 interrupted (Ctrl-C)
+* 130 interrupted (Ctrl-C, SIGINT), 143 terminated (SIGTERM): training saves a
+  checkpoint first (``spectrl_dsl.interrupts``)
+
+:func:`main_shell` is what the entry points run: it installs the signal
+handlers before anything heavy is imported and never lets a traceback out.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from typing import Callable, Sequence
 
 import click
 
-from .. import __version__
+from .. import __version__, interrupts
 from ..diagnostics import SpecError
 
 EXIT_OK = 0
@@ -29,6 +33,16 @@ EXIT_SPEC = 1
 EXIT_USAGE = 2
 EXIT_INTERNAL = 70
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+def interrupted_exit() -> int:
+    """The exit status of an interrupted command: 128 + the first signal (130 by default)."""
+    return interrupts.exit_code(EXIT_INTERRUPTED)
+
+
+def _interrupt_message() -> str:
+    return "terminated (SIGTERM)." if interrupted_exit() == EXIT_TERMINATED else "Interrupted."
 
 
 class UserError(Exception):
@@ -63,9 +77,9 @@ def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: st
     except click.ClickException as err:
         err.show()
         return err.exit_code
-    except click.exceptions.Abort:
-        click.echo("Aborted.", err=True)
-        return EXIT_INTERRUPTED
+    except click.exceptions.Abort:  # click's form of KeyboardInterrupt (and of EOF at a prompt)
+        click.echo(_interrupt_message(), err=True)
+        return interrupted_exit()
     except SpecError as err:
         report_spec_error(err)
         return EXIT_SPEC
@@ -73,10 +87,18 @@ def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: st
         click.echo(f"error: {err}", err=True)
         return EXIT_SPEC
     except KeyboardInterrupt:
-        click.echo("Interrupted.", err=True)
-        return EXIT_INTERRUPTED
+        click.echo(_interrupt_message(), err=True)
+        return interrupted_exit()
     except BrokenPipeError:  # e.g. `spectrlc compile ... | head`
         return EXIT_OK
+    except MemoryError:
+        click.echo("error: out of memory (the input asks for more than this machine has; "
+                   "use fewer instances, rollouts or a shorter horizon)", err=True)
+        return EXIT_SPEC
+    except OSError as err:  # the file system said no: a user-side problem, with its file
+        where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        click.echo(f"error: {where}{err.strerror or err}", err=True)
+        return EXIT_SPEC
     except Exception as err:  # noqa: BLE001 - the one place that turns bugs into a message
         if _want_traceback(args):
             traceback.print_exc()
@@ -89,6 +111,35 @@ def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: st
     if isinstance(result, int):
         return result
     return EXIT_OK
+
+
+def main_shell(body: Callable[[], int]) -> None:
+    """Run an entry point's ``body`` and exit with its status, whatever happens.
+
+    Installs the SIGINT/SIGTERM handlers first (``interrupts.install``); an
+    interrupt that arrives outside :func:`run` (while modules are imported, or
+    as the command ends) exits ``128 + signal`` with one line, never a
+    traceback; once the status is known, further signals are ignored.
+    """
+    interrupts.install()
+    try:
+        code = body()
+    except KeyboardInterrupt:
+        try:
+            click.echo(_interrupt_message(), err=True)
+        except Exception:  # noqa: BLE001 - stderr closed: the status still says it
+            pass
+        code = interrupted_exit()
+    interrupts.quiet()
+    try:
+        sys.stdout.flush()
+    except (BrokenPipeError, OSError):
+        # Nothing more can be written; keep the interpreter from complaining at exit.
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+    sys.exit(code)
 
 
 def traceback_option(f: Callable) -> Callable:
@@ -113,8 +164,15 @@ def set_option(ctx, param, values) -> dict:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Replace ``path`` by ``text`` so that a crash never leaves half a file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """Replace ``path`` by ``text`` so that a crash never leaves half a file.
+
+    A file-system failure (a full disk, a read-only directory, a name that is
+    too long) is a :class:`UserError` naming the file; the old file is kept.
+    """
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".spectrl-", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise UserError(f"cannot write {path}: {err.strerror or err}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
@@ -128,7 +186,43 @@ def write_text_atomic(path: Path, text: str) -> None:
             mode = 0o666 & ~umask
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise UserError(f"cannot write {path}: {err.strerror or err}") from None
         raise
+
+
+def check_output_path(path: Path, *siblings: str) -> None:
+    """Refuse, before any work is done, an output file that cannot be written.
+
+    ``path`` must have a name, not be a directory, and its directory (created
+    if missing) must accept a new file: a temporary file is created and
+    removed there. ``siblings`` are suffixes of files written next to it (the
+    checkpoint's ``.ckpt``), whose names must be legal too.
+    """
+    text = str(path)
+    if not text or not path.name or text.endswith(os.sep):
+        raise UserError(f"the output path {text!r} names no file")
+    if path.is_dir():
+        raise UserError(f"{path} is a directory; give a file name for the output")
+    parent = path.parent
+    try:
+        limit = os.pathconf(parent if parent.exists() else ".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    for name in (path.name, *(path.name + s for s in siblings)):
+        if len(os.fsencode(name)) > limit:
+            raise UserError(f"{path}: the file name {'of its checkpoint ' if name != path.name else ''}"
+                            f"is longer than this file system allows ({limit} bytes)")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".spectrl-", suffix=".tmp", dir=parent)
+    except OSError as err:
+        raise UserError(f"cannot write {path}: {err.strerror or err}") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass

@@ -6,7 +6,8 @@ A thin shell over the library: ``pipeline.compile_file``,
 document instead), progress bars to stderr (only on a terminal, never with
 ``-q``). Exit codes (``cli/common.py``): 0 ok, 1 a spec, artifact or training
 problem, 2 usage (a bad flag, instance range or ``--set``), 70 internal error,
-130 interrupted (a checkpoint is saved; ``--resume`` continues).
+130 interrupted by Ctrl-C, 143 by SIGTERM (a checkpoint is saved; ``--resume``
+continues).
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from pathlib import Path
 import click
 
 from .. import __version__
-from .common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SPEC, UserError, run, set_option,
-                     traceback_option)
+from ..catalog import LEARN_SETTINGS, MAX_INSTANCE_INDEX
+from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
+                     main_shell, run, set_option, traceback_option)
 
 __all__ = ["cli", "main", "parse_instances", "Ranges"]
 
@@ -33,7 +35,8 @@ _ITEM = re.compile(r"^\s*(\d+)\s*(?:(\.\.)\s*(\d+)?)?\s*$")
 def parse_instances(text: str) -> Ranges:
     """``"0..7"``, ``"0,2,4..6"``, ``"8.."`` -> inclusive ``(start, stop)`` ranges (``None``: open).
 
-    Raises ``ValueError`` with a message fit for the user.
+    Indices lie in ``0..MAX_INSTANCE_INDEX``. Raises ``ValueError`` with a
+    message fit for the user.
     """
     if not text or not text.strip():
         raise ValueError("no instances given; write e.g. 0..7, 0,2,4..6 or 8..")
@@ -46,6 +49,10 @@ def parse_instances(text: str) -> Ranges:
                 raise ValueError(f"{stripped!r}: instance indices are integers >= 0")
             raise ValueError(f"{stripped!r} is not an instance or a range "
                              "(write e.g. 3, 0..7 or 8..)")
+        for digits in (match.group(1), match.group(3)):
+            if digits is not None and (len(digits) > 12 or int(digits) > MAX_INSTANCE_INDEX):
+                raise ValueError(f"instance {digits[:20]}{'...' if len(digits) > 20 else ''} is "
+                                 f"out of range: instance indices are at most {MAX_INSTANCE_INDEX}")
         start = int(match.group(1))
         if match.group(2) is None:
             ranges.append((start, start))
@@ -184,11 +191,13 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
         settings = (effective_settings if method == "genrl" else baseline_settings)(ir, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
-    path = output or _default_artifact(spec_file, method)
+    path = _default_artifact(spec_file, method) if output is None else output
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
     if reuse and not retrain and not resume and _matching_artifact(path, ir, settings, method):
         say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)")
         return path, {"trained": False, "seconds": 0.0, "method": method}
+    # Before any training: an output that cannot be written must not cost the run.
+    check_output_path(path, ".ckpt")
     start = time.perf_counter()
     try:
         with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
@@ -198,9 +207,13 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
                 training, written = baseline_to_artifact(ir, method, path, settings, progress=ui)
     except TrainingInterrupted as stop:
         ckpt = getattr(stop, "checkpoint", None)
-        click.echo(f"interrupted after {len(stop.completed)} finished edge(s); checkpoint saved to "
-                   f"{ckpt}; continue with --resume", err=True)
-        raise click.exceptions.Exit(EXIT_INTERRUPTED) from None
+        if ckpt is None:
+            click.echo(f"interrupted after {len(stop.completed)} finished edge(s); no checkpoint "
+                       f"(a baseline is trained again)", err=True)
+        else:
+            click.echo(f"interrupted after {len(stop.completed)} finished edge(s); checkpoint "
+                       f"saved to {ckpt}; continue with --resume", err=True)
+        raise click.exceptions.Exit(interrupted_exit()) from None
     except TrainingError as err:
         raise UserError(f"training failed: {err}") from None
     seconds = time.perf_counter() - start
@@ -225,10 +238,15 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
               as_json: bool, info: dict | None = None) -> int:
     from ..generator.generator import evaluate_instances, load_generator
+    from ..generator.validate import rollout_budget_error
 
     generator = load_generator(artifact)
     if instances is None:
         instances = tuple(generator.ir.train.ranges) + tuple(generator.ir.test.ranges)
+    too_many = rollout_budget_error(rollouts or generator.settings["rollouts"],
+                                    generator.settings["test_horizon"])
+    if too_many:
+        raise click.BadParameter(too_many, param_hint="--rollouts")
     results = []
     with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
         if ui.progress is not None:
@@ -299,7 +317,8 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
 # --------------------------------------------------------------------------- commands
 
 
-_seed = click.option("--seed", type=click.IntRange(min=0), default=None,
+_seed = click.option("--seed", type=click.IntRange(min=0, max=LEARN_SETTINGS["seed"].maximum),
+                     default=None,
                      help="Seed of every random choice (default: the spec's learn seed, 0).")
 _set = click.option("--set", "overrides", multiple=True, callback=set_option, metavar="KEY=VALUE",
                     help="Override a learn setting, e.g. --set iterations=50 (repeatable).")
@@ -310,7 +329,9 @@ _instances = click.option("--instances", callback=_instances_option, default=Non
                           metavar="RANGES", help="Instances to evaluate: 0..7, 0,2,4..6 or 8.. "
                           "(open: until max_failures consecutive failures). Default: the "
                           "spec's train and test instances.")
-_rollouts = click.option("--rollouts", type=click.IntRange(min=1), default=None,
+_rollouts = click.option("--rollouts",
+                         type=click.IntRange(min=1, max=LEARN_SETTINGS["rollouts"].maximum),
+                         default=None,
                          help="Rollouts per success estimate (default: the learn setting, 1000).")
 _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
                        default=None, help="Artifact path (default: build/STEM.genrl; "
@@ -451,9 +472,12 @@ _register_suite_commands()
 
 
 def main(argv: list[str] | None = None) -> None:
-    from ..generator.artifact import ArtifactError
+    def body() -> int:
+        from ..generator.artifact import ArtifactError
 
-    sys.exit(run(cli, argv, prog_name="spectrl", user_errors=(ArtifactError,)))
+        return run(cli, argv, prog_name="spectrl", user_errors=(ArtifactError,))
+
+    main_shell(body)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ A thin shell over the library: ``pipeline.check_source``,
 from __future__ import annotations
 
 import difflib
-import sys
 from pathlib import Path
 
 import click
@@ -17,7 +16,7 @@ import click
 from .. import __version__
 from ..diagnostics import SpecError
 from ..pipeline import check_source, read_source
-from .common import (EXIT_OK, EXIT_SPEC, report_spec_error, run, traceback_option,
+from .common import (EXIT_OK, EXIT_SPEC, main_shell, report_spec_error, run, traceback_option,
                      write_text_atomic)
 
 
@@ -97,7 +96,7 @@ _register_compile()
 
 
 def main(argv: list[str] | None = None) -> None:
-    sys.exit(run(cli, argv, prog_name="spectrlc"))
+    main_shell(lambda: run(cli, argv, prog_name="spectrlc"))
 
 
 if __name__ == "__main__":

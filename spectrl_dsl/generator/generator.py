@@ -54,6 +54,25 @@ def _tensor_name(key: tuple[str, str], what: str) -> str:
     return f"edge.{key[0]}.{key[1]}.{what}"
 
 
+def _spec_name(filename: str | None) -> str:
+    """The spec's file name without its directory: an artifact's bytes do not depend on
+    the working directory or on how the spec's path was typed (issue 11)."""
+    return Path(filename).name if filename else "<input>"
+
+
+def _spec_section(source: str, filename: str | None) -> dict:
+    return {"source": source, "sha256": sha256_text(source), "filename": _spec_name(filename)}
+
+
+def _ir_json(ir) -> dict:
+    from spectrl_dsl.ir.serialize import dump_json
+
+    data = json.loads(dump_json(ir))
+    if "filename" in data:
+        data["filename"] = _spec_name(data["filename"])
+    return data
+
+
 def _settings_json(settings: Mapping[str, object]) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(settings.items())}
 
@@ -91,7 +110,6 @@ def _edges_section(training) -> tuple[list, dict]:
 
 def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]:
     """The manifest sections and tensors of a trained policy generator."""
-    from spectrl_dsl.ir.serialize import dump_json
     from spectrl_dsl.learn.genrl import derive_seed
 
     edges, tensors = _edges_section(training)
@@ -106,8 +124,8 @@ def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]
             "unreachable": sorted(u for u, miss in training.unreachable.items() if i in miss),
         }
     manifest = {
-        "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
-        "ir": json.loads(dump_json(training.ir)),
+        "spec": _spec_section(source, filename),
+        "ir": _ir_json(training.ir),
         "hyperparameters": _settings_json(training.settings),
         "seeds": {"seed": training.seed,
                   "edges": {e["id"]: e["seed"] for e in edges},
@@ -136,7 +154,6 @@ def checkpoint_path(artifact: os.PathLike | str) -> Path:
 def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object], completed,
                      source: str, filename: str) -> Path:
     """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``)."""
-    from spectrl_dsl.ir.serialize import dump_json
     from spectrl_dsl.learn.genrl import edge_id
 
     entries, tensors = [], {}
@@ -158,8 +175,8 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                                    "safety_fallback": (dict(result.safety_fallback)
                                                        if result.safety_fallback else None)}})
     manifest = {"kind": "checkpoint",
-                "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
-                "ir": json.loads(dump_json(ir)), "hyperparameters": _settings_json(settings),
+                "spec": _spec_section(source, filename),
+                "ir": _ir_json(ir), "hyperparameters": _settings_json(settings),
                 "seeds": {"seed": int(settings["seed"])}, "edges": entries, "guards": {},
                 "metrics": {}}
     return write_artifact(path, manifest, tensors)
@@ -212,7 +229,8 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
 
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
                       seed: int | None = None, progress=None, resume: bool = False):
-    """Train and write the artifact; on Ctrl-C write a checkpoint next to it and re-raise.
+    """Train and write the artifact; on Ctrl-C (or SIGTERM, under ``interrupts.install``)
+    write a checkpoint next to it and re-raise.
 
     ``resume``: continue from the checkpoint (its finished edges are not trained
     again). Returns ``(training, artifact path)``; the checkpoint is removed
@@ -233,7 +251,10 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
     try:
         training = train(ir, settings, progress=progress, completed=completed)
     except TrainingInterrupted as stop:
-        write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
+        from spectrl_dsl.interrupts import deferred
+
+        with deferred():  # a second Ctrl-C / SIGTERM waits until the checkpoint is on disk
+            write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
         stop.checkpoint = ckpt
         raise
     written = save_training(training, path, source, filename)

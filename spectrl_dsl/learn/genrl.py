@@ -134,6 +134,8 @@ def _generators(seed: int, name: str) -> tuple[np.random.Generator, torch.Genera
 def _coerce(key: str, value, text: str | None = None):
     spec = catalog.LEARN_SETTINGS[key]
     shown = text if text is not None else repr(value)
+    if len(shown) > 40:
+        shown = shown[:37] + "..."
     if spec.kind == "word":
         word = str(value).strip().strip("'\"")
         if spec.choices and word not in spec.choices:
@@ -151,21 +153,40 @@ def _coerce(key: str, value, text: str | None = None):
         if not numbers:
             raise SettingError(f"'{key}' must be an integer or a tuple of integers, found {shown}")
         for v in numbers:
-            why = catalog.check_constraint(v, spec.constraint)
+            why = catalog.check_constraint(v, spec.constraint) or catalog.check_maximum(v, spec)
             if why:
                 raise SettingError(f"'{key}' {why.replace('must be', 'must all be')}, found {shown}")
         return tuple(int(v) for v in numbers)
+    exact = _exact_int(value) if spec.kind == "int" else None
     try:
-        number = float(value)
-    except (TypeError, ValueError):
+        number = float(value) if exact is None else exact
+    except (TypeError, ValueError, OverflowError):
         noun = "an integer" if spec.kind == "int" else "a number"
         raise SettingError(f"'{key}' must be {noun}, found {shown}") from None
-    why = catalog.check_constraint(number, spec.constraint)
+    # The constraints look only at the low end; a proxy keeps a huge int out of float().
+    low = number if exact is None else float(min(max(exact, -1), 2 ** 53))
+    why = catalog.check_constraint(low, spec.constraint) or catalog.check_maximum(number, spec)
     if why:
         raise SettingError(f"'{key}' {why}, found {shown} (the default is {spec.default})")
     if spec.kind == "int":
         return int(number)
     return number
+
+
+def _exact_int(value) -> int | None:
+    """An integer setting's value without a detour through float (which rounds above
+    2^53: two seeds would give one run); None when ``value`` is not written as an integer."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str):
+        text = value.strip().replace("_", "")
+        if text.lstrip("+-").isdigit():
+            if len(text) > 40:  # far beyond any maximum, and int() of it is costly
+                return 10 ** 40 if not text.startswith("-") else -1
+            return int(text)
+    return None
 
 
 def parse_override(text: str) -> tuple[str, object]:
@@ -195,6 +216,11 @@ def effective_settings(ir, overrides: Mapping[str, object] | None = None,
         settings[key] = _coerce(key, value)
     if seed is not None:
         settings["seed"] = _coerce("seed", seed)
+    for count, steps in (("rollouts", "test_horizon"), ("edge_rollouts", "horizon")):
+        if settings[count] * (settings[steps] + 1) > catalog.MAX_ROLLOUT_STATES:
+            raise SettingError(f"{count} = {settings[count]} rollouts of {steps} = "
+                               f"{settings[steps]} steps would hold more than "
+                               f"{catalog.MAX_ROLLOUT_STATES} states; lower one of them")
     if settings["top_directions"] > settings["directions"]:
         raise SettingError(f"top_directions ({settings['top_directions']}) exceeds directions "
                            f"({settings['directions']})")

@@ -1,0 +1,85 @@
+"""SIGINT and SIGTERM as one interrupt, and sections that a second one must not cut.
+
+The command-line tools call :func:`install` first thing: from then on Ctrl-C
+(SIGINT) and SIGTERM (``kill``, a batch scheduler's time limit, ``docker
+stop``) both raise :class:`KeyboardInterrupt` in the main thread (SIGTERM's
+is the subclass :class:`Terminated`), so training stops the same way for
+both: the finished edges are written to a checkpoint, and the command exits
+``128 + signal`` (130 for SIGINT, 143 for SIGTERM; :func:`exit_code`).
+
+Only the first signal raises. While a :func:`deferred` section runs (writing
+the checkpoint) and after the first interrupt has been raised, a further
+signal is only recorded: it cannot cut the checkpoint in half or turn the
+orderly exit into a traceback. The signal that counts for the exit status is
+the first one. Library code that is not run by the CLI is unaffected: without
+:func:`install`, Python's own SIGINT handling applies and :func:`deferred`
+does nothing but count.
+"""
+
+from __future__ import annotations
+
+import signal
+from contextlib import contextmanager
+
+__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's :class:`KeyboardInterrupt`."""
+
+
+_state = {"installed": False, "deferred": 0, "first": None, "pending": []}
+
+
+def _handler(signum, frame) -> None:
+    if _state["first"] is not None or _state["deferred"]:
+        _state["pending"].append(signum)
+        if _state["first"] is None:
+            _state["first"] = signum
+        return
+    _state["first"] = signum
+    if signum == signal.SIGTERM:
+        raise Terminated("terminated (SIGTERM)")
+    raise KeyboardInterrupt
+
+
+def install() -> None:
+    """Handle SIGINT and SIGTERM as above (main thread only; idempotent)."""
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    _state["installed"] = True
+
+
+def reset() -> None:
+    """Forget received signals (tests; a long-lived process that goes on after one)."""
+    _state.update(deferred=0, first=None, pending=[])
+
+
+@contextmanager
+def deferred():
+    """A section no signal interrupts: signals that arrive meanwhile are recorded."""
+    _state["deferred"] += 1
+    try:
+        yield
+    finally:
+        _state["deferred"] -= 1
+
+
+def received() -> int | None:
+    """The first signal number handled since :func:`install` (None: none)."""
+    return _state["first"]
+
+
+def exit_code(default: int = 130) -> int:
+    """``128 + signal`` of the first signal received (``default`` when none was)."""
+    first = _state["first"]
+    return default if first is None else 128 + int(first)
+
+
+def quiet() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the process is exiting and has said why."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except (ValueError, OSError):  # not the main thread
+            pass
