@@ -20,6 +20,7 @@ import os
 import sys
 import tempfile
 import traceback
+import warnings
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -122,6 +123,10 @@ def main_shell(body: Callable[[], int]) -> None:
     traceback; once the status is known, further signals are ignored.
     """
     interrupts.install()
+    # Floating-point overflow is found and reported by the finiteness checks (the
+    # environment probe, the artifact writer); numpy's raw warnings say nothing more.
+    warnings.filterwarnings("ignore", message=r"(overflow|invalid value|divide by zero|underflow)"
+                                              r" encountered", category=RuntimeWarning)
     try:
         code = body()
     except KeyboardInterrupt:

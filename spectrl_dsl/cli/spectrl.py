@@ -196,8 +196,16 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     if reuse and not retrain and not resume and _matching_artifact(path, ir, settings, method):
         say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)")
         return path, {"trained": False, "seconds": 0.0, "method": method}
-    # Before any training: an output that cannot be written must not cost the run.
+    # Before any training: an output that cannot be written, or an environment whose
+    # states overflow, must not cost the run.
     check_output_path(path, ".ckpt")
+    from itertools import islice
+
+    from ..generator.validate import environment_problem
+
+    problem = environment_problem(ir, tuple(islice(iter(ir.train), 8)), int(settings["horizon"]))
+    if problem:
+        raise UserError(f"{spec_file}: {problem}")
     start = time.perf_counter()
     try:
         with ProgressUI(_progress_enabled(quiet, as_json)) as ui:

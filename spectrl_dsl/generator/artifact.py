@@ -286,14 +286,21 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
     The manifest comes back as parsed JSON (tuples written become lists).
     """
     path = Path(path)
-    raw = _read_bounded(path)
-    looks_like_zip = raw[:4] == b"PK\x03\x04"
-    try:
-        archive = zipfile.ZipFile(io.BytesIO(raw))
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError):
-        if looks_like_zip:
-            raise ArtifactError(path, "truncated or corrupt artifact (its zip directory is unreadable)") from None
-        raise ArtifactError(path, "not a policy-generator artifact (not a zip container)") from None
+    with _open_bounded(path) as handle:
+        try:
+            looks_like_zip = handle.read(4) == b"PK\x03\x04"
+            handle.seek(0)
+            archive = zipfile.ZipFile(handle)
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError):
+            if looks_like_zip:
+                raise ArtifactError(path, "truncated or corrupt artifact (its zip directory is "
+                                          "unreadable)") from None
+            raise ArtifactError(path, "not a policy-generator artifact (not a zip container)") from None
+        manifest, blob = _read_members(archive, path)
+    return _check_tensors(manifest, blob, path)
+
+
+def _read_members(archive: zipfile.ZipFile, path) -> tuple[dict, bytes]:
     with archive:
         _check_directory(archive, path)
         manifest_bytes = _member(archive, MANIFEST, path)
@@ -320,7 +327,10 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
             raise ArtifactError(path, f"{MANIFEST} was modified: its sha256 does not match "
                                       f"manifest_sha256")
         blob = _member(archive, TENSORS, path)
+    return manifest, blob
 
+
+def _check_tensors(manifest: dict, blob: bytes, path) -> tuple[dict, dict[str, torch.Tensor]]:
     members = manifest.get("members")
     member = members.get(TENSORS) if isinstance(members, dict) else None
     if not isinstance(member, dict) or member.get("sha256") != _sha256(blob) \
@@ -352,12 +362,12 @@ def _short(value, limit: int = 80) -> str:
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
-def _read_bounded(path: Path) -> bytes:
-    """The bytes of a regular file of at most :data:`MAX_ARTIFACT_BYTES`.
+def _open_bounded(path: Path):
+    """A binary file object on ``path``: a regular file of at most :data:`MAX_ARTIFACT_BYTES`.
 
     Opened with ``O_NONBLOCK``, so a FIFO (or a device) is refused by ``fstat``
-    instead of blocking the open; at most the cap plus one byte is ever read
-    (files in /proc report size 0 and are read up to the cap).
+    instead of blocking the open. The zip directory is then read from the file
+    and only the members that pass its checks are read into memory.
     """
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
@@ -378,21 +388,10 @@ def _read_bounded(path: Path) -> bytes:
         if info.st_size > MAX_ARTIFACT_BYTES:
             raise ArtifactError(path, f"is {info.st_size} bytes, larger than any artifact "
                                       f"(the limit is {MAX_ARTIFACT_BYTES} bytes)")
-        chunks, size = [], 0
-        while size <= MAX_ARTIFACT_BYTES:
-            chunk = os.read(fd, min(1 << 20, MAX_ARTIFACT_BYTES + 1 - size))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as exc:
-        raise ArtifactError(path, f"cannot read: {exc.strerror or exc}") from None
-    finally:
+        return os.fdopen(fd, "rb")
+    except BaseException:
         os.close(fd)
-    if size > MAX_ARTIFACT_BYTES:
-        raise ArtifactError(path, f"is larger than any artifact (the limit is "
-                                  f"{MAX_ARTIFACT_BYTES} bytes)")
-    return b"".join(chunks)
+        raise
 
 
 _CAPS = {MANIFEST: MAX_MANIFEST_BYTES, TENSORS: MAX_TENSORS_BYTES}
