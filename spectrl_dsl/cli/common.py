@@ -208,19 +208,26 @@ def check_output_path(path: Path, *siblings: str) -> None:
     checkpoint's ``.ckpt``), whose names must be legal too.
     """
     text = str(path)
-    if not text or not path.name or text.endswith(os.sep):
+    if text in ("", "."):  # click turns -o "" into Path("") == Path(".")
+        raise UserError("the output path is empty; give a file name (e.g. -o build/task.genrl)")
+    if not path.name or text.endswith(os.sep):
         raise UserError(f"the output path {text!r} names no file")
-    if path.is_dir():
-        raise UserError(f"{path} is a directory; give a file name for the output")
     parent = path.parent
     try:
-        limit = os.pathconf(parent if parent.exists() else ".", "PC_NAME_MAX")
+        limit = os.pathconf(parent if parent.is_dir() else ".", "PC_NAME_MAX")
     except (OSError, ValueError):
         limit = 255
     for name in (path.name, *(path.name + s for s in siblings)):
         if len(os.fsencode(name)) > limit:
-            raise UserError(f"{path}: the file name {'of its checkpoint ' if name != path.name else ''}"
+            raise UserError(f"{str(path)[:60]}...: the file name "
+                            f"{'of its checkpoint ' if name != path.name else ''}"
                             f"is longer than this file system allows ({limit} bytes)")
+    try:
+        is_dir = path.is_dir()
+    except OSError as err:
+        raise UserError(f"cannot write {path}: {err.strerror or err}") from None
+    if is_dir:
+        raise UserError(f"{path} is a directory; give a file name for the output")
     try:
         parent.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".spectrl-", suffix=".tmp", dir=parent)

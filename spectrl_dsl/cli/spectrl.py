@@ -167,7 +167,10 @@ def _matching_artifact(path: Path, ir, settings, method: str = "genrl") -> bool:
     from ..generator.artifact import read_artifact, sha256_text
     from ..generator.generator import _settings_json
 
-    if not path.exists():
+    try:
+        if not path.is_file():
+            return False
+    except OSError:  # e.g. a name too long: check_output_path says so
         return False
     manifest, _ = read_artifact(path)
     return (manifest.get("kind") != "checkpoint"
