@@ -112,6 +112,8 @@ def _zip(path, manifest_bytes):
 
 
 def test_issue11_bad_artifacts_exit_1_with_a_message(loaded, tmp_path, capsys):
+    assert spectrl("eval", "/dev/zero") == 1  # was a MemoryError (exit 70)
+    assert "error: /dev/zero: is not a regular file" in capsys.readouterr().err
     deep = _zip(tmp_path / "deep.genrl", b"[" * 50_000 + b"]" * 50_000)  # unforged
     assert spectrl("eval", str(deep)) == 1
     assert "nested 50000 deep" in capsys.readouterr().err
@@ -279,13 +281,14 @@ def _start_training(spec, artifact):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for_training(proc, limit=90.0):
-    """Until torch is loaded (training starts right after), then a little more."""
+def _wait_for_training(proc, limit=90.0, settle=6.0):
+    """Until torch's library is mapped, then ``settle`` seconds more: the rest of the
+    imports, the compile and the environment probe take a few seconds on a busy machine."""
     start = time.monotonic()
     while time.monotonic() - start < limit:
         try:
             if "libtorch" in Path(f"/proc/{proc.pid}/maps").read_text():
-                time.sleep(2.0)
+                time.sleep(settle)
                 return
         except OSError:
             pass
@@ -294,16 +297,26 @@ def _wait_for_training(proc, limit=90.0):
     pytest.fail("training did not start")
 
 
-@pytest.mark.slow
-def test_issue11_sigterm_checkpoints_and_exits_143(tmp_path):
+def _interrupt_training(tmp_path, send):
+    """Train SLOW, ``send(proc)`` once training runs; ``(returncode, stderr, artifact)``.
+    A signal that still lands before training (a very busy machine) is retried later."""
     spec = tmp_path / "slow.spec"
     spec.write_text(SLOW)
     artifact = tmp_path / "slow.genrl"
-    proc = _start_training(spec, artifact)
-    _wait_for_training(proc)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
+    for settle in (6.0, 20.0):
+        proc = _start_training(spec, artifact)
+        _wait_for_training(proc, settle=settle)
+        send(proc)
+        _, err = proc.communicate(timeout=120)
+        if "checkpoint saved" in err:
+            break
+    return proc.returncode, err, artifact
+
+
+@pytest.mark.slow
+def test_issue11_sigterm_checkpoints_and_exits_143(tmp_path):
+    code, err, artifact = _interrupt_training(tmp_path, lambda p: p.send_signal(signal.SIGTERM))
+    assert code == 143, err
     assert "checkpoint saved to" in err and "continue with --resume" in err
     assert "Traceback" not in err
     manifest, _ = read_artifact(artifact.with_name("slow.genrl.ckpt"))
@@ -312,16 +325,13 @@ def test_issue11_sigterm_checkpoints_and_exits_143(tmp_path):
 
 @pytest.mark.slow
 def test_issue11_a_second_ctrl_c_does_not_lose_the_checkpoint(tmp_path):
-    spec = tmp_path / "slow.spec"
-    spec.write_text(SLOW)
-    artifact = tmp_path / "slow.genrl"
-    proc = _start_training(spec, artifact)
-    _wait_for_training(proc)
-    proc.send_signal(signal.SIGINT)
-    time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    def twice(proc):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+
+    code, err, artifact = _interrupt_training(tmp_path, twice)
+    assert code == 130, err
     assert "checkpoint saved to" in err and "Aborted" not in err and "Traceback" not in err
     assert read_artifact(artifact.with_name("slow.genrl.ckpt"))[0]["kind"] == "checkpoint"
 
@@ -339,8 +349,12 @@ def test_issue11_ctrl_c_at_any_moment_prints_no_traceback(tmp_path, delay):
     assert "Traceback" not in err and ("Interrupted." in err or "checkpoint saved" in err), err
 
 
-def test_issue11_an_interrupt_during_the_checkpoint_write_waits_for_it(tmp_path, monkeypatch):
-    """In-process: SIGTERM stops training, a SIGINT arrives while the checkpoint is written."""
+@pytest.mark.parametrize("first, code", [("KeyboardInterrupt", 130), ("SIGTERM", 143)])
+def test_issue11_an_interrupt_during_the_checkpoint_write_waits_for_it(tmp_path, monkeypatch,
+                                                                       first, code):
+    """In-process: training stops (a KeyboardInterrupt raised by the progress callback,
+    which no handler saw, or SIGTERM), then a SIGINT arrives while the checkpoint is
+    written: it is deferred (``interrupts.deferred``), the checkpoint is complete."""
     from spectrl_dsl import interrupts
     from spectrl_dsl.generator import generator
     from spectrl_dsl.generator.generator import checkpoint_path, train_to_artifact
@@ -360,14 +374,16 @@ def test_issue11_an_interrupt_during_the_checkpoint_write_waits_for_it(tmp_path,
 
     def stop(event):
         if event.kind == "start" and event.phase == "base":
-            os.kill(os.getpid(), signal.SIGTERM)
+            if first == "SIGTERM":
+                os.kill(os.getpid(), signal.SIGTERM)
+            raise KeyboardInterrupt
 
     target = tmp_path / "t.genrl"
     interrupts.install()
     try:
         with pytest.raises(TrainingInterrupted):
             train_to_artifact(compile_source(TINY, "tiny.spec"), target, progress=stop)
-        assert interrupts.exit_code() == 143  # the first signal counts
+        assert interrupts.exit_code() == code  # the first signal counts
     finally:
         for s, handler in saved.items():
             signal.signal(s, handler)
