@@ -12,6 +12,12 @@ incrementally over increasing indices (``generator/unroll.py``), so the time
 per instance should stay flat as N grows; before issue 11 each instance
 unrolled from 0 (0..999 took 66 s, 0..1999 204 s).
 
+An instance whose kappa unroll has left the finite range (``max_abs``) has no
+policy: it fails without rollouts, so it costs almost nothing. The table says
+how many of the N instances were rolled out; with so little training the
+unroll of this artifact diverges after some hundred instances, and the time
+per *rolled-out* instance is the figure to compare across artifacts.
+
 It reports, it does not assert (benchmarks/ convention).
 """
 
@@ -53,7 +59,22 @@ def main() -> None:
                 sys.exit(f"training failed ({done.returncode}):\n{done.stderr}")
             print(f"trained {artifact.name} in {time.perf_counter() - start:.1f} s "
                   f"(iterations = 5, kappa_iterations = 5)")
-        print(f"{'instances':>10} {'rollouts':>8} {'seconds':>9} {'ms/instance':>12} {'passed':>7}")
+        from spectrl_dsl.generator import load_generator
+        from spectrl_dsl.generator.generator import UnrollDiverged
+
+        generator = load_generator(artifact)
+        first_diverged = None
+        for i in range(max(int(x) for x in args.sizes.split(","))):
+            try:
+                for key in generator.edges:
+                    generator.edge_params(key, i)
+            except UnrollDiverged:
+                first_diverged = i
+                break
+        print("kappa unroll: " + ("finite for every instance asked for" if first_diverged is None
+                                  else f"diverges from instance {first_diverged} on"))
+        print(f"{'instances':>10} {'rolled out':>10} {'rollouts':>8} {'seconds':>9} "
+              f"{'ms/instance':>12} {'ms/rolled out':>14} {'passed':>7}")
         for n in (int(x) for x in args.sizes.split(",")):
             extra = ["--rollouts", str(args.rollouts)] if args.rollouts else []
             start = time.perf_counter()
@@ -63,8 +84,10 @@ def main() -> None:
                 sys.exit(f"eval failed ({done.returncode}):\n{done.stderr}")
             doc = json.loads(done.stdout)
             passed = sum(r["passed"] for r in doc["results"])
-            print(f"{n:>10} {doc['rollouts']:>8} {seconds:>9.1f} {1000 * seconds / n:>12.2f} "
-                  f"{passed:>7}", flush=True)
+            rolled = n if first_diverged is None else min(n, first_diverged)
+            print(f"{n:>10} {rolled:>10} {doc['rollouts']:>8} {seconds:>9.1f} "
+                  f"{1000 * seconds / n:>12.2f} {1000 * seconds / rolled:>14.2f} {passed:>7}",
+                  flush=True)
 
 
 if __name__ == "__main__":
