@@ -203,12 +203,15 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
     manifest, tensors = read_artifact(path)
     if manifest.get("kind") != "checkpoint":
         raise ArtifactError(path, "not a training checkpoint")
-    if manifest["spec"].get("sha256") != sha256_text(source):
+    if not isinstance(manifest.get("spec"), dict) or manifest["spec"].get("sha256") != sha256_text(source):
         raise ArtifactError(path, "the checkpoint was made from another version of the spec; "
                                   "train again without --resume")
-    if manifest["hyperparameters"] != _settings_json(settings):
+    if manifest.get("hyperparameters") != _settings_json(settings):
         raise ArtifactError(path, "the checkpoint was made with other settings or seed; "
                                   "train again without --resume")
+    from spectrl_dsl.generator.validate import validate_checkpoint
+
+    validate_checkpoint(manifest, tensors, settings, path)
     completed = {}
     for entry in manifest["edges"]:
         key = (entry["source"], entry["dest"])
@@ -550,7 +553,9 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     yield generator.evaluate(i, rollouts, seed)
             continue
         failures, i, tried = 0, start, 0
-        while failures < max_failures and tried < max_open:
+        from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+
+        while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
             if i not in seen:
                 seen.add(i)
                 tried += 1

@@ -36,7 +36,7 @@ import torch
 from spectrl_dsl import catalog
 from spectrl_dsl.generator.artifact import ArtifactError
 
-__all__ = ["validate_generator", "check_gym_id", "rollout_budget_error", "environment_problem",
+__all__ = ["validate_generator", "validate_checkpoint", "check_gym_id", "rollout_budget_error", "environment_problem",
            "MAX_ROLLOUT_STATES", "MAX_KAPPA_DEGREE"]
 
 #: rollouts * (test_horizon + 1) of one success estimate: its states array
@@ -369,3 +369,66 @@ def validate_generator(manifest: dict, tensors: Mapping[str, torch.Tensor], wher
             if not scale > 0:
                 c.fail(f"policy_input.instance_index.scale must be positive, found {scale}")
     return ir
+
+
+def _float_or_none(c: _Check, value, what: str) -> None:
+    """A checkpoint float: a number, None, or the repr of inf/-inf/nan (``_json_float``)."""
+    if value is None or (isinstance(value, str) and value in ("inf", "-inf", "nan")):
+        return
+    c.number(value, what)
+
+
+def validate_checkpoint(manifest: dict, tensors: Mapping[str, torch.Tensor], settings, where) -> None:
+    """A training checkpoint's edges (``kind: checkpoint``), checked before ``--resume``
+    uses them: every field of each entry, and tensors consistent with the settings'
+    architecture (the ``hidden`` widths, one kappa degree) and finite."""
+    c = _Check(where)
+    entries = c.list(c.key(manifest, "edges", "the checkpoint"), "the checkpoint's 'edges'")
+    hidden = tuple(settings["hidden"])
+    degree = int(settings["degree"])
+    seen: set = set()
+    for n, entry in enumerate(entries):
+        c.dict(entry, f"checkpoint edge {n}")
+        key = (c.str(c.key(entry, "source", f"checkpoint edge {n}"), "an edge's source"),
+               c.str(c.key(entry, "dest", f"checkpoint edge {n}"), "an edge's dest"))
+        label = f"checkpoint edge {key[0]}->{key[1]}"
+        if key in seen:
+            c.fail(f"{label} appears twice")
+        seen.add(key)
+        names = c.dict(c.key(entry, "tensors", label), f"{label} 'tensors'")
+        for w in ("base", "kappa", "norm_count", "norm_mean", "norm_m2"):
+            if not isinstance(names.get(w), str) or names[w] not in tensors:
+                c.fail(f"{label}: no {w} tensor")
+        base, kappa = tensors[names["base"]], tensors[names["kappa"]]
+        mean = tensors[names["norm_mean"]]
+        if base.dim() != 1 or mean.dim() != 1 or not 1 <= mean.shape[0] <= 4096:
+            c.fail(f"{label}: base and normaliser mean must be vectors")
+        p, obs_dim = base.shape[0], mean.shape[0]
+        sizes = (obs_dim, *hidden)
+        inner = sum(o * i + o for i, o in zip(sizes[:-1], sizes[1:]))
+        action_dim, rest = divmod(p - inner, hidden[-1] + 1) if hidden else divmod(p, obs_dim + 1)
+        if rest or not 1 <= action_dim <= 4096:
+            c.fail(f"{label}: base has {p} parameters, which no policy with hidden = "
+                   f"{list(hidden)} on {obs_dim} observations has")
+        _tensor(c, tensors, names["base"], (p,), f"{label} base")
+        _tensor(c, tensors, names["kappa"], (degree + 1, p), f"{label} kappa")
+        _tensor(c, tensors, names["norm_count"], (1,), f"{label} normaliser count", nonnegative=True)
+        _tensor(c, tensors, names["norm_mean"], (obs_dim,), f"{label} normaliser mean")
+        _tensor(c, tensors, names["norm_m2"], (obs_dim,), f"{label} normaliser m2", nonnegative=True)
+        del kappa
+        r = c.dict(c.key(entry, "result", label), f"{label} 'result'")
+        for field in ("kappa_instances", "dropped"):
+            for i in c.list(c.key(r, field, label), f"{label} {field}"):
+                c.int(i, f"{label} {field}", 0, catalog.MAX_INSTANCE_INDEX)
+        for i, v in c.dict(c.key(r, "dropped_success", label), f"{label} dropped_success").items():
+            if not i.isdigit() or int(i) > catalog.MAX_INSTANCE_INDEX:
+                c.fail(f"{label} dropped_success: {_brief(i)} is not an instance")
+            c.number(v, f"{label} dropped_success")
+        for field in ("base_curve", "kappa_curve"):
+            for x in c.list(c.key(r, field, label), f"{label} {field}"):
+                _float_or_none(c, x, f"{label} {field}")
+        for field in ("base_best", "kappa_best"):
+            _float_or_none(c, c.key(r, field, label), f"{label} {field}")
+        fallback = r.get("safety_fallback")
+        if fallback is not None:
+            c.dict(fallback, f"{label} safety_fallback")

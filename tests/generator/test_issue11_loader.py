@@ -245,3 +245,58 @@ def test_issue11_artifacts_get_the_umask_mode(tmp_path):
     write_artifact(path, manifest, {"x": torch.ones(1)})
     assert path.stat().st_mode & 0o777 == 0o604
     assert canonical_json({"a": 1}) == '{\n  "a": 1\n}\n'
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+TWO_EDGES = """env car2d
+pred a = reach((2, 0), 1)
+pred b = reach((2, 2), 1)
+task two {
+    init normal((0, 0), 0.3)
+    spec achieve a; achieve b
+    update_init shift (0.2, 0)
+}
+train 0..1
+learn { iterations = 2  kappa_iterations = 2  edge_rollouts = 10  train_rollouts = 2
+        directions = 2  top_directions = 1  hidden = 4  rollouts = 10 }
+"""
+
+
+def _checkpoint(tmp_path):
+    from spectrl_dsl.generator import train_to_artifact
+    from spectrl_dsl.generator.generator import checkpoint_path
+    from spectrl_dsl.learn.genrl import TrainingInterrupted
+    from spectrl_dsl.pipeline import compile_source
+
+    def stop(event):
+        if event.kind == "end" and event.phase == "edge":
+            raise KeyboardInterrupt
+
+    ir = compile_source(TWO_EDGES, "two.spec")
+    target = tmp_path / "two.genrl"
+    with pytest.raises(TrainingInterrupted):
+        train_to_artifact(ir, target, seed=0, progress=stop)
+    return ir, target, checkpoint_path(target)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda m, t: t.update({"edge.v0.v1.base": t["edge.v0.v1.base"][:-1]}),
+     "which no policy with hidden = [4]"),
+    (lambda m, t: t.update({"edge.v0.v1.kappa": t["edge.v0.v1.kappa"] * float("nan")}),
+     "holds non-finite values"),
+    (lambda m, t: m["edges"][0]["result"].pop("base_curve"), "lacks 'base_curve'"),
+    (lambda m, t: m["edges"][0]["result"].update(dropped=["x"]), "dropped must be an integer"),
+    (lambda m, t: m.update(edges={}), "must be a JSON array"),
+])
+def test_issue11_forged_checkpoints_are_refused_on_resume(tmp_path, mutate, message):
+    from spectrl_dsl.generator import train_to_artifact
+
+    ir, target, ckpt = _checkpoint(tmp_path)
+    manifest, tensors = read_artifact(ckpt)
+    tensors = dict(tensors)
+    mutate(manifest, tensors)
+    forge(ckpt, manifest, tensors)
+    with pytest.raises(ArtifactError) as info:
+        train_to_artifact(ir, target, seed=0, resume=True)
+    assert message in str(info.value) and str(ckpt) in str(info.value)

@@ -67,3 +67,18 @@ def test_instance_indices_are_bounded(trained_artifact):
     with pytest.raises(ValueError, match="0..1000000"):
         gen.evaluate(10**12)
     assert np.isfinite(gen.evaluate(0, rollouts=5).success)
+
+
+def test_open_ranges_end_at_the_largest_instance_index():
+    from spectrl_dsl.generator import evaluate_instances
+    from spectrl_dsl.generator.generator import Evaluation
+
+    class Failing:  # every instance fails: only the index bound can end the range early
+        settings = {"max_failures": 10, "max_open_instances": 200}
+
+        def evaluate(self, i, rollouts=None, seed=None):
+            assert i <= 1_000_000
+            return Evaluation(i, ("v0", "v1"), 0.0, 1, False, False)
+
+    results = list(evaluate_instances(Failing(), [(999_998, None)]))
+    assert [r.index for r in results] == [999_998, 999_999, 1_000_000]
