@@ -81,7 +81,12 @@ def test_issue11_eval_of_an_artifact_naming_a_module_imports_nothing(loaded, tmp
 
 
 def test_issue11_a_bzip2_bomb_is_refused_in_bounded_memory(tmp_path):
+    import zipfile
+
     assert BOMB.stat().st_size < 40_000  # 33 KB that inflate to 1 GiB
+    with zipfile.ZipFile(BOMB) as z:
+        info = z.getinfo("tensors.safetensors")
+        assert info.compress_type == zipfile.ZIP_BZIP2 and info.file_size == 1 << 30
     probe = ("import resource, subprocess, sys\n"
              "done = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n"
              "sys.stderr.write(done.stderr)\n"
