@@ -25,8 +25,8 @@ file under the umask, or keeps an existing file's mode) and deterministic
 :func:`read_artifact` treats the file as hostile (docs/algorithm.md, "Threat
 model"): it must be a regular file of at most :data:`MAX_ARTIFACT_BYTES`
 (opened without blocking, so a FIFO or device is refused, never waited on);
-the zip directory is checked before any member is read (exactly the two
-members, stored uncompressed, unencrypted, each within its cap:
+the zip directory is checked before any member is read (its end record
+first: at most 16 entries in 64 KiB, then exactly the two members, stored uncompressed, unencrypted, each within its cap:
 :data:`MAX_MANIFEST_BYTES`, :data:`MAX_TENSORS_BYTES`); the manifest's JSON is
 scanned for its nesting depth (:data:`MAX_JSON_DEPTH`) and element count
 (:data:`MAX_JSON_ELEMENTS`) before it is parsed, and NaN, Infinity and
@@ -289,6 +289,7 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
     with _open_bounded(path) as handle:
         try:
             looks_like_zip = handle.read(4) == b"PK\x03\x04"
+            _check_end_record(handle, path)
             handle.seek(0)
             archive = zipfile.ZipFile(handle)
         except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError):
@@ -392,6 +393,31 @@ def _open_bounded(path: Path):
     except BaseException:
         os.close(fd)
         raise
+
+
+#: An artifact's zip directory: two entries of a few dozen bytes each.
+_MAX_DIRECTORY_ENTRIES = 16
+_MAX_DIRECTORY_BYTES = 64 * 1024
+
+
+def _check_end_record(handle, path) -> None:
+    """The zip's end-of-directory record, found as ``zipfile`` finds it (the last 64 KiB),
+    before ``zipfile`` parses the directory: a few entries and a small directory, or
+    refused. Otherwise a file within the size cap could hold millions of directory
+    entries, each a Python object (gigabytes)."""
+    size = handle.seek(0, os.SEEK_END)
+    start = max(0, size - (_MAX_DIRECTORY_BYTES + 22))
+    handle.seek(start)
+    tail = handle.read()
+    at = tail.rfind(b"PK\x05\x06")
+    if at < 0 or len(tail) - at < 22:
+        return  # no end record: zipfile says "not a zip" or "truncated"
+    _, _, _, on_disk, total, dir_size, _, _ = struct.unpack("<4s4H2LH", tail[at:at + 22])
+    if 0xFFFF in (on_disk, total) or dir_size == 0xFFFFFFFF:
+        raise ArtifactError(path, "uses zip64 records; an artifact is a small plain zip")
+    if total > _MAX_DIRECTORY_ENTRIES or dir_size > _MAX_DIRECTORY_BYTES:
+        raise ArtifactError(path, f"holds {total} members in a {dir_size}-byte directory; an "
+                                  f"artifact has exactly two: [{MANIFEST!r}, {TENSORS!r}]")
 
 
 _CAPS = {MANIFEST: MAX_MANIFEST_BYTES, TENSORS: MAX_TENSORS_BYTES}

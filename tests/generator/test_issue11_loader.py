@@ -300,3 +300,21 @@ def test_issue11_forged_checkpoints_are_refused_on_resume(tmp_path, mutate, mess
     with pytest.raises(ArtifactError) as info:
         train_to_artifact(ir, target, seed=0, resume=True)
     assert message in str(info.value) and str(ckpt) in str(info.value)
+
+
+def test_issue11_a_directory_of_millions_of_entries_is_refused_unparsed(tmp_path, monkeypatch):
+    """Within the size cap a zip directory could hold millions of entries (each a Python
+    object when parsed); the end record is read first and says how many."""
+    import struct
+
+    path = tmp_path / "many.genrl"
+    entries = 3_000_000
+    end = struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, 0xFFFE, 0xFFFE, 46 * entries, 0, 0)
+    path.write_bytes(b"PK\x03\x04" + b"\0" * 64 + end)
+
+    def never(*args, **kwargs):
+        raise AssertionError("zipfile parsed the directory")
+
+    monkeypatch.setattr(zipfile.ZipFile, "_RealGetContents", never)
+    with pytest.raises(ArtifactError, match="holds 65534 members in a 138000000-byte directory"):
+        read_artifact(path)
