@@ -1,9 +1,11 @@
 """The console scripts ``spectrl`` and ``spectrlc`` (``[project.scripts]``).
 
 Imports nothing but ``signal`` (through ``spectrl_dsl.interrupts``) before the
-SIGINT/SIGTERM handlers are installed, so that an interrupt while torch,
-click and the rest are still being imported exits 130/143 with one line, not
-a traceback. Then it runs the command's ``main``.
+SIGINT/SIGTERM handlers are installed. The imports that follow (click, torch,
+...) run as a deferred section: an interrupt meanwhile is honoured as soon as
+they are done, with one line and exit 130/143, never a traceback (torch's
+import, cut half-way by ``KeyboardInterrupt``, was seen to abort the
+interpreter). Then it runs the command's ``main``.
 
     python -m spectrl_dsl.cli.entry spectrl eval build/tower.genrl
 """
@@ -17,12 +19,16 @@ from spectrl_dsl import interrupts
 
 def _start(module: str) -> None:
     interrupts.install()
-    try:
+    # Imports are never cut: torch's import, interrupted half-way, can abort the
+    # interpreter (SIGABRT) or re-raise the signal at exit. A signal that arrives
+    # meanwhile is recorded and honoured once they are done (a second or two).
+    with interrupts.deferred():
         if module == "spectrlc":
             from spectrl_dsl.cli.spectrlc import main
         else:
             from spectrl_dsl.cli.spectrl import main
-    except KeyboardInterrupt:
+            import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
+    if interrupts.received() is not None:
         interrupts.quiet()
         sys.stderr.write("Interrupted.\n" if interrupts.exit_code() == 130
                          else "terminated (SIGTERM).\n")

@@ -484,8 +484,12 @@ _register_suite_commands()
 
 def main(argv: list[str] | None = None) -> None:
     def body() -> int:
-        from ..generator.artifact import ArtifactError
+        from .. import interrupts
 
+        with interrupts.deferred():  # torch's import must not be cut (see cli/entry.py)
+            from ..generator.artifact import ArtifactError
+        if interrupts.received() is not None:
+            raise KeyboardInterrupt
         return run(cli, argv, prog_name="spectrl", user_errors=(ArtifactError,))
 
     main_shell(body)

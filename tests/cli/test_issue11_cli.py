@@ -341,15 +341,29 @@ def test_issue11_a_second_ctrl_c_does_not_lose_the_checkpoint(tmp_path):
     assert read_artifact(artifact.with_name("slow.genrl.ckpt"))[0]["kind"] == "checkpoint"
 
 
+def _wait_for_handlers(proc, limit=60.0):
+    """Until the process catches SIGTERM (bit 15 of SigCgt): ``interrupts.install`` ran.
+    Before that is the interpreter's own start-up (``site``), which no code of ours reaches."""
+    start = time.monotonic()
+    while time.monotonic() - start < limit:
+        for line in Path(f"/proc/{proc.pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:") and int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)):
+                return
+        time.sleep(0.005)
+    pytest.fail("the handlers were never installed")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("delay", [0.2, 0.5, 1.0, 2.0])
+@pytest.mark.parametrize("delay", [0.0, 0.3, 0.7, 1.0, 1.4, 2.0, 2.8, 3.6])
 def test_issue11_ctrl_c_at_any_moment_prints_no_traceback(tmp_path, delay):
     spec = tmp_path / "slow.spec"
     spec.write_text(SLOW)
     proc = _start_training(spec, tmp_path / "slow.genrl")
+    _wait_for_handlers(proc)
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
+    # Before the fix of cli/entry.py, a signal during torch's import gave -2 or -6 (SIGABRT).
     assert proc.returncode == 130, err
     assert "Traceback" not in err and ("Interrupted." in err or "checkpoint saved" in err), err
 
