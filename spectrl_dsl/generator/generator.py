@@ -54,6 +54,25 @@ def _tensor_name(key: tuple[str, str], what: str) -> str:
     return f"edge.{key[0]}.{key[1]}.{what}"
 
 
+def _spec_name(filename: str | None) -> str:
+    """The spec's file name without its directory: an artifact's bytes do not depend on
+    the working directory or on how the spec's path was typed (issue 11)."""
+    return Path(filename).name if filename else "<input>"
+
+
+def _spec_section(source: str, filename: str | None) -> dict:
+    return {"source": source, "sha256": sha256_text(source), "filename": _spec_name(filename)}
+
+
+def _ir_json(ir) -> dict:
+    from spectrl_dsl.ir.serialize import dump_json
+
+    data = json.loads(dump_json(ir))
+    if "filename" in data:
+        data["filename"] = _spec_name(data["filename"])
+    return data
+
+
 def _settings_json(settings: Mapping[str, object]) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(settings.items())}
 
@@ -98,7 +117,6 @@ def _edges_section(training) -> tuple[list, dict]:
 
 def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]:
     """The manifest sections and tensors of a trained policy generator."""
-    from spectrl_dsl.ir.serialize import dump_json
     from spectrl_dsl.learn.genrl import derive_seed
 
     edges, tensors = _edges_section(training)
@@ -113,8 +131,8 @@ def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]
             "unreachable": sorted(u for u, miss in training.unreachable.items() if i in miss),
         }
     manifest = {
-        "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
-        "ir": json.loads(dump_json(training.ir)),
+        "spec": _spec_section(source, filename),
+        "ir": _ir_json(training.ir),
         "hyperparameters": _settings_json(training.settings),
         "seeds": {"seed": training.seed,
                   "edges": {e["id"]: e["seed"] for e in edges},
@@ -147,7 +165,6 @@ def checkpoint_path(artifact: os.PathLike | str) -> Path:
 def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object], completed,
                      source: str, filename: str) -> Path:
     """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``)."""
-    from spectrl_dsl.ir.serialize import dump_json
     from spectrl_dsl.learn.genrl import edge_id
 
     entries, tensors = [], {}
@@ -176,8 +193,8 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                                    "fit": result.fit,
                                    "centered": result.norm.centered}})
     manifest = {"kind": "checkpoint",
-                "spec": {"source": source, "sha256": sha256_text(source), "filename": filename},
-                "ir": json.loads(dump_json(ir)), "hyperparameters": _settings_json(settings),
+                "spec": _spec_section(source, filename),
+                "ir": _ir_json(ir), "hyperparameters": _settings_json(settings),
                 "seeds": {"seed": int(settings["seed"])}, "edges": entries, "guards": {},
                 "metrics": {}}
     return write_artifact(path, manifest, tensors)
@@ -204,12 +221,15 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
     manifest, tensors = read_artifact(path)
     if manifest.get("kind") != "checkpoint":
         raise ArtifactError(path, "not a training checkpoint")
-    if manifest["spec"].get("sha256") != sha256_text(source):
+    if not isinstance(manifest.get("spec"), dict) or manifest["spec"].get("sha256") != sha256_text(source):
         raise ArtifactError(path, "the checkpoint was made from another version of the spec; "
                                   "train again without --resume")
-    if manifest["hyperparameters"] != _settings_json(settings):
+    if manifest.get("hyperparameters") != _settings_json(settings):
         raise ArtifactError(path, "the checkpoint was made with other settings or seed; "
                                   "train again without --resume")
+    from spectrl_dsl.generator.validate import validate_checkpoint
+
+    validate_checkpoint(manifest, tensors, settings, path)
     completed = {}
     for entry in manifest["edges"]:
         key = (entry["source"], entry["dest"])
@@ -234,11 +254,12 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
                       seed: int | None = None, progress=None, resume: bool = False,
                       method: str = "genrl"):
-    """Train and write the artifact; on Ctrl-C write a checkpoint next to it and re-raise.
+    """Train and write the artifact; on Ctrl-C (or SIGTERM, under ``interrupts.install``)
+    write a checkpoint next to it and re-raise.
 
     ``resume``: continue from the checkpoint (its finished edges are not trained
-    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``. Returns ``(training, artifact path)``; the checkpoint is removed
-    once the artifact is written.
+    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``. Returns
+    ``(training, artifact path)``; the checkpoint is removed once the artifact is written.
     """
     from spectrl_dsl.learn.genrl import TrainingInterrupted, effective_settings, train
 
@@ -255,7 +276,10 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
     try:
         training = train(ir, settings, progress=progress, completed=completed, method=method)
     except TrainingInterrupted as stop:
-        write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
+        from spectrl_dsl.interrupts import deferred
+
+        with deferred():  # a second Ctrl-C / SIGTERM waits until the checkpoint is on disk
+            write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
         stop.checkpoint = ckpt
         raise
     written = save_training(training, path, source, filename)
@@ -304,8 +328,8 @@ class PolicyGenerator:
     """A trained policy generator, loaded from its artifact (no .spec file, no training)."""
 
     def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
+        from spectrl_dsl.diagnostics import SpecError
         from spectrl_dsl.envs import make_env
-        from spectrl_dsl.ir.serialize import load_json
         from spectrl_dsl.learn.guards import Guard
         from spectrl_dsl.learn.kappa import KappaTemplate
         from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
@@ -314,14 +338,19 @@ class PolicyGenerator:
         if manifest.get("kind") == "checkpoint":
             raise ArtifactError(where, "this is a training checkpoint, not a policy generator; "
                                        "finish training with --resume")
+        from spectrl_dsl.generator.validate import validate_generator
+
+        # Every field and tensor is checked here, so a bad file fails now, not at eval.
+        ir = validate_generator(manifest, tensors, where)
         try:
             self.manifest = manifest
             self.artifact_path = path
-            self.ir = load_json(json.dumps(manifest["ir"]))
+            self.ir = ir
             self.settings = dict(manifest["hyperparameters"])
             self.feature_mode = manifest["guards"]["features"]
             self.guards = {u: Guard.from_dict(g) for u, g in manifest["guards"]["vertices"].items()}
             self.edges: dict[tuple[str, str], EdgeModel] = {}
+            self._unrollers: dict = {}  # edge -> IncrementalUnroll (edge_params)
             shape = None
             for entry in manifest["edges"]:
                 shape = PolicyShape.from_dict(entry["architecture"])
@@ -365,7 +394,7 @@ class PolicyGenerator:
                                  + (" plus the instance index" if extra else ""))
         except ArtifactError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, ArithmeticError, RecursionError, SpecError) as exc:
             raise ArtifactError(where, f"the manifest is not a complete policy generator ({exc})") from None
         self.train_instances = tuple(manifest["metrics"]["train_instances"])
 
@@ -374,7 +403,7 @@ class PolicyGenerator:
     def instance(self, i: int):
         from spectrl_dsl.ir.instantiate import instantiate
 
-        return instantiate(self.ir, int(i))
+        return instantiate(self.ir, check_instance_index(i))
 
     def features(self, i: int) -> tuple[float, ...]:
         from spectrl_dsl.learn.features import instance_features
@@ -391,12 +420,18 @@ class PolicyGenerator:
         return route(self.guards, outs, self.ir.initial, self.ir.finals, self.features(i))
 
     def edge_params(self, key: tuple[str, str], i: int) -> torch.Tensor:
-        model = self.edges[key]
-        unrolled = self.template.unroll(model.base, model.kappa.unsqueeze(0), [int(i)])
-        if bool(unrolled.diverged[0, 0]):
+        """``Omega_e^i([pi_0^e])``, equal to ``template.unroll``'s; unrolled on from the
+        last instance asked for, so increasing indices cost O(1) steps each."""
+        from spectrl_dsl.generator.unroll import IncrementalUnroll
+
+        if key not in self._unrollers:
+            model = self.edges[key]
+            self._unrollers[key] = IncrementalUnroll(self.template, model.base, model.kappa)
+        params, diverged = self._unrollers[key].at(check_instance_index(i))
+        if diverged:
             raise UnrollDiverged(self.artifact_path or "<artifact>",
                                  f"the kappa unroll of edge {key[0]}->{key[1]} diverges at instance {i}")
-        return unrolled.params[0, 0]
+        return params
 
     def policy_env(self):
         """The environment the edge policies observe: ``self.env``, or for an
@@ -449,6 +484,15 @@ class PolicyGenerator:
             return Evaluation(int(i), path, 0.0, rollouts, False, train)
         p = policy.success_probability(rollouts, seed=seed, horizon=horizon)
         return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
+
+
+def check_instance_index(i) -> int:
+    """``i`` as an instance index in ``0..catalog.MAX_INSTANCE_INDEX``, or ``ValueError``."""
+    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i <= MAX_INSTANCE_INDEX:
+        raise ValueError(f"an instance index is an integer in 0..{MAX_INSTANCE_INDEX}, got {i!r}")
+    return int(i)
 
 
 def _eval_seed(seed: int | None, i: int) -> int:
@@ -560,7 +604,9 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     yield generator.evaluate(i, rollouts, seed)
             continue
         failures, i, tried = 0, start, 0
-        while failures < max_failures and tried < max_open:
+        from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+
+        while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
             if i not in seen:
                 seen.add(i)
                 tried += 1

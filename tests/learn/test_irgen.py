@@ -159,3 +159,22 @@ def test_generator_reproduces_the_training_measurement(tower_training):
         a = generator.evaluate(i, rollouts=50, seed=3)
         b = again.evaluate(i, rollouts=50, seed=3)
         assert a == b
+
+
+def test_loader_refuses_a_forged_observation_layout(tower_training):
+    """The observation section is validated at load like every other field."""
+    from spectrl_dsl.generator.artifact import ArtifactError, read_artifact
+    from spectrl_dsl.generator.generator import PolicyGenerator
+
+    ir, training, generator = tower_training
+    manifest, tensors = read_artifact(generator.artifact_path)
+    for bad, message in (({"kind": "telepathy"}, "observation 'kind'"),
+                         ({"kind": "relative", "env_params": ["nope"]}, "not a parameter"),
+                         ({"kind": "relative", "obstacles": 3}, "inputs")):
+        forged = {**manifest, "observation": bad}
+        with pytest.raises(ArtifactError, match=message):
+            PolicyGenerator(forged, tensors)
+    edges = [dict(e) for e in manifest["edges"]]
+    edges[0]["observation"] = {"clip": -1}
+    with pytest.raises(ArtifactError, match="clip"):
+        PolicyGenerator({**manifest, "edges": edges}, tensors)
