@@ -20,6 +20,7 @@ no I/O, no numpy, no torch; total on every AST the parser can produce.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -28,9 +29,14 @@ from ..diagnostics import Diagnostic, Span, did_you_mean
 from ..syntax import ast
 from . import kinds as K
 from .graph import find_cycle, strongly_connected_components
+from .gym_info import GymInfo, gym_id_known, gym_info
 from .kinds import ERROR, NUMBER, SPEC, STRING, Kind
 
-__all__ = ["check_module", "DEFAULT_TRAIN", "POSITION_DIM"]
+__all__ = ["check_module", "DEFAULT_TRAIN", "POSITION_DIM", "INSTANCE_NAME"]
+
+#: The instance index: a name in predicate, region, init and env expressions, unless a
+#: definition, a family parameter or a repeat variable of that name shadows it.
+INSTANCE_NAME = "i"
 
 #: The training instances when no ``train`` is declared (docs/design.md).
 DEFAULT_TRAIN = (0, 5)
@@ -155,6 +161,8 @@ class EnvInfo:
     init_dim: int | None
     position_dim: int | None
     obs_dim: int | None
+    gym: GymInfo | None = None  # a gym environment's spaces and parameters, when known
+    gym_id: str | None = None
 
 
 Scope = dict  # str -> Local
@@ -177,6 +185,26 @@ class _Checker:
     diags: list[Diagnostic] = field(default_factory=list)
     defs: dict[str, DefInfo] = field(default_factory=dict)
     env: EnvInfo | None = None
+    #: Where the instance index may not be used (a phrase for E109), None where it may.
+    no_instance: str | None = "here"
+    #: Environment parameters whose value on the env line uses the instance index.
+    varying_env: set = field(default_factory=set)
+
+    # ---- the instance index
+    @contextmanager
+    def instance_rule(self, where: str | None):
+        """Within the block, the instance index may be used (``where`` None) or not (E109)."""
+        old, self.no_instance = self.no_instance, where
+        try:
+            yield
+        finally:
+            self.no_instance = old
+
+    def uses_instance(self, node: ast.Node, scope: Scope) -> bool:
+        """Whether ``node`` mentions the instance index (not shadowed by a definition)."""
+        if INSTANCE_NAME in self.defs or INSTANCE_NAME in scope:
+            return False
+        return any(isinstance(n, ast.Name) and n.id == INSTANCE_NAME for n in node.walk())
 
     # ---- reporting
     def error(self, code: str, message: str, span: Span, help: str | None = None,
@@ -310,6 +338,10 @@ class _Checker:
     def check_def(self, info: DefInfo, store: bool = True) -> None:
         decl = info.decl
         scope = self.bind_params(info.params, decl.span, {})
+        with self.instance_rule("a constant" if isinstance(decl, ast.ConstDef) else None):
+            self.check_def_body(info, decl, scope, store)
+
+    def check_def_body(self, info: DefInfo, decl, scope: Scope, store: bool) -> None:
         if isinstance(decl, ast.SpecDef):
             self.spec(decl.body, scope)
             result = _Result(SPEC)
@@ -344,7 +376,10 @@ class _Checker:
                        help="a file has one environment; remove this declaration")
         decl = envs[0]
         if decl.name == catalog.GYM_ENV:
-            self.env = EnvInfo("gym", None, ("obs",), None, None, None)
+            gym_id = _gym_id(decl)
+            info = gym_info(gym_id) if gym_id is not None else None
+            self.env = EnvInfo("gym", None, ("obs",), None, None,
+                               info.obs_dim if info is not None else None, info, gym_id)
         elif decl.name in catalog.ENVIRONMENTS:
             sig = catalog.ENVIRONMENTS[decl.name]
             self.env = EnvInfo(sig.name, sig, sig.quantities, sig.init_dim,
@@ -364,7 +399,10 @@ class _Checker:
             sig = catalog.ENVIRONMENTS.get(decl.name)
             seen: dict[str, ast.Arg] = {}
             for position, arg in enumerate(decl.args):
-                result = self.expr(arg.value, {})
+                with self.instance_rule(None):
+                    result = self.expr(arg.value, {})
+                if arg.name is not None and self.uses_instance(arg.value, {}):
+                    self.varying_env.add(arg.name)
                 if sig is None:
                     continue
                 if arg.name is None:
@@ -406,11 +444,21 @@ class _Checker:
             self.error("E506", "'gym' needs the gymnasium id as its first argument",
                        first.span if first is not None else decl.span,
                        help="write env gym(\"Pendulum-v1\", ...)")
+        info = self.env.gym if self.env is not None and self.env.gym_id == _gym_id(decl) \
+            else None
+        gym_id = _gym_id(decl)
+        if gym_id is not None and info is None and gym_id_known(gym_id) is False:
+            import gymnasium
+
+            self.error("E511", f"gymnasium has no environment '{gym_id}'", first.value.span,
+                       help=did_you_mean(gym_id, list(gymnasium.registry))
+                       or "see the ids with gymnasium.pprint_registry()")
         seen: dict[str, ast.Arg] = {}
         for position, arg in enumerate(args):
             if position == 0 and arg.name is None and isinstance(arg.value, ast.String):
                 continue
-            self.expr(arg.value, {})
+            with self.instance_rule(None):
+                result = self.expr(arg.value, {})
             if arg.name is None:
                 if position > 0:
                     self.error("E507", "gym environment parameters are given by name", arg.span,
@@ -421,6 +469,20 @@ class _Checker:
                            notes=(f"first given at {seen[arg.name].span}",))
             else:
                 seen[arg.name] = arg
+                if self.uses_instance(arg.value, {}):
+                    self.varying_env.add(arg.name)
+                if info is not None and info.resolve(arg.name) is None:
+                    self.error("E504", f"gym(\"{gym_id}\") has no parameter '{arg.name}'",
+                               arg.span, help=_gym_param_help(arg.name, info))
+                elif not K.accepts("number", result.kind):
+                    self.error("E201", f"gym parameter '{arg.name}' must be a number, found "
+                               f"{K.describe(result.kind)}", arg.value.span)
+        if info is not None and (info.obs_dim is None or info.action_dim is None):
+            space = (f"observation space {info.obs_space}" if info.obs_dim is None
+                     else f"action space {info.action_space}")
+            self.error("E511", f"gym(\"{gym_id}\") has an unsupported {space}", decl.span,
+                       help="spectrl trains on a Box observation space and a Box or Discrete "
+                            "action space")
 
     # ---- names
     def all_names(self, scope: Scope) -> list[str]:
@@ -490,6 +552,13 @@ class _Checker:
             self.error("E213", f"'{name}' is {FUNCTIONS[name][0]}; call it", node.span,
                        help=f"write '{name}(...)'")
             return _ERR
+        if name == INSTANCE_NAME:
+            if self.no_instance is None:
+                return _Result(NUMBER)  # symbolic: no value known here
+            self.error("E109", f"the instance index '{name}' cannot be used in "
+                       f"{self.no_instance}", node.span,
+                       help=INSTANCE_HELP.get(self.no_instance))
+            return _ERR
         self.unknown(name, node.span, scope, role)
         return _ERR
 
@@ -502,6 +571,9 @@ class _Checker:
             elif isinstance(result.value, float) and not is_int(result.value):
                 self.error("E306", f"a family index must be an integer, found "
                            f"{fmt(result.value)}", index.span)
+            elif isinstance(result.value, float) and result.value < 0:
+                self.error("E308", f"a family index must be >= 0, found {fmt(result.value)}",
+                           index.span, help="family members are numbered from 0")
 
     def lookup_family(self, name: str, n: int, span: Span, scope: Scope,
                       role: str | None) -> DefInfo | None:
@@ -524,6 +596,8 @@ class _Checker:
         what = None
         if name in scope:
             what = f"the {scope[name].what} '{name}'"
+        elif name == INSTANCE_NAME:
+            what = f"the instance index '{name}'"
         elif name in BUILTIN_NAMES:
             what = f"'{name}', {BUILTIN_NAMES[name]},"
         elif name in FUNCTIONS:
@@ -621,20 +695,19 @@ class _Checker:
 
     def expr_logic(self, node: ast.And | ast.Or, scope: Scope) -> _Result:
         word = "and" if isinstance(node, ast.And) else "or"
-        results = []
-        for side in (node.left, node.right):
+        kinds = []
+        for side in ast.chain(node, type(node)):  # a chain of any length, in a loop
             result = self.expr(side, scope, role="predicate")
             if not result.kind.is_error and result.kind.tag != "pred":
                 self.error("E211", f"'{word}' combines predicates, found "
                            f"{K.describe(result.kind)}", side.span,
                            help=_pred_help(result.kind, side))
                 result = _ERR
-            results.append(result)
-        left, right = (r.kind for r in results)
-        if left.is_error or right.is_error:
+            kinds.append(result.kind)
+        if any(k.is_error for k in kinds):
             return _ERR
-        return _Result(Kind("pred", left.dim if left.dim is not None else right.dim,
-                            left.atoms | right.atoms, False))
+        dim = next((k.dim for k in kinds if k.dim is not None), None)
+        return _Result(Kind("pred", dim, frozenset().union(*(k.atoms for k in kinds)), False))
 
     def expr_call(self, node: ast.Call, scope: Scope) -> _Result:
         results = [self.expr(arg.value, scope) for arg in node.args]
@@ -833,14 +906,14 @@ class _Checker:
 
     # ---- specifications
     def spec(self, node: ast.Node, scope: Scope) -> None:
-        if isinstance(node, ast.Achieve):
+        if isinstance(node, (ast.Achieve, ast.Always)):
             self.expect_pred(self.expr(node.pred, scope, role="predicate").kind, node.pred)
         elif isinstance(node, ast.Ensuring):
             self.spec(node.spec, scope)
             self.expect_pred(self.expr(node.pred, scope, role="predicate").kind, node.pred)
         elif isinstance(node, (ast.Sequence, ast.Choice)):
-            self.spec(node.left, scope)
-            self.spec(node.right, scope)
+            for part in ast.chain(node, type(node)):  # a flat list of any length, in a loop
+                self.spec(part, scope)
         elif isinstance(node, ast.RepeatCount):
             count = self.integer(node.count, scope, "a repeat count")
             if count is not None and count < 1:
@@ -861,7 +934,8 @@ class _Checker:
 
     def integer(self, node: ast.Node, scope: Scope, what: str) -> int | None:
         """The value of an integer expression when constant (None: symbolic or invalid)."""
-        result = self.expr(node, scope)
+        with self.instance_rule(what):
+            result = self.expr(node, scope)
         if not K.accepts("number", result.kind):
             self.error("E201", f"{what} must be a number, found {K.describe(result.kind)}",
                        node.span)
@@ -876,7 +950,8 @@ class _Checker:
 
     def spec_ref(self, node: ast.SpecRef, scope: Scope) -> None:
         name = node.name
-        self.index_values(node.indices, scope)
+        with self.instance_rule("a spec index"):
+            self.index_values(node.indices, scope)
         info = self.defs.get(name)
         if info is not None and info.sort == "spec":
             if node.indices or info.params:
@@ -925,18 +1000,23 @@ class _Checker:
             self.error("E405", f"task '{task.name}' has more than one init", extra.span,
                        notes=(f"the first is at {inits[0].span}",))
         for item in task.items:
-            if isinstance(item, ast.SpecItem):
-                self.spec(item.spec, {})
-            elif isinstance(item, ast.InitItem):
-                self.check_init(item)
-            elif isinstance(item, ast.PredRewrite):
-                self.check_rewrite(item)
-            elif isinstance(item, ast.PredTransform):
-                self.check_pred_transform(item)
-            elif isinstance(item, ast.InitTransform):
-                self.check_init_transform(item, has_init=bool(inits))
-            elif isinstance(item, ast.EnvUpdate):
-                self.check_env_update(item)
+            with self.instance_rule(None if isinstance(item, (ast.SpecItem, ast.InitItem))
+                                    else "an update rule"):
+                self.check_task_item(item, inits)
+
+    def check_task_item(self, item, inits) -> None:
+        if isinstance(item, ast.SpecItem):
+            self.spec(item.spec, {})
+        elif isinstance(item, ast.InitItem):
+            self.check_init(item)
+        elif isinstance(item, ast.PredRewrite):
+            self.check_rewrite(item)
+        elif isinstance(item, ast.PredTransform):
+            self.check_pred_transform(item)
+        elif isinstance(item, ast.InitTransform):
+            self.check_init_transform(item, has_init=bool(inits))
+        elif isinstance(item, ast.EnvUpdate):
+            self.check_env_update(item)
 
     def no_init_reason(self) -> str | None:
         """Why this environment cannot take an init, or None when it can."""
@@ -1072,6 +1152,16 @@ class _Checker:
             self.error("E212", f"the initial distribution of {self.env.name} is {want}-D; the "
                        f"shift has {plural(amount.kind.dim, 'component')}", item.amount.span)
 
+    def env_param_names(self) -> tuple[str, ...]:
+        """The parameters an env update may read: every parameter of a built-in environment;
+        of a gym one, those given on the env line (the others have no value at instance 0)."""
+        if self.env is None:
+            return ()
+        if self.env.signature is not None:
+            return self.env.signature.param_names
+        decl = self.module.find(ast.EnvDecl)[0]
+        return tuple(a.name for a in decl.args if a.name is not None)
+
     def check_env_update(self, item: ast.EnvUpdate) -> None:
         sig = self.env.signature if self.env is not None else None
         if item.op != "=" and item.param not in self.defs:
@@ -1080,7 +1170,10 @@ class _Checker:
                     self.error("E101", f"'{item.param}' can only be mentioned in an '=' update",
                                node.span, help=f"write 'update_env {item.param} = "
                                                f"{item.param} {item.op[0]} ...'")
-        scope: Scope = {item.param: Local("environment parameter")}
+        # Every update reads the parameters' values at instance i (definitions shadow them).
+        scope: Scope = {name: Local("environment parameter") for name in self.env_param_names()
+                        if name not in self.defs}
+        scope[item.param] = Local("environment parameter")
         result = self.expr(item.value, scope)
         param = None
         if sig is not None:
@@ -1089,6 +1182,20 @@ class _Checker:
                 self.error("E504", f"{sig.name} has no parameter '{item.param}'", item.span,
                            help=did_you_mean(item.param, sig.param_names)
                            or "parameters: " + ", ".join(sig.param_names))
+        elif self.env is not None:
+            self.check_gym_update(item)
+        for node in item.value.walk():
+            if isinstance(node, ast.Name) and node.id in self.varying_env \
+                    and node.id != item.param and node.id in scope:
+                self.error("E416", f"an update rule cannot read '{node.id}', which varies with "
+                           "the instance index on the env line", node.span,
+                           help=f"give '{node.id}' by update_env rules too, or write "
+                                f"'{item.param}' as an expression of 'i' on the env line")
+        if item.param in self.varying_env:
+            self.error("E416", f"'{item.param}' already varies with the instance index on the "
+                       "env line; an update_env rule would change it twice", item.span,
+                       help="give the parameter either as an expression of 'i' on the env "
+                            "line or by update_env rules, not both")
         if not K.accepts("number", result.kind):
             self.error("E201", f"an environment update must be a number, found "
                        f"{K.describe(result.kind)}", item.value.span)
@@ -1104,6 +1211,22 @@ class _Checker:
                 and not result.value > 0:
             self.error("E505", f"{sig.name} parameter '{param.name}' must stay > 0; "
                        f"a factor of {fmt(result.value)} breaks it", item.value.span)
+
+    def check_gym_update(self, item: ast.EnvUpdate) -> None:
+        """A gym parameter must exist and have its instance-0 value on the env line."""
+        info, gym_id = self.env.gym, self.env.gym_id
+        if info is not None and info.resolve(item.param) is None:
+            self.error("E504", f"gym(\"{gym_id}\") has no parameter '{item.param}'", item.span,
+                       help=_gym_param_help(item.param, info))
+            return
+        if gym_id is None or item.param in self.env_param_names():
+            return
+        current = info.value(item.param) if info is not None else None
+        example = fmt(current) if current is not None else "..."
+        self.error("E512", f"update_env {item.param}: a gym parameter needs its value at "
+                   "instance 0 on the env line", item.span,
+                   help=f"write env gym(\"{gym_id}\", {item.param} = {example})"
+                   + (" (gymnasium's default)" if current is not None else ""))
 
     # ---- train / test
     def check_instances(self) -> None:
@@ -1173,7 +1296,8 @@ class _Checker:
         return out
 
     def instance_index(self, node: ast.Node) -> int | None:
-        result = self.expr(node, {})
+        with self.instance_rule("an instance index"):
+            result = self.expr(node, {})
         if not K.accepts("number", result.kind):
             self.error("E201", f"an instance index must be a number, found "
                        f"{K.describe(result.kind)}", node.span)
@@ -1219,9 +1343,10 @@ class _Checker:
     def check_setting(self, setting: ast.Setting) -> object:
         """The setting's value when valid (float, tuple of floats or word), else None."""
         spec = catalog.LEARN_SETTINGS.get(setting.key)
-        if spec is not None and spec.kind == "word":
-            return self.check_word(setting, spec)
-        result = self.expr(setting.value, {})
+        with self.instance_rule("a learn setting"):
+            if spec is not None and spec.kind == "word":
+                return self.check_word(setting, spec)
+            result = self.expr(setting.value, {})
         if spec is None:
             self.error("E701", f"unknown learn setting '{setting.key}'", setting.span,
                        help=did_you_mean(setting.key, catalog.LEARN_SETTINGS)
@@ -1343,6 +1468,38 @@ def _signature(sig: catalog.FunctionSignature) -> str:
     for name, kind, default in sig.params:
         parts.append(name if default is catalog.REQUIRED else f"{name} = ...")
     return f"({', '.join(parts)})"
+
+
+def _gym_id(decl: ast.EnvDecl) -> str | None:
+    """The id of ``env gym("Id", ...)`` when written as its first argument."""
+    first = decl.args[0] if decl.args else None
+    if first is not None and first.name is None and isinstance(first.value, ast.String):
+        return first.value.value
+    return None
+
+
+def _gym_param_help(name: str, info: GymInfo) -> str:
+    names = info.param_names
+    lower = {n.lower(): n for n in names}
+    close = did_you_mean(name, names) or did_you_mean(name.lower(), lower)
+    listing = "its parameters: " + ", ".join(names) if names else "it has no numeric parameters"
+    return f"{close} {listing}" if close else listing
+
+
+#: Where the instance index cannot be used, and why (E109).
+INSTANCE_HELP = {
+    "a constant": "a constant has one value for all instances; use 'i' in the pred, region, "
+                  "init or env expression that needs it",
+    "an update rule": "an update rule is applied once per instance and cannot read 'i'; write "
+                      "the closed form where the value is used instead, e.g. "
+                      "'pred g = reach((4, 5 + 0.5 * i), 1)'",
+    "a repeat count": "every instance shares one abstract graph: repeat counts are constant",
+    "a repeat bound": "every instance shares one abstract graph: repeat bounds are constant",
+    "a spec index": "every instance shares one abstract graph: spec indices are constant "
+                    "(a predicate family index may use 'i')",
+    "an instance index": "train and test list instances by constant indices",
+    "a learn setting": "learn settings are the same for all instances",
+}
 
 
 def _ref_name(node: ast.Node) -> str | None:

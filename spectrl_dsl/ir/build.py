@@ -324,6 +324,8 @@ class _Builder:
         self.ref_cache: dict[tuple, object] = {}
         self.active: list[str] = []   # definitions being expanded (recursion check)
         self.base_only = False        # evaluate references at instance 0 (the init)
+        #: What the name ``i`` (the instance index) stands for; None where it cannot be used.
+        self.instance_value: Expr | None = None
         self.checks: dict[tuple, InstanceCheck] = {}
         self.graph = _GraphBuilder()
 
@@ -369,7 +371,8 @@ class _Builder:
                 self.defs[d.name] = d
             elif isinstance(d, ast.SpecDef):
                 self.specs[d.name] = d
-        self.collect_rules(task)
+        self.collect_rules(task, envs[0])
+        self.instance_value = _I  # from here on, `i` is the instance index
         env = self.build_env(envs[0], task)
         spec_item = next((it for it in task.items if isinstance(it, ast.SpecItem)), None)
         if spec_item is None:
@@ -389,7 +392,10 @@ class _Builder:
 
     # ---- rules
 
-    def collect_rules(self, task: ast.TaskDecl) -> None:
+    def collect_rules(self, task: ast.TaskDecl, env: ast.EnvDecl) -> None:
+        sig = catalog.ENVIRONMENTS.get(env.name)
+        self.env_names = (sig.param_names if sig is not None else
+                          tuple(a.name for a in env.args if a.name is not None))
         self.env_rules: dict[str, list[tuple[Expr, RuleRef]]] = {}
         self.init_shifts: list[tuple[object, RuleRef]] = []
         self.init_scales: list[tuple[Expr, RuleRef]] = []
@@ -453,14 +459,18 @@ class _Builder:
         _fail("E610", f"shift takes a constant number or vector, not {_kind(v)}", e.span)
 
     def env_step(self, item: ast.EnvUpdate) -> Expr:
+        """The step ``x -> e`` of one rule; ``e`` may read every parameter (at instance i)."""
         x = Var(item.param)
-        v = self.eval(item.value, {item.param: x})
+        scope: dict[str, object] = {n: Var(n) for n in self.env_names
+                                    if n not in self.consts and n not in self.defs}
+        scope[item.param] = x
+        v = self.eval(item.value, scope)
         if not _is_number(v):
             _fail("E610", f"update_env needs a number, not {_kind(v)}", item.value.span)
-        other = sym.free_vars(v) - {item.param}
+        other = sym.free_vars(v) - set(scope)
         if other:
-            _fail("E610", f"update_env {item.param} may only use '{item.param}' and constants",
-                  item.value.span)
+            _fail("E610", f"update_env {item.param} may only use environment parameters and "
+                  "constants", item.value.span)
         if item.op == "+=":
             return sym.add(x, v)
         if item.op == "-=":
@@ -497,8 +507,8 @@ class _Builder:
         args = [a for a in decl.args if not (decl.name == catalog.GYM_ENV and a.name is None)]
         for key, a in _arg_keys(decl.name, names, args, closed=specs is not None):
             v = self.eval(a.value, {})
-            if not (isinstance(v, Const)):
-                _fail("E605", f"environment parameter '{key}' must be a constant number",
+            if not _is_number(v) or (sym.free_vars(v) - {INSTANCE}):
+                _fail("E605", f"environment parameter '{key}' must be a number (of 'i')",
                       a.value.span)
             given[key] = (v, a.span)
         base: list[tuple[str, Expr, str, Span]] = []
@@ -518,22 +528,69 @@ class _Builder:
                           f'env gym("{gym_id}", {name} = ...)', span)
                 _fail("E610", f"{decl.name} has no parameter '{name}'", span)
         params = []
-        for name, value, constraint, span in base:
+        values = self.env_values(base)
+        for name, given_value, constraint, span in base:
+            value = sym.substitute(given_value, {INSTANCE: Const(0)})  # at instance 0
             why = catalog.check_constraint(float(value.value), constraint)
             if why is not None:
                 _fail("E602", f"environment parameter {name} = "
                       f"{sym.format_number(value.value)} {why}", span)
             steps = self.env_rules.get(name, [])
             rules = tuple(r for _, r in steps)
+            sym_value = values[name]
             if steps:
-                step = self.compose(steps, name)
-                sym_value = sym.make_iterate((name,), (step,), (value,), _I, 0, rules=rules)
                 self.check("E602", f"environment parameter {name}", sym_value, constraint,
                            rules, steps[0][1].span)
-            else:
-                sym_value = value
+            elif sym.depends_on_instance(sym_value):  # written as an expression of i
+                self.check("E602", f"environment parameter {name}", sym_value, constraint,
+                           (), span)
             params.append(EnvParam(name, value, sym_value, constraint, rules, span=span))
         return EnvIR(decl.name, gym_id, tuple(params), span=decl.span)
+
+    def env_values(self, base) -> dict[str, Expr]:
+        """Each parameter's value at instance i.
+
+        A parameter without rules is its env-line value (an expression of ``i`` or a
+        number).  The rules of a parameter compose in source order into one step;
+        a step that reads only its own parameter is a one-variable ``Iterate``; steps
+        that read other parameters are iterated together, as one ``Iterate`` over the
+        parameters they read (directly or through others), each step reading the
+        values of instance i (a simultaneous update).  A parameter without rules
+        read by a rule is a constant there.
+        """
+        given = {name: value for name, value, _, _ in base}
+        out: dict[str, Expr] = dict(given)
+        steps: dict[str, Expr] = {}
+        for name, rules in self.env_rules.items():
+            if sym.depends_on_instance(given[name]):
+                _fail("E610", f"update_env {name}: '{name}' already varies with the instance "
+                      "index on the env line", rules[0][1].span)
+            step = self.compose(rules, name)
+            fixed = {q: given[q] for q in sym.free_vars(step)
+                     if q != name and q in given and q not in self.env_rules}
+            for q, v in fixed.items():
+                if sym.depends_on_instance(v):
+                    _fail("E610", f"update_env {name} reads '{q}', which varies with the "
+                          "instance index on the env line", rules[0][1].span)
+            steps[name] = sym.substitute(step, fixed)
+        order = [name for name, _, _, _ in base]
+        for name in steps:
+            group, todo = {name}, [name]
+            while todo:  # the parameters this one's step reads, directly or not
+                for q in sym.free_vars(steps[todo.pop()]):
+                    if q in steps and q not in group:
+                        group.add(q)
+                        todo.append(q)
+            rules = tuple(r for q in order if q in group for _, r in self.env_rules[q])
+            if group == {name}:
+                out[name] = sym.make_iterate((name,), (steps[name],), (given[name],), _I, 0,
+                                             rules=tuple(r for _, r in self.env_rules[name]))
+                continue
+            members = tuple(q for q in order if q in group)
+            out[name] = sym.make_iterate(members, tuple(steps[q] for q in members),
+                                         tuple(given[q] for q in members), _I,
+                                         members.index(name), rules=rules)
+        return out
 
     # ---- initial distribution
 
@@ -667,6 +724,11 @@ class _Builder:
             return PTrue(span=e.span)
         if n in catalog.MATH_CONSTANTS:
             return Const(catalog.MATH_CONSTANTS[n])
+        if n == INSTANCE:
+            if self.instance_value is None:
+                _fail("E605", "the instance index 'i' cannot be used in a constant or an "
+                      "update rule", e.span)
+            return self.instance_value
         _fail("E605", f"unknown name '{n}'", e.span)
 
     def arith(self, op: str, a, b, node: ast.Node):
@@ -813,10 +875,14 @@ class _Builder:
             self.check("E601", f"{what} (in {label})", x, "int>=0",
                        tuple(rw.rules) if rw else (), span)
         self.active.append(name)
+        outer = self.instance_value
+        if self.base_only and outer is not None:
+            self.instance_value = Const(0)  # the base task's predicate: i = 0 in its body
         try:
             body = self.eval(d.value, dict(zip(d.params, idx)))
         finally:
             self.active.pop()
+            self.instance_value = outer
         is_pred = isinstance(d, ast.PredDef)
         if is_pred and not _is_pred(body):
             _fail("E605", f"predicate '{name}' is defined as {_kind(body)}", d.value.span)
@@ -899,6 +965,13 @@ class _Builder:
             if not _is_pred(p):
                 _fail("E605", f"achieve needs a predicate, not {_kind(p)}", node.pred.span)
             return SAchieve(p, span=node.span), g.achieve(p, node.span)
+        if isinstance(node, ast.Always):  # sugar: achieve true ensuring b
+            b = self.eval(node.pred, scope)
+            if not _is_pred(b):
+                _fail("E605", f"always needs a predicate, not {_kind(b)}", node.pred.span)
+            top = PTrue(span=node.span)
+            return (SEnsuring(SAchieve(top, span=node.span), b, span=node.span),
+                    g.ensuring(g.achieve(top, node.span), b))
         if isinstance(node, ast.Ensuring):
             inner, frag = self.spec(node.spec, scope)
             b = self.eval(node.pred, scope)

@@ -35,7 +35,8 @@ import networkx as nx
 from ..diagnostics import NO_SPAN, Span
 from . import symbolic as sym
 from .symbolic import Expr, RuleRef
-from .terms import SDist, SPred, SSpec, dist_exprs, dist_str, pred_str, refs, ref_str
+from .terms import (SDist, SPred, SSpec, dist_exprs, dist_str, pred_exprs, pred_str, refs,
+                    ref_str)
 
 __all__ = [
     "Vertex", "Edge", "EnvParam", "EnvIR", "InstanceSet", "LearnSetup", "InstanceCheck",
@@ -310,7 +311,8 @@ class TaskIR:
                     continue
                 seen.add(label)
                 deps = (any(sym.depends_on_instance(x) for x in r.indices)
-                        or r.shift is not None or r.scale is not None)
+                        or r.shift is not None or r.scale is not None
+                        or any(sym.depends_on_instance(x) for x in pred_exprs(r.body)))
                 if deps:
                     out.append((label, pred_str(r.body, expand=True)))
         return tuple(out)

@@ -11,7 +11,8 @@ Three families of nodes:
   ``source[j - 1]``, calls ``box((0, 0), (1, 1))``, tuples, arithmetic and the
   predicate connectives ``and`` / ``or``.  Kinds (number, vector, region,
   predicate, distribution) are given by the checker, not the grammar;
-* specifications (``Spec``): SPECTRL's ``achieve``, ``ensuring``, ``;``,
+* specifications (``Spec``): SPECTRL's ``achieve``, ``ensuring`` (and ``always``, sugar for
+  ``achieve true ensuring b``), ``;``,
   ``or``, the repetition forms and references to named specs;
 * declarations (``Decl``): ``env``, ``const``, ``region``, ``pred``, ``spec``,
   ``task`` (with its items), ``train``, ``test`` and ``learn``.
@@ -48,13 +49,29 @@ class Node:
                         yield item
 
     def walk(self) -> Iterator["Node"]:
-        """This node and all its descendants, pre-order."""
-        yield self
-        for child in self.children():
-            yield from child.walk()
+        """This node and all its descendants, pre-order (in a loop: any depth)."""
+        stack: list[Node] = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(list(node.children())))
 
     def with_span(self, span: Span):
         return replace(self, span=span)
+
+
+def chain(node: Node, cls: type) -> list:
+    """The operands of a chain of ``cls`` nodes (``a; b; c``, ``p or q or r``), left to right,
+    however it is nested, without recursion."""
+    out, stack = [], [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, cls):
+            stack.append(n.right)
+            stack.append(n.left)
+        else:
+            out.append(n)
+    return out
 
 
 # --------------------------------------------------------------------------- expressions
@@ -169,6 +186,18 @@ class Achieve(Node):
 
 
 @dataclass(frozen=True)
+class Always(Node):
+    """``always b``: every state of the trace satisfies ``b``.
+
+    Sugar for SPECTRL's ``achieve true ensuring b`` (the IR builds exactly
+    that); kept as a node of its own so the formatter prints it as written.
+    """
+
+    pred: Expr
+    span: Span = _span()
+
+
+@dataclass(frozen=True)
 class Ensuring(Node):
     """``phi ensuring b``: ``phi`` holds and every state satisfies ``b``."""
 
@@ -224,7 +253,7 @@ class SpecRef(Node):
     span: Span = _span()
 
 
-Spec = Union[Achieve, Ensuring, Sequence, Choice, RepeatCount, RepeatRange, SpecRef]
+Spec = Union[Achieve, Always, Ensuring, Sequence, Choice, RepeatCount, RepeatRange, SpecRef]
 
 # --------------------------------------------------------------------------- declarations
 

@@ -161,10 +161,22 @@ def _expr(e: ast.Expr) -> tuple[str, int]:
         level = _BINOP_LEVEL[e.op]
         return f"{_wrap(e.left, level)} {e.op} {_wrap(e.right, level + 1)}", level
     if isinstance(e, ast.And):
-        return f"{_wrap(e.left, _AND)} and {_wrap(e.right, _AND + 1)}", _AND
+        return _chain(e, ast.And, " and ", _AND, _wrap), _AND
     if isinstance(e, ast.Or):
-        return f"{_wrap(e.left, _OR)} or {_wrap(e.right, _OR + 1)}", _OR
+        return _chain(e, ast.Or, " or ", _OR, _wrap), _OR
     raise TypeError(f"not an expression node: {type(e).__name__}")
+
+
+def _chain(node, cls, sep: str, level: int, wrap) -> str:
+    """A left-nested chain ``((a op b) op c)`` printed flat, ``a op b op c``, in a loop (a
+    chain of any length costs no recursion); right operands of the same operator keep
+    their parentheses."""
+    rights = []
+    while isinstance(node, cls):
+        rights.append(node.right)
+        node = node.left
+    parts = [wrap(node, level)] + [wrap(r, level + 1) for r in reversed(rights)]
+    return sep.join(parts)
 
 
 def _wrap(e: ast.Expr, min_level: int) -> str:
@@ -195,14 +207,14 @@ _ENSURING, _CHOICE, _SEQUENCE, _SPEC_ATOM = range(4)
 def _spec(s: ast.Spec) -> tuple[str, int]:
     if isinstance(s, ast.Achieve):
         return f"achieve {_wrap(s.pred, _ATOM)}", _SPEC_ATOM
+    if isinstance(s, ast.Always):
+        return f"always {_wrap(s.pred, _ATOM)}", _SPEC_ATOM
     if isinstance(s, ast.Ensuring):
         return f"{_wrap_spec(s.spec, _ENSURING)} ensuring {_wrap(s.pred, _ATOM)}", _ENSURING
     if isinstance(s, ast.Choice):
-        return (f"{_wrap_spec(s.left, _CHOICE)} or {_wrap_spec(s.right, _CHOICE + 1)}",
-                _CHOICE)
+        return _chain(s, ast.Choice, " or ", _CHOICE, _wrap_spec), _CHOICE
     if isinstance(s, ast.Sequence):
-        return (f"{_wrap_spec(s.left, _SEQUENCE)}; {_wrap_spec(s.right, _SEQUENCE + 1)}",
-                _SEQUENCE)
+        return _chain(s, ast.Sequence, "; ", _SEQUENCE, _wrap_spec), _SEQUENCE
     if isinstance(s, ast.SpecRef):
         return (f"{s.name}[{_exprs(s.indices)}]" if s.indices else s.name), _SPEC_ATOM
     if isinstance(s, ast.RepeatCount):

@@ -31,8 +31,8 @@ _GRAMMAR_FILE = "spectrl.lark"
 #: The keywords of the grammar; none of them can be used as a name.
 RESERVED_WORDS = frozenset({
     "env", "const", "region", "pred", "spec", "task", "init", "update_pred", "update_init",
-    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "ensuring", "or",
-    "and", "repeat", "in",
+    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "always", "ensuring",
+    "or", "and", "repeat", "in",
 })
 
 
@@ -85,6 +85,23 @@ def _meta_span(meta) -> Span:
     if getattr(meta, "empty", True):
         return NO_SPAN
     return Span(meta.line, meta.column, meta.end_line, meta.end_column)
+
+
+def _fold(cls, children: list, meta):
+    """A flat chain ``a op b op c`` (one parse-tree node) -> ``cls(cls(a, b), c)``.
+
+    Built in a loop, so a chain of any length costs no recursion here; each
+    inner node spans from the chain's start to the end of its last operand.
+    """
+    if len(children) == 1:
+        return children[0]
+    whole = _meta_span(meta)
+    node = children[0]
+    for child in children[1:-1]:
+        end = child.span
+        node = cls(node, child, span=Span(whole.line, whole.column, end.end_line,
+                                          end.end_column))
+    return cls(node, children[-1], span=whole)
 
 
 @v_args(meta=True)
@@ -181,13 +198,16 @@ class _ToAst(Transformer):
         return ast.Ensuring(spec, pred, span=_meta_span(meta))
 
     def choice(self, meta, children):
-        return ast.Choice(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Choice, children, meta)
 
     def sequence(self, meta, children):
-        return ast.Sequence(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Sequence, children, meta)
 
     def achieve(self, meta, children):
         return ast.Achieve(children[0], span=_meta_span(meta))
+
+    def always(self, meta, children):
+        return ast.Always(children[0], span=_meta_span(meta))
 
     def spec_ref(self, meta, children):
         name, indices = children
@@ -203,10 +223,10 @@ class _ToAst(Transformer):
 
     # ---- expressions
     def or_(self, meta, children):
-        return ast.Or(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Or, children, meta)
 
     def and_(self, meta, children):
-        return ast.And(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.And, children, meta)
 
     def _binop(op):  # noqa: N805 - a method factory used in the class body
         def method(self, meta, children):

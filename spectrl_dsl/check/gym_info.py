@@ -1,0 +1,110 @@
+"""What the checker needs to know about a ``gym("Id")`` environment: its spaces and parameters.
+
+``gym_info(gym_id)`` makes the environment once (cached) and reads its observation
+and action spaces and the names and values of its numeric attributes (the
+parameters ``env gym("Id", name = value)`` and ``update_env name ...`` may set;
+the same rule as ``envs.gym_adapter``: public attributes of ``env.unwrapped``
+that are real numbers, an upper-case attribute also by its lower-case name).
+
+Only an id already in gymnasium's registry is made, and never one with a
+``module:`` part: checking a spec imports no module the spec names.  Anything
+else gives ``None`` (the id is then checked when training makes it).  This is
+the checker's only contact with gymnasium, imported lazily: a spec without
+``gym(...)`` never imports it.
+"""
+
+from __future__ import annotations
+
+import functools
+import numbers
+from dataclasses import dataclass
+
+__all__ = ["GymInfo", "gym_info", "gym_id_known"]
+
+
+@dataclass(frozen=True)
+class GymInfo:
+    """The spaces and parameters of one gymnasium environment."""
+
+    gym_id: str
+    obs_dim: int | None              # None: the observation space is not a Box
+    obs_space: str
+    action_dim: int | None           # None: neither Box nor Discrete
+    action_space: str
+    params: tuple[tuple[str, float], ...]  # (attribute name, value), sorted by name
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.params)
+
+    def resolve(self, name: str) -> str | None:
+        """The attribute a parameter name sets (``m`` or ``LINK_MASS_1``), None when none."""
+        names = self.param_names
+        if name in names:
+            return name
+        if name.upper() in names:
+            return name.upper()
+        return None
+
+    def value(self, name: str) -> float | None:
+        attr = self.resolve(name)
+        return dict(self.params)[attr] if attr is not None else None
+
+
+def gym_id_known(gym_id: str) -> bool | None:
+    """True when the id is in gymnasium's registry, False when not, None when it cannot be
+    told without importing a module (an id ``module:Name-v0``) or gymnasium is missing."""
+    if ":" in gym_id or gym_id.startswith("spectrl/"):  # spectrl/...: registered at training
+        return None
+    try:
+        import gymnasium
+    except ImportError:  # pragma: no cover - gymnasium is a dependency
+        return None
+    return gym_id in gymnasium.registry
+
+
+@functools.lru_cache(maxsize=32)
+def gym_info(gym_id: str) -> GymInfo | None:
+    """The spaces and parameters of a registered gymnasium id, or None (see the module doc)."""
+    if not gym_id_known(gym_id):
+        return None
+    import gymnasium
+
+    try:
+        env = gymnasium.make(gym_id)
+    except Exception:  # noqa: BLE001 - any failure: leave the id to training's E511
+        return None
+    try:
+        obs, act = env.observation_space, env.action_space
+        obs_dim = (int(_prod(obs.shape)) if isinstance(obs, gymnasium.spaces.Box) else None)
+        if isinstance(act, gymnasium.spaces.Box):
+            action_dim: int | None = int(_prod(act.shape))
+        elif isinstance(act, gymnasium.spaces.Discrete):
+            action_dim = 1
+        else:
+            action_dim = None
+        return GymInfo(gym_id, obs_dim, str(obs), action_dim, str(act),
+                       _numeric_attributes(env.unwrapped))
+    finally:
+        env.close()
+
+
+def _prod(shape) -> int:
+    out = 1
+    for n in shape:
+        out *= int(n)
+    return out
+
+
+def _numeric_attributes(u) -> tuple[tuple[str, float], ...]:
+    found = []
+    for name in dir(u):
+        if name.startswith("_") or name.startswith("np_random"):
+            continue
+        try:
+            value = getattr(u, name)
+        except Exception:  # noqa: BLE001 - properties that need state
+            continue
+        if isinstance(value, numbers.Real) and not isinstance(value, bool):
+            found.append((name, float(value)))
+    return tuple(sorted(found))
