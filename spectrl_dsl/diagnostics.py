@@ -26,6 +26,7 @@ __all__ = [
     "render_all",
     "did_you_mean",
     "NO_SPAN",
+    "MAX_ERRORS",
 ]
 
 
@@ -71,6 +72,10 @@ class Diagnostic:
         return (self.span.line, self.span.column, self.code, self.message)
 
 
+#: At most this many diagnostics are printed by default; then a line says how many more.
+MAX_ERRORS = 50
+
+
 class SpecError(Exception):
     """Raised by a phase that found errors in the user's spec.
 
@@ -93,9 +98,10 @@ class SpecError(Exception):
         return text + (f" (and {more} more)" if more else "")
 
     def render(self, source: str | None = None, filename: str | None = None,
-               color: bool = False) -> str:
+               color: bool = False, max_errors: int | None = MAX_ERRORS) -> str:
         return render_all(self.diagnostics, source if source is not None else self.source or "",
-                          filename or self.filename or "<input>", color=color)
+                          filename or self.filename or "<input>", color=color,
+                          max_errors=max_errors)
 
 
 def _caret_line(text: str, span: Span) -> tuple[int, int]:
@@ -128,6 +134,12 @@ def _window(text: str, start: int, width: int) -> tuple[str, int, int]:
 def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
            color: bool = False) -> str:
     """Render one diagnostic with its source line and caret run."""
+    return _render(diagnostic, source.split("\n"), filename, color)
+
+
+def _render(diagnostic: Diagnostic, lines: Sequence[str], filename: str, color: bool) -> str:
+    """``render`` with the source already split into lines (at "\n" only, as the parser
+    counts them): rendering many diagnostics splits the source once."""
     span = diagnostic.span
     bold = (lambda s: f"\x1b[1m{s}\x1b[0m") if color else (lambda s: s)
     red = (lambda s: f"\x1b[1;31m{s}\x1b[0m") if color else (lambda s: s)
@@ -137,7 +149,6 @@ def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
     else:
         head = f"{bold(f'{filename}:')} {sev}: {diagnostic.message}"
     out = [head]
-    lines = source.split("\n")  # the parser counts lines by "\n" only
     if 0 < span.line <= len(lines):
         text = lines[span.line - 1].rstrip("\r").expandtabs(1)
         text = "".join(c if c.isprintable() else " " for c in text)
@@ -157,10 +168,20 @@ def render(diagnostic: Diagnostic, source: str, filename: str = "<input>",
 
 
 def render_all(diagnostics: Sequence[Diagnostic], source: str, filename: str = "<input>",
-               color: bool = False) -> str:
-    """Render every diagnostic, sorted by position, followed by a count."""
+               color: bool = False, max_errors: int | None = MAX_ERRORS) -> str:
+    """Render the diagnostics, sorted by position, followed by a count.
+
+    At most ``max_errors`` are shown (None: all), then a line says how many were
+    left out.  Linear in the size of the source plus the number of diagnostics:
+    the source is split into lines once, and only the shown lines are rendered.
+    """
     ordered = sorted(diagnostics, key=Diagnostic.sort_key)
-    parts = [render(d, source, filename, color) for d in ordered]
+    shown = ordered if max_errors is None else ordered[:max(max_errors, 0)]
+    lines = source.split("\n") if shown else []
+    parts = [_render(d, lines, filename, color) for d in shown]
+    left = len(ordered) - len(shown)
+    if left:
+        parts.append(f"... and {left} more (the first {len(shown)} are shown)")
     errors = sum(1 for d in ordered if d.severity == "error")
     if errors:
         parts.append(f"{errors} error{'s' if errors != 1 else ''} found in {filename}")

@@ -9,9 +9,13 @@ Phases, each a function of its own:
 5. ``validate_instances``     every training instance and every listed test instance
                               instantiates (E601-E603 name the instance and the rule)
 
-``check_source`` runs 2-3, ``compile_source`` 2-5; both raise ``SpecError``
-carrying all diagnostics of the first phase that failed.  Pure: no global
-state, no torch.
+``check_source`` and ``compile_source`` both run 2-5 (so ``spectrlc check``
+reports every static error ``compile`` or training would meet: the checker's
+own, then the builder's and the instances'); ``check_module_source`` runs
+2-3 only.  All raise ``SpecError`` carrying all diagnostics of the first
+phase that failed.  Pure: no global state, no torch (a ``gym("Id")``
+environment is made once by the checker, ``check.gym_info``, to read its
+spaces and parameters).
 """
 
 from __future__ import annotations
@@ -22,8 +26,8 @@ from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from .syntax import ast
 from .syntax.parser import parse
 
-__all__ = ["read_source", "decode_source", "check_source", "compile_source", "compile_file",
-           "validate_instances", "MAX_SOURCE_BYTES"]
+__all__ = ["read_source", "decode_source", "check_source", "check_module_source",
+           "compile_source", "compile_file", "validate_instances", "MAX_SOURCE_BYTES"]
 
 #: Larger files are refused (E005) rather than parsed.
 MAX_SOURCE_BYTES = 16 * 1024 * 1024
@@ -75,7 +79,15 @@ def decode_source(data: bytes, filename: str = "<input>") -> str:
 
 
 def check_source(source: str, filename: str = "<input>") -> ast.Module:
-    """Parse and check; return the checked AST or raise ``SpecError`` with every error."""
+    """Every static error of .spec text: parse, check, build the IR and validate its
+    instances; return the checked AST or raise ``SpecError``."""
+    module = check_module_source(source, filename)
+    _build_and_validate(module, source, filename)
+    return module
+
+
+def check_module_source(source: str, filename: str = "<input>") -> ast.Module:
+    """Parse and check only (phases 2-3); the checked AST or ``SpecError`` with every error."""
     from .check import check_module
 
     module = parse(source, filename)
@@ -92,9 +104,12 @@ def check_source(source: str, filename: str = "<input>") -> ast.Module:
 
 def compile_source(source: str, filename: str = "<input>"):
     """Parse, check and build the IR (``spectrl_dsl.ir.TaskIR``) of .spec text."""
+    return _build_and_validate(check_module_source(source, filename), source, filename)
+
+
+def _build_and_validate(module: ast.Module, source: str, filename: str):
     from .ir.build import build_ir
 
-    module = check_source(source, filename)
     try:
         ir = build_ir(module, source=source, filename=filename)
     except RecursionError:
@@ -126,7 +141,11 @@ def _listed_note(i: int, label: str, instances) -> str:
 
 
 def validate_instances(ir, source: str | None = None, filename: str = "<input>") -> None:
-    """Instantiate every training instance and every listed (finite) test instance.
+    """Check every training instance and every listed (finite) test instance.
+
+    Each is checked as ``instantiate`` would (``ir.instantiate.check_instance``:
+    the instance checks, then each distinct expression evaluated once), without
+    building the instance.
 
     An instance the update rules take out of range (a family index below 0, a
     mass no longer > 0) is an error here, at compile time, rather than at
@@ -136,16 +155,17 @@ def validate_instances(ir, source: str | None = None, filename: str = "<input>")
     index.  Reports the first failing
     instance of each set, with the note that says which set it belongs to.
     """
-    from .ir.instantiate import instantiate
+    from .ir.instantiate import check_instance, instance_exprs
 
     diagnostics: list[Diagnostic] = []
+    exprs = instance_exprs(ir)
     for label, instances in (("training", ir.train), ("test", ir.test)):
         closed = [i for i in instances.indices()
                   if any(start <= i and stop is not None and i <= stop
                          for start, stop in instances.ranges)]
         for i in _sample_instances(closed):
             try:
-                instantiate(ir, i)
+                check_instance(ir, i, exprs)
             except SpecError as err:
                 for d in err.diagnostics:
                     diagnostics.append(Diagnostic(

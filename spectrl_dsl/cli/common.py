@@ -22,7 +22,7 @@ from typing import Callable, Sequence
 import click
 
 from .. import __version__
-from ..diagnostics import SpecError
+from ..diagnostics import MAX_ERRORS, SpecError
 
 EXIT_OK = 0
 EXIT_SPEC = 1
@@ -48,8 +48,17 @@ def _color(stream) -> bool:
     return hasattr(stream, "isatty") and stream.isatty()
 
 
+def _max_errors() -> int | None:
+    """How many diagnostics to print: ``SPECTRL_MAX_ERRORS`` (a count, or ``all`` / 0 for
+    every one); 50 when unset or not a count."""
+    text = os.environ.get("SPECTRL_MAX_ERRORS", "").strip().lower()
+    if text in ("all", "0"):
+        return None
+    return int(text) if text.isdigit() else MAX_ERRORS
+
+
 def report_spec_error(err: SpecError) -> None:
-    click.echo(err.render(color=_color(sys.stderr)), err=True)
+    click.echo(err.render(color=_color(sys.stderr), max_errors=_max_errors()), err=True)
 
 
 def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: str | None = None,

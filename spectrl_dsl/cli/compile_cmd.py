@@ -21,7 +21,7 @@ from pathlib import Path
 import click
 
 from ..diagnostics import Diagnostic, Span, SpecError
-from ..pipeline import check_source, read_source, validate_instances
+from ..pipeline import check_module_source, read_source, validate_instances
 from .common import EXIT_OK, UserError, traceback_option, write_text_atomic
 
 __all__ = ["compile_command", "EMIT_CHOICES", "format_ast"]
@@ -100,7 +100,7 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
 
     name = str(file)
     source = read_source(file)
-    module = check_source(source, name)
+    module = check_module_source(source, name)
     if dump_ast:
         click.echo(format_ast(module))
     try:
@@ -133,7 +133,8 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
     env = ir.env.name + (f'("{ir.env.gym_id}")' if ir.env.gym_id else "")
     paths_n = ir.path_count()
     click.echo(f"{name}: task {ir.name} on {env}: {_count(len(ir.vertices), 'vertex', 'vertices')}, "
-               f"{_count(len(ir.edges), 'edge')}, {_count(paths_n, 'path')} "
+               f"{_count(len(ir.edges), 'edge')}, {ir.path_count_text()} "
+               f"path{'' if paths_n == 1 else 's'} "
                f"from {ir.initial} to {', '.join(ir.finals)}")
     params = ir.instance_parameters()
     if params:

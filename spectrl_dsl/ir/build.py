@@ -232,15 +232,18 @@ class _GraphBuilder:
         self._kill_vertex(g2.initial)
         return _Frag(g1.initial, g2.finals, g1.v_lo, g2.v_hi, g1.e_lo, len(self.src))
 
-    def choice(self, g1: _Frag, g2: _Frag, span: Span) -> _Frag:
+    def choice(self, frags: list[_Frag], span: Span) -> _Frag:
+        """``g1 or g2 or ...``: one new initial vertex takes every operand's initial
+        out-edges (n-ary, so a chain of n choices moves each edge once)."""
         o = self._vertex(TRUE, span)
-        for g in (g1, g2):
+        for g in frags:
             for e in self.out[g.initial]:
                 if self.ealive[e]:
                     self.src[e] = o
                     self.out[o].append(e)
             self._kill_vertex(g.initial)
-        return _Frag(o, g1.finals + g2.finals, g1.v_lo, o + 1, g1.e_lo, len(self.src))
+        finals = tuple(f for g in frags for f in g.finals)
+        return _Frag(o, finals, frags[0].v_lo, o + 1, frags[0].e_lo, len(self.src))
 
     def finish(self, g: _Frag) -> tuple[str, tuple[Vertex, ...], tuple[Edge, ...], tuple[str, ...]]:
         """Renumber: the initial vertex is v0, the others in construction order."""
@@ -981,13 +984,12 @@ class _Builder:
         if isinstance(node, ast.Sequence):
             return self.sequence([(p, scope) for p in _flatten(node, ast.Sequence)], node.span)
         if isinstance(node, ast.Choice):
-            parts = _flatten(node, ast.Choice)
-            specs, frag = [], None
-            for p in parts:
+            specs, frags = [], []
+            for p in _flatten(node, ast.Choice):
                 s, f = self.spec(p, scope)
                 specs.append(s)
-                frag = f if frag is None else g.choice(frag, f, node.span)
-            return SChoice(tuple(specs), span=node.span), frag
+                frags.append(f)
+            return SChoice(tuple(specs), span=node.span), g.choice(frags, node.span)
         if isinstance(node, ast.RepeatCount):
             n = self.count(node.count, scope, "repeat count")
             if n < 1:

@@ -27,6 +27,7 @@ return tuples in a deterministic order.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -76,6 +77,20 @@ class Edge:
     @property
     def key(self) -> tuple[str, str]:
         return (self.source, self.dest)
+
+
+def count_text(n: int) -> str:
+    """An integer as text: exact below 10^12, else its order of magnitude (``about 1.23e45``),
+    computed without converting the whole number to decimal."""
+    if n < 10 ** 12:
+        return str(n)
+    shift = max(n.bit_length() - 64, 0)
+    log = math.log10(n >> shift) + shift * 0.30102999566398120
+    digits = int(math.floor(log))
+    mantissa = 10 ** (log - digits)
+    if mantissa >= 9.995:
+        mantissa, digits = 1.0, digits + 1
+    return f"about {mantissa:.2f}e{digits}"
 
 
 @dataclass(frozen=True)
@@ -279,6 +294,11 @@ class TaskIR:
             for e in self._out[vid]:
                 ways[e.dest] += ways[vid]
         return sum(ways[f] for f in self.finals)
+
+    def path_count_text(self) -> str:
+        """``path_count`` as a person reads it: exact up to 12 digits, else ``about 1.23e2399``
+        (a nested ``repeat`` can have a count of thousands of digits)."""
+        return count_text(self.path_count())
 
     def paths(self) -> Iterator[tuple[str, ...]]:
         """Every path from the initial vertex to a final vertex, depth first, edges in

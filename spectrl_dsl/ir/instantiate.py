@@ -34,6 +34,7 @@ from .terms import (DNormal, DUniform, PAnd, PAtom, POr, PRef, PTrue, SAchieve, 
 __all__ = [
     "Instance", "InstanceVertex", "InstanceEdge", "instantiate", "UpdateState",
     "initial_state", "apply_updates_once", "instance_from_state", "ir_iterates",
+    "check_instance", "instance_exprs",
 ]
 
 #: Arguments that are whole numbers in ``values.Atom`` (the rest are floats).
@@ -284,6 +285,31 @@ def instantiate(ir: TaskIR, i: int, mode: str = "closed") -> Instance:
     if mode not in ("closed", "iterate"):
         raise ValueError(f"mode is 'closed' or 'iterate', got {mode!r}")
     return _build(_Eval(ir, _check_index(i), mode))
+
+
+def instance_exprs(ir: TaskIR) -> tuple[Expr, ...]:
+    """Every distinct expression ``instantiate`` evaluates (for :func:`check_instance`)."""
+    return tuple(dict.fromkeys(_ir_exprs(ir)))
+
+
+def check_instance(ir: TaskIR, i: int, exprs: tuple[Expr, ...] | None = None) -> None:
+    """Raise what ``instantiate(ir, i)`` would raise, without building the instance.
+
+    Runs the IR's instance checks at ``i`` (E601-E603), then evaluates each
+    distinct expression once (E604): the cost is the number of distinct
+    expressions, not the size of the graph (a 10,000-step sequence of one
+    predicate has one).  ``exprs`` is :func:`instance_exprs` of ``ir``, computed
+    once for many instances.
+    """
+    ev = _Eval(ir, _check_index(i), "closed")
+    _run_checks(ev)
+    try:
+        for e in (instance_exprs(ir) if exprs is None else exprs):
+            ev.num(e)
+    except (sym.SymbolicError, OverflowError) as err:
+        raise SpecError([Diagnostic(
+            "E604", f"instance {ev.i}: a value cannot be computed: {err}", ir.span,
+            help="limit the instances with `train` / `test`")], ir.source, ir.filename) from None
 
 
 # --------------------------------------------------------------------------- stepwise updates

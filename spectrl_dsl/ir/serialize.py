@@ -321,7 +321,7 @@ def dump_text(ir: TaskIR) -> str:
         if v.final:
             line += f"; keeps {pred_str(v.final_safety)}"
         out.append(line.rstrip())
-    out.append(f"edges ({len(ir.edges)}), paths {ir.path_count()}")
+    out.append(f"edges ({len(ir.edges)}), paths {ir.path_count_text()}")
     for e in ir.edges:
         out.append(f"  {e.source} -> {e.dest}")
         out.append(f"    target {pred_str(e.target)}")

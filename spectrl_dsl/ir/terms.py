@@ -350,9 +350,9 @@ def spec_str(s: SSpec) -> str:
     if isinstance(s, SSeq):
         return "; ".join(f"({spec_str(p)})" if isinstance(p, (SChoice, SEnsuring))
                          else spec_str(p) for p in s.parts)
-    if isinstance(s, SChoice):
-        return " or ".join(f"({spec_str(p)})" if isinstance(p, SEnsuring) else spec_str(p)
-                           for p in s.parts)
+    if isinstance(s, SChoice):  # a sequence inside a choice is parenthesised too (clearer)
+        return " or ".join(f"({spec_str(p)})" if isinstance(p, (SEnsuring, SSeq))
+                           else spec_str(p) for p in s.parts)
     raise TypeError(f"not a spec: {s!r}")
 
 

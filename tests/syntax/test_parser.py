@@ -351,7 +351,7 @@ def test_reserved_words_are_the_keywords_of_the_grammar():
     assert keywords == RESERVED_WORDS
     assert RESERVED_WORDS == set(
         "env const region pred spec task init update_pred update_init update_env shift scale "
-        "train test learn achieve ensuring or and repeat in".split())
+        "train test learn achieve always ensuring or and repeat in".split())
 
 
 @pytest.mark.parametrize("word", sorted(RESERVED_WORDS))
