@@ -816,9 +816,15 @@ class _Checker:
             obs_dim = self.env.obs_dim if self.env is not None else None
             if isinstance(index.value, float) and obs_dim is not None and index.value >= obs_dim:
                 self.error("E304", f"argument 'dim' of '{name}' must be < {obs_dim} "
-                           f"({self.env.name}'s observation has {obs_dim} components), found "
+                           f"({self.env_label()}'s observation has {obs_dim} components), found "
                            f"{fmt(index.value)}", arg.value.span)
         return _Result(Kind("pred", dim, frozenset({name}), True))
+
+    def env_label(self) -> str:
+        """``car2d`` or ``gym("MountainCarContinuous-v0")``."""
+        if self.env.signature is None and self.env.gym_id is not None:
+            return f'gym("{self.env.gym_id}")'
+        return self.env.name
 
     def env_phrase(self) -> str:
         return "a gym environment" if self.env.signature is None else f"'{self.env.name}'"

@@ -10,6 +10,7 @@ so a grammar conflict is an error.  Syntax errors become diagnostics
 from __future__ import annotations
 
 import functools
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -364,22 +365,97 @@ def _end_of_file(source: str) -> Span:
     return Span.point(text.count("\n") + 1, len(last) + 1)
 
 
+_CLOSERS = {"(": ")", "[": "]", "{": "}"}
+_SPEC_KEYWORD_BEFORE = re.compile(r"\b(achieve|always|ensuring)\b(?![\s\S]*\b(?:achieve|always|ensuring)\b)")
+_OPEN_AFTER_KEYWORD = re.compile(r"\b(achieve|always|ensuring)\s*\(\s*$")
+_NEXT_ATOM = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*(?:\[[^\]\n]*\])?)")
+
+
+def _open_brackets(source: str, end: int) -> list[tuple[str, int, int]]:
+    """The brackets still open at offset ``end`` (strings and comments skipped), innermost
+    last: ``(char, line, column)``."""
+    stack: list[tuple[str, int, int]] = []
+    line, col = 1, 1
+    in_comment = in_string = False
+    for ch in source[:end]:
+        if ch == "\n":
+            line, col = line + 1, 1
+            in_comment = in_string = False
+            continue
+        if in_string:
+            in_string = ch != '"'
+        elif not in_comment:
+            if ch == "#":
+                in_comment = True
+            elif ch == '"':
+                in_string = True
+            elif ch in _CLOSERS:
+                stack.append((ch, line, col))
+            elif ch in ")]}" and stack:
+                stack.pop()
+        col += 1
+    return stack
+
+
+def _unclosed_note(source: str, end: int, accepts) -> tuple[str, ...]:
+    """A note naming the innermost bracket open at ``end`` when the file never closes it and
+    its closer could come here."""
+    stack = _open_brackets(source, end)
+    if not stack or stack[-1] not in _open_brackets(source, len(source)):
+        return ()
+    ch, line, col = stack[-1]
+    closer = _CLOSERS[ch]
+    if accepts is not None and closer not in {_describe_terminal(a).strip("'") for a in accepts}:
+        return ()
+    what = "block" if ch == "{" else "bracket"
+    return (f"the {what} '{ch}' opened at {line}:{col} is not closed (a '{closer}' is missing)",)
+
+
+def _keyword_hint(tok: Token, source: str) -> str | None:
+    """Help for two common slips: ``ensuring p and q`` and ``achieve (achieve p)``."""
+    before = source[:tok.start_pos]
+    if str(tok) == "and":
+        found = _SPEC_KEYWORD_BEFORE.search(before)
+        if found is not None:
+            keyword = found.group(1)
+            atom = " ".join(before[found.end():].split())
+            if atom and len(atom) <= 60:
+                return (f"'{keyword}' takes one predicate: put a conjunction in parentheses, "
+                        f"'{keyword} ({atom} and ...)'")
+        return "put a conjunction of predicates in parentheses: '(p and q)'"
+    if str(tok) in ("achieve", "always"):
+        outer = _OPEN_AFTER_KEYWORD.search(before)
+        inner = _NEXT_ATOM.match(source, tok.end_pos)
+        if outer is not None and inner is not None:
+            return (f"'{outer.group(1)}' takes a predicate, not a specification: write "
+                    f"'{outer.group(1)} {inner.group(1)}'")
+        return (f"'{tok}' starts a specification, but a predicate is needed here: a name, a "
+                "call such as reach(...), or predicates joined by 'and' / 'or'")
+    return None
+
+
 def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
     if isinstance(err, UnexpectedToken):
         tok = err.token
-        expected = _expected(err.accepts or err.expected)
+        accepts = err.accepts or err.expected
+        expected = _expected(accepts)
         if tok.type == "$END":
             return Diagnostic("E003", "unexpected end of file", _end_of_file(source),
-                              help=f"expected {expected}" if expected else None)
+                              help=f"expected {expected}" if expected else None,
+                              notes=_unclosed_note(source, len(source), None))
         span = _tok_span(tok)
-        if str(tok) in RESERVED_WORDS and "NAME" in (err.accepts or err.expected or ()):
+        notes = _unclosed_note(source, tok.start_pos, accepts)
+        hint = _keyword_hint(tok, source)
+        if str(tok) in RESERVED_WORDS and "NAME" in (accepts or ()):
             return Diagnostic("E001", f"unexpected keyword '{tok}'", span,
-                              help=f"'{tok}' is a reserved word and cannot be used as a name"
-                              + (f"; expected {expected}" if expected != "a name" else ""))
+                              help=hint or f"'{tok}' is a reserved word and cannot be used as a "
+                              "name" + (f"; expected {expected}" if expected != "a name" else ""),
+                              notes=notes)
         what = f"'{tok}'" if tok.type not in ("NAME", "NUMBER", "STRING") else \
             f"{_FRIENDLY[tok.type].removeprefix('a ')} '{tok}'"
         return Diagnostic("E001", f"unexpected {what}", span,
-                          help=f"expected {expected}" if expected else None)
+                          help=hint or (f"expected {expected}" if expected else None),
+                          notes=notes)
     if isinstance(err, UnexpectedCharacters):
         ch = source[err.pos_in_stream] if 0 <= err.pos_in_stream < len(source) else "?"
         shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
