@@ -58,6 +58,9 @@ DEFAULT_TRAIN = ((0, 5),)
 
 _I = Var(INSTANCE)
 
+#: Chains of ``and`` / ``or`` up to this long nest to the left; longer ones are balanced.
+_FOLD_LEFT = 32
+
 
 class _Abort(Exception):
     """Internal: one diagnostic, raised as SpecError by build_ir."""
@@ -702,16 +705,41 @@ class _Builder:
         if isinstance(e, ast.BinOp):
             return self.arith(e.op, self.eval(e.left, scope), self.eval(e.right, scope), e)
         if isinstance(e, (ast.And, ast.Or)):
-            left, right = self.eval(e.left, scope), self.eval(e.right, scope)
-            for v, node in ((left, e.left), (right, e.right)):
-                if not _is_pred(v):
-                    _fail("E605", f"'{'and' if isinstance(e, ast.And) else 'or'}' combines "
-                          f"predicates, not {_kind(v)}", node.span)
-            cls = PAnd if isinstance(e, ast.And) else POr
-            return cls(left, right, span=e.span)
+            return self.logic(e, scope)
         if isinstance(e, ast.Call):
             return self.call(e, scope)
         _fail("E605", "cannot compile this expression", getattr(e, "span", NO_SPAN))
+
+    def logic(self, e: ast.And | ast.Or, scope: dict[str, object]):
+        """``p and q and ...`` / ``p or q or ...``: a chain is evaluated in a loop.
+
+        Up to ``_FOLD_LEFT`` operands nest to the left, as written; a longer chain
+        becomes a balanced tree (min and max are associative: the same predicate),
+        so a 10,000-term disjunction is 14 levels deep, not 10,000.
+        """
+        cls = PAnd if isinstance(e, ast.And) else POr
+        parts = ast.chain(e, type(e))
+        values = []
+        for node in parts:
+            v = self.eval(node, scope)
+            if not _is_pred(v):
+                _fail("E605", f"'{'and' if cls is PAnd else 'or'}' combines predicates, not "
+                      f"{_kind(v)}", node.span)
+            values.append((v, node.span))
+        if len(values) <= _FOLD_LEFT:
+            out = values[0][0]
+            for v, span in values[1:]:
+                out = cls(out, v, span=e.span)
+            return out
+        level = values
+        while len(level) > 1:
+            nxt = [(cls(a, b, span=sa.merge(sb)), sa.merge(sb))
+                   for (a, sa), (b, sb) in zip(level[::2], level[1::2])]
+            if len(level) % 2:
+                nxt.append(level[-1])
+            level = nxt
+        top = level[0][0]
+        return cls(top.left, top.right, span=e.span)
 
     def name(self, e: ast.Name, scope: dict[str, object]):
         n = e.id
