@@ -27,7 +27,7 @@ from pathlib import Path
 import pytest
 
 from spectrl_dsl.diagnostics import SpecError
-from spectrl_dsl.pipeline import check_source, decode_source
+from spectrl_dsl.pipeline import check_module_source, check_source, decode_source
 from spectrl_dsl.syntax.format import format_source, scan_comments
 from spectrl_dsl.syntax.parser import RESERVED_WORDS, parse
 
@@ -102,7 +102,35 @@ task swing {
     update_env g -= 0.5
 }
 """,
+    # issue 13's forms: the instance index i, always, coupled env updates, flat chains
+    "inline_instance_index.spec": """\
+env car2d(noise = 0.05)
+const h = 2
+region wall = box((2, 2 + 0.5 * i), (3, 3 + 0.5 * i))
+pred g[k] = reach((4 + k, 5 + 0.5 * i), 1)
+task moving {
+    init normal((0, 0.25 * i), 0.3)
+    spec achieve g[0]; achieve g[1]; achieve g[h] or achieve g[0] ensuring avoid(wall)
 }
+train 0..3
+test 4..
+""",
+    "inline_always.spec": """\
+env pendulum(m = 1.0)
+pred up = reach_angle(0, 0.1)
+pred calm = reach_angle(0, 0.5) and reach_angle(0, 0.6) and reach_angle(0, 0.7)
+task swing {
+    spec achieve up; always calm or always up
+    update_env m += 0.1
+    update_env l = l + 0.5 * m
+}
+train 0..2
+""",
+}
+
+#: Codes the IR builder and the instance validation may report for a file the checker passed:
+#: the instance-dependent ones (a rule takes an instance out of range) and E006.
+AFTER_CHECK = {"E006", "E601", "E602", "E603", "E604"}
 
 
 def samples() -> list[tuple[str, str]]:
@@ -116,11 +144,19 @@ def samples() -> list[tuple[str, str]]:
 def run_front_end(data: bytes, name: str = "fuzz.spec", *, format_too: bool = True) -> None:
     """Decode and check ``data``; fail unless it passes or raises a well-formed SpecError."""
     text = None
+    checked = False
     try:
         text = decode_source(data, name)
+        check_module_source(text, name)
+        checked = True
         check_source(text, name)
     except SpecError as err:
         assert_well_formed(err, text, data)
+        # The checker is the single place for static errors (issue 13): what it passes, the
+        # builder only rejects for instance-dependent reasons.
+        late = {d.code for d in err.diagnostics} - AFTER_CHECK
+        assert not (checked and late), \
+            f"{name}: check passed but compile reported {err.render()} on {shown(data)}"
     except Exception:  # noqa: BLE001 - the point: report any other exception with its input
         pytest.fail(f"{name}: crashed on input {shown(data)}\n{traceback.format_exc()}")
     if format_too and text is not None:
