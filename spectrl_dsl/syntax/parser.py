@@ -411,7 +411,7 @@ def _unclosed_note(source: str, end: int, accepts) -> tuple[str, ...]:
     return (f"the {what} '{ch}' opened at {line}:{col} is not closed (a '{closer}' is missing)",)
 
 
-def _keyword_hint(tok: Token, source: str) -> str | None:
+def _keyword_hint(tok: Token, source: str, accepts) -> str | None:
     """Help for two common slips: ``ensuring p and q`` and ``achieve (achieve p)``."""
     before = source[:tok.start_pos]
     if str(tok) == "and":
@@ -423,7 +423,7 @@ def _keyword_hint(tok: Token, source: str) -> str | None:
                 return (f"'{keyword}' takes one predicate: put a conjunction in parentheses, "
                         f"'{keyword} ({atom} and ...)'")
         return "put a conjunction of predicates in parentheses: '(p and q)'"
-    if str(tok) in ("achieve", "always"):
+    if str(tok) in ("achieve", "always") and "NUMBER" in (accepts or ()):  # an expression
         outer = _OPEN_AFTER_KEYWORD.search(before)
         inner = _NEXT_ATOM.match(source, tok.end_pos)
         if outer is not None and inner is not None:
@@ -445,7 +445,7 @@ def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
                               notes=_unclosed_note(source, len(source), None))
         span = _tok_span(tok)
         notes = _unclosed_note(source, tok.start_pos, accepts)
-        hint = _keyword_hint(tok, source)
+        hint = _keyword_hint(tok, source, accepts)
         if str(tok) in RESERVED_WORDS and "NAME" in (accepts or ()):
             return Diagnostic("E001", f"unexpected keyword '{tok}'", span,
                               help=hint or f"'{tok}' is a reserved word and cannot be used as a "

@@ -348,7 +348,8 @@ numbers = st.one_of(
 ).map(ast.Number)
 strings = st.text(st.characters(blacklist_characters='"\n', blacklist_categories=("Cs",)),
                   max_size=8).map(ast.String)
-leaves = st.one_of(numbers, strings, names.map(ast.Name))
+# the instance index `i` (issue 13) is a name like any other to the parser and formatter
+leaves = st.one_of(numbers, strings, names.map(ast.Name), st.just(ast.Name("i")))
 
 
 def _extend(children):
@@ -381,7 +382,8 @@ def _extend_spec(children):
 
 
 specs = st.recursive(
-    st.one_of(st.builds(ast.Achieve, exprs), st.builds(ast.SpecRef, names, st.just(())),
+    st.one_of(st.builds(ast.Achieve, exprs), st.builds(ast.Always, exprs),
+              st.builds(ast.SpecRef, names, st.just(())),
               st.builds(ast.SpecRef, names, indices)),
     _extend_spec, max_leaves=6)
 
