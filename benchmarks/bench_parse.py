@@ -1,11 +1,22 @@
-"""Parse + check time: every shipped example, and generated specs of up to 10,000 lines.
+"""Parse + check time: every shipped example, generated specs of up to 10,000 lines, and
+issue 13's scale cases (long flat chains, many duplicate declarations).
 
     python benchmarks/bench_parse.py [--lines 10000] [--repeat 3]
+                                     [--chain 10000] [--duplicates 70000] [--only scale]
 
 Reports figures (best of ``--repeat`` runs); it asserts nothing about time.
 Each generated line is one declaration or task item: constants, regions,
 predicate families, named predicates combining them, and one task whose spec
 sequences achieve-steps over the predicates.
+
+The scale cases (issue 13), each timed phase by phase:
+
+* a flat chain of ``--chain`` steps, ``achieve a; achieve a; ...``, and the same
+  length of ``or``: parse, check, build the IR, validate the training instances
+  (``compile_source`` runs exactly these);
+* ``--duplicates`` copies of one ``pred`` declaration (one E105 per copy): parse,
+  check, and render the diagnostics as ``spectrlc check`` prints them (the first
+  50, then "... and N more" and the count), beside rendering all of them.
 """
 
 from __future__ import annotations
@@ -16,6 +27,9 @@ import time
 from pathlib import Path
 
 from spectrl_dsl.check import check_module
+from spectrl_dsl.diagnostics import SpecError, render_all
+from spectrl_dsl.ir.build import build_ir
+from spectrl_dsl.pipeline import validate_instances
 from spectrl_dsl.syntax.parser import parse
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,11 +74,71 @@ def measure(source: str, name: str, repeat: int) -> tuple[float, float]:
     return parse_s, check_s
 
 
+def _timed(fn) -> tuple[float, object]:
+    gc.collect()
+    start = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - start, out
+
+
+def chain_spec(n: int, sep: str) -> str:
+    return ("env car2d()\npred a = reach((1, 1), 1)\ntask t {\n    spec "
+            + sep.join(["achieve a"] * n) + "\n}\n")
+
+
+def duplicates_spec(n: int) -> str:
+    return ("env car2d()\ntask t {\n    spec achieve goal\n}\n"
+            + "pred goal = reach((1, 2), 1)\n" * n)
+
+
+def scale(chain: int, duplicates: int, repeat: int) -> None:
+    """Issue 13's cases, phase by phase (best of ``repeat`` for each phase)."""
+    print(f"\n{'scale case':<34} {'parse s':>8} {'check s':>8} {'build s':>8} "
+          f"{'valid. s':>8} {'total s':>8}")
+    for sep, word in (("; ", "sequence"), (" or ", "choice")):
+        source = chain_spec(chain, sep)
+        times = []
+        for _ in range(repeat):
+            t_parse, module = _timed(lambda: parse(source))
+            t_check, diags = _timed(lambda: check_module(module))
+            assert not diags, diags[:1]
+            t_build, ir = _timed(lambda: build_ir(module, source=source))
+            t_valid, _ = _timed(lambda: validate_instances(ir, source))
+            times.append((t_parse, t_check, t_build, t_valid))
+        best = min(times, key=sum)
+        print(f"{f'flat {word} of {chain:,}':<34} " + " ".join(f"{t:>8.3f}" for t in best)
+              + f" {sum(best):>8.3f}")
+    source = duplicates_spec(duplicates)
+    times = []
+    for _ in range(repeat):
+        t_parse, module = _timed(lambda: parse(source, "dup.spec"))
+        t_check, diags = _timed(lambda: check_module(module))
+        err = SpecError(diags, source, "dup.spec")
+        t_render, text = _timed(lambda: err.render())
+        times.append((t_parse, t_check, t_render, text))
+    t_parse, t_check, t_render, text = min(times, key=lambda t: sum(t[:3]))
+    t_all, full = _timed(lambda: render_all(err.diagnostics, source, "dup.spec",
+                                            max_errors=None))
+    tail = text.splitlines()[-2:]
+    print(f"{f'{duplicates:,} duplicate preds':<34} {t_parse:>8.3f} {t_check:>8.3f} "
+          f"{'':>8} {'':>8} {t_parse + t_check + t_render:>8.3f}")
+    print(f"  {len(err.diagnostics):,} diagnostics, {len(source) / 1e6:.1f} MB source: render "
+          f"the first 50 + count {t_render:.3f} s ({len(text):,} chars: {tail[0]!r}); "
+          f"render all {t_all:.3f} s ({len(full) / 1e6:.1f} MB)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lines", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--chain", type=int, default=10_000)
+    ap.add_argument("--duplicates", type=int, default=70_000)
+    ap.add_argument("--only", choices=("scale",), default=None,
+                    help="run only issue 13's scale cases")
     args = ap.parse_args()
+    if args.only == "scale":
+        scale(args.chain, args.duplicates, args.repeat)
+        return
 
     print(f"{'input':<32} {'lines':>7} {'parse ms':>9} {'check ms':>9} {'total ms':>9}")
     for path in sorted((ROOT / "examples").glob("*.spec")):
@@ -77,6 +151,7 @@ def main() -> None:
         p, c = measure(text, f"<generated {lines}>", args.repeat)
         print(f"{'generated':<32} {text.count(chr(10)):>7} {p*1e3:>9.1f} {c*1e3:>9.1f} "
               f"{(p+c)*1e3:>9.1f}")
+    scale(args.chain, args.duplicates, args.repeat)
 
 
 if __name__ == "__main__":
