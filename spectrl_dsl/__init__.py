@@ -3,7 +3,8 @@
 The public API (each stage is its own module; see docs/design.md):
 
 * ``compile_source(text)`` / ``compile_file(path)``: .spec -> abstract-graph IR
-* ``check_source(text)``: parse and check only
+* ``check_source(text)``: every static error (parse, check, build the IR, validate the
+  instances), without keeping the IR
 * ``load_generator(path)``: a trained policy generator from its artifact
 """
 

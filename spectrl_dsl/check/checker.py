@@ -14,7 +14,11 @@ One pass over the module, in this order:
 Every expression node is visited exactly once, so an error is reported once,
 at the innermost node it concerns; an expression that has an error gets the
 kind ``error``, which every context accepts silently (no cascades).  Pure:
-no I/O, no numpy, no torch; total on every AST the parser can produce.
+no I/O, no numpy, no torch; total on every AST the parser can produce.  The
+one contact with the outside is ``gym_info``: for ``env gym("Id")`` with a
+registered id (no ``module:`` part) gymnasium makes the environment once, so
+that its parameters and spaces are checked here rather than at training.
+Chains (``a; b; c``, ``p or q or r``) are checked in a loop, at any length.
 """
 
 from __future__ import annotations

@@ -10,11 +10,14 @@ Phases of :func:`build_ir` (pure: no I/O, no global state):
    (``o -> o + v``), ``scale c`` a factor (``s -> s*c``), ``update_env x op v``
    the step ``x -> x op v``.  Each quantity changed by rules is an
    ``Iterate`` node of its step from the base value, ``i`` times, with the
-   closed form when the step is affine (``ir.symbolic``);
-3. **specification**: named specs and ``repeat`` forms expanded, predicates
-   evaluated (a reference to a named predicate at instance ``i`` is its
-   definition with the family indices rewritten ``i`` times, then shifted and
-   scaled ``i`` times);
+   closed form when the step is affine (``ir.symbolic``); env rules that read
+   other ruled parameters are one ``Iterate`` over all of them;
+3. **specification**: named specs and ``repeat`` forms expanded, ``always b``
+   built as ``achieve true ensuring b``, predicates evaluated (a reference to
+   a named predicate at instance ``i`` is its definition with the family
+   indices rewritten ``i`` times, then shifted and scaled ``i`` times; the
+   name ``i`` written in a definition, the init or the env line is the
+   instance index itself, ``Var("i")``, 0 inside predicates the init reads);
 4. **abstract graph** by DiRL's rules (docs/ir.md, "Constructs and their
    graphs"): achieve, ensuring, sequence (each final of G1 gets copies of
    G2's initial out-edges: several finals share one copy of G2), or (a new

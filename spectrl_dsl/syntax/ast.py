@@ -11,11 +11,15 @@ Three families of nodes:
   ``source[j - 1]``, calls ``box((0, 0), (1, 1))``, tuples, arithmetic and the
   predicate connectives ``and`` / ``or``.  Kinds (number, vector, region,
   predicate, distribution) are given by the checker, not the grammar;
-* specifications (``Spec``): SPECTRL's ``achieve``, ``ensuring`` (and ``always``, sugar for
-  ``achieve true ensuring b``), ``;``,
-  ``or``, the repetition forms and references to named specs;
+* specifications (``Spec``): SPECTRL's ``achieve``, ``ensuring``, ``;``, ``or``
+  (and ``always``, sugar for ``achieve true ensuring b``), the repetition forms
+  and references to named specs;
 * declarations (``Decl``): ``env``, ``const``, ``region``, ``pred``, ``spec``,
   ``task`` (with its items), ``train``, ``test`` and ``learn``.
+
+Chains of one binary operator (``a; b; c``, ``p or q or r``) nest to the left;
+``chain(node, cls)`` lists their operands, and ``Node.walk`` visits a tree, in a
+loop, at any depth.
 """
 
 from __future__ import annotations
