@@ -30,6 +30,7 @@ from typing import Callable
 
 from .. import catalog
 from ..diagnostics import Diagnostic, Span, did_you_mean
+from ..gc_pause import paused
 from ..syntax import ast
 from . import kinds as K
 from .graph import find_cycle, strongly_connected_components
@@ -90,8 +91,10 @@ Value = object  # float | tuple[float, ...] | ("box", lo, hi) | ("ball", c, r) |
 
 
 def check_module(module: ast.Module) -> list[Diagnostic]:
-    """Every semantic error (and warning) of a parsed module, in no particular order."""
-    return _Checker(module).run()
+    """Every semantic error (and warning) of a parsed module, in no particular order
+    (the cyclic garbage collector paused meanwhile: ``gc_pause``)."""
+    with paused():
+        return _Checker(module).run()
 
 
 # --------------------------------------------------------------------------- helpers

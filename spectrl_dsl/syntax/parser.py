@@ -19,6 +19,7 @@ from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInpu
                              UnexpectedToken, VisitError)
 
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
+from ..gc_pause import paused
 from . import ast
 
 __all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING", "RESERVED_WORDS"]
@@ -477,8 +478,14 @@ def parse(source: str, filename: str = "<input>") -> ast.Module:
     """Parse .spec text into an ``ast.Module``.
 
     Raises ``SpecError`` with one syntax diagnostic (the first error; LALR
-    parsing stops there).
+    parsing stops there).  The cyclic garbage collector is paused meanwhile
+    (``gc_pause``: the parse tree and the AST are many live objects, no cycles).
     """
+    with paused():
+        return _parse(source, filename)
+
+
+def _parse(source: str, filename: str) -> ast.Module:
     nesting = _check_nesting(source)
     if nesting is not None:
         raise SpecError([nesting], source, filename)
