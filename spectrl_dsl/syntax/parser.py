@@ -367,7 +367,7 @@ def _end_of_file(source: str) -> Span:
 
 
 _CLOSERS = {"(": ")", "[": "]", "{": "}"}
-_SPEC_KEYWORD_BEFORE = re.compile(r"\b(achieve|always|ensuring)\b(?![\s\S]*\b(?:achieve|always|ensuring)\b)")
+_SPEC_KEYWORD = re.compile(r"\b(achieve|always|ensuring)\b")
 _OPEN_AFTER_KEYWORD = re.compile(r"\b(achieve|always|ensuring)\s*\(\s*$")
 _NEXT_ATOM = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*(?:\[[^\]\n]*\])?)")
 
@@ -414,9 +414,11 @@ def _unclosed_note(source: str, end: int, accepts) -> tuple[str, ...]:
 
 def _keyword_hint(tok: Token, source: str, accepts) -> str | None:
     """Help for two common slips: ``ensuring p and q`` and ``achieve (achieve p)``."""
-    before = source[:tok.start_pos]
+    before = source[max(0, tok.start_pos - 200):tok.start_pos]  # a window: linear time
     if str(tok) == "and":
-        found = _SPEC_KEYWORD_BEFORE.search(before)
+        found = None
+        for found in _SPEC_KEYWORD.finditer(before):  # the last keyword before 'and'
+            pass
         if found is not None:
             keyword = found.group(1)
             atom = " ".join(before[found.end():].split())
