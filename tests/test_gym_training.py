@@ -44,26 +44,49 @@ def test_gym_spec_trains_and_evaluates(tmp_path):
 
 
 def _training_error(source: str, tmp_path):
+    """The diagnostic training reports for ``source``, its IR built without the checker (which
+    reports these first since issue 13: the training-time path stays for ids it cannot make,
+    such as ``module:Name-v0``)."""
     import pytest
 
     from spectrl_dsl.diagnostics import SpecError
+    from spectrl_dsl.ir.build import build_ir
+    from spectrl_dsl.syntax.parser import parse
 
-    ir = compile_source(source, "climb.spec")
+    ir = build_ir(parse(source, "climb.spec"), source=source, filename="climb.spec")
     with pytest.raises(SpecError) as info:
         train_to_artifact(ir, tmp_path / "x.genrl", {}, seed=0)
     (d,) = info.value.diagnostics
     return d
 
 
+def _check_errors(source: str):
+    import pytest
+
+    from spectrl_dsl.diagnostics import SpecError
+
+    with pytest.raises(SpecError) as info:
+        compile_source(source, "climb.spec")
+    return info.value.diagnostics
+
+
 def test_misspelled_gym_parameter_is_a_spec_error_at_the_parameter(tmp_path):
-    d = _training_error(SPEC.replace("power = 0.0015", "powr = 0.0015")
-                        .replace("update_env power", "update_env powr"), tmp_path)
+    source = (SPEC.replace("power = 0.0015", "powr = 0.0015")
+              .replace("update_env power", "update_env powr"))
+    d = _training_error(source, tmp_path)
     assert d.code == "E504" and "did you mean 'power'" in d.message
     assert (d.span.line, d.span.column) == (1, 37)
+    # issue 13: check reports it first, at the same place and at the update rule's name
+    first, second = _check_errors(source)
+    assert first.code == second.code == "E504" and "did you mean 'power'" in first.help
+    assert [(d.span.line, d.span.column) for d in (first, second)] == [(1, 37), (5, 5)]
 
 
 def test_unknown_gym_id_is_a_spec_error_at_the_env(tmp_path):
-    d = _training_error(SPEC.replace("MountainCarContinuous-v0", "MountainCarContinuos-v0"),
-                        tmp_path)
+    source = SPEC.replace("MountainCarContinuous-v0", "MountainCarContinuos-v0")
+    d = _training_error(source, tmp_path)
     assert d.code == "E511" and "MountainCarContinuos-v0" in d.message
     assert (d.span.line, d.span.column) == (1, 1)
+    (d,) = _check_errors(source)  # issue 13: check reports it first, at the id
+    assert d.code == "E511" and "MountainCarContinuos-v0" in d.message
+    assert d.help == "did you mean 'MountainCarContinuous-v0'?"
