@@ -129,8 +129,14 @@ train 0..2
 }
 
 #: Codes the IR builder and the instance validation may report for a file the checker passed:
-#: the instance-dependent ones (a rule takes an instance out of range) and E006.
+#: values out of range that the checker cannot compute (a rule takes instance N out of range,
+#: a box is empty only once its family index is known) and E006.
 AFTER_CHECK = {"E006", "E601", "E602", "E603", "E604"}
+
+
+def found_late(diagnostic) -> bool:
+    """A diagnostic the checker should have reported itself (issue 13)."""
+    return diagnostic.code not in AFTER_CHECK
 
 
 def samples() -> list[tuple[str, str]]:
@@ -154,7 +160,7 @@ def run_front_end(data: bytes, name: str = "fuzz.spec", *, format_too: bool = Tr
         assert_well_formed(err, text, data)
         # The checker is the single place for static errors (issue 13): what it passes, the
         # builder only rejects for instance-dependent reasons.
-        late = {d.code for d in err.diagnostics} - AFTER_CHECK
+        late = [d for d in err.diagnostics if found_late(d)]
         assert not (checked and late), \
             f"{name}: check passed but compile reported {err.render()} on {shown(data)}"
     except Exception:  # noqa: BLE001 - the point: report any other exception with its input

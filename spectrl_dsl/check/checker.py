@@ -853,14 +853,16 @@ class _Checker:
                            f"({lo.kind.dim} and {hi.kind.dim})", node.span)
                 return _ERR
             value = None
-            if isinstance(lo.value, tuple) and isinstance(hi.value, tuple):
-                for axis, (a, b) in enumerate(zip(lo.value, hi.value)):
-                    if a > b:
-                        self.error("E305", f"the box is empty: lo > hi on axis {axis} "
-                                   f"({fmt(a)} > {fmt(b)})", node.span,
-                                   help="write box(lo, hi) with the lower corner first")
-                        break
-                else:
+            lo_items = lo.value if isinstance(lo.value, tuple) else self.components(lo_arg.value)
+            hi_items = hi.value if isinstance(hi.value, tuple) else self.components(hi_arg.value)
+            for axis, (a, b) in enumerate(zip(lo_items, hi_items)):
+                if a is not None and b is not None and a > b:  # known on this axis
+                    self.error("E305", f"the box is empty: lo > hi on axis {axis} "
+                               f"({fmt(a)} > {fmt(b)})", node.span,
+                               help="write box(lo, hi) with the lower corner first")
+                    break
+            else:
+                if isinstance(lo.value, tuple) and isinstance(hi.value, tuple):
                     value = ("box", lo.value, hi.value)
             return _Result(Kind("box", lo.kind.dim), value)
         if sig.name == "ball":
@@ -871,6 +873,37 @@ class _Checker:
                 value = ("ball", center.value, radius.value)
             return _Result(Kind("ball", center.kind.dim), value)
         return self.call_center(node, sig, bound)
+
+    def components(self, node: ast.Node) -> tuple:
+        """The constant components of a vector written ``(x, y)`` (None where not constant,
+        e.g. ``2 * j``), without reporting anything; () for any other expression."""
+        if not isinstance(node, ast.Tuple):
+            return ()
+        return tuple(self.constant(item) for item in node.items)
+
+    def constant(self, node: ast.Node) -> float | None:
+        """The value of a constant number expression (literals, constants, + - * /, unary
+        minus), or None; silent (the expression has been checked already)."""
+        if isinstance(node, ast.Number):
+            value = float(node.value)
+            return value if math.isfinite(value) else None
+        if isinstance(node, ast.Name):
+            info = self.defs.get(node.id)
+            if info is not None and info.sort == "constant" and isinstance(info.value, float):
+                return info.value
+            if info is None and node.id in catalog.MATH_CONSTANTS:
+                return float(catalog.MATH_CONSTANTS[node.id])
+            return None
+        if isinstance(node, ast.Neg):
+            value = self.constant(node.operand)
+            return -value if value is not None else None
+        if isinstance(node, ast.BinOp):
+            a, b = self.constant(node.left), self.constant(node.right)
+            if a is None or b is None or (node.op == "/" and b == 0):
+                return None
+            value = _arith(node.op, a, b)
+            return value if math.isfinite(value) else None
+        return None
 
     def call_center(self, node: ast.Call, sig, bound) -> _Result:
         arg, of = bound["of"]
