@@ -9,7 +9,7 @@ A diagnostic renders as::
 
 Lines and columns are 1-based; a span's end column is exclusive.  Codes are
 catalogued in docs/diagnostics.md.  This module imports nothing else of the
-package, so every layer can use it.
+package but ``gc_pause`` (which imports nothing), so every layer can use it.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
+
+from .gc_pause import paused
 
 __all__ = [
     "Span",
@@ -84,7 +86,8 @@ class SpecError(Exception):
 
     def __init__(self, diagnostics: Iterable[Diagnostic], source: str | None = None,
                  filename: str | None = None):
-        self.diagnostics = sorted(diagnostics, key=Diagnostic.sort_key)
+        with paused():  # tens of thousands of diagnostics: no full collections meanwhile
+            self.diagnostics = sorted(diagnostics, key=Diagnostic.sort_key)
         self.source = source
         self.filename = filename
         super().__init__(self.summary())
@@ -175,7 +178,8 @@ def render_all(diagnostics: Sequence[Diagnostic], source: str, filename: str = "
     left out.  Linear in the size of the source plus the number of diagnostics:
     the source is split into lines once, and only the shown lines are rendered.
     """
-    ordered = sorted(diagnostics, key=Diagnostic.sort_key)
+    with paused():
+        ordered = sorted(diagnostics, key=Diagnostic.sort_key)
     shown = ordered if max_errors is None else ordered[:max(max_errors, 0)]
     lines = source.split("\n") if shown else []
     parts = [_render(d, lines, filename, color) for d in shown]

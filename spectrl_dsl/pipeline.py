@@ -13,7 +13,8 @@ Phases, each a function of its own:
 reports every static error ``compile`` or training would meet: the checker's
 own, then the builder's and the instances'); ``check_module_source`` runs
 2-3 only.  All raise ``SpecError`` carrying all diagnostics of the first
-phase that failed.  Pure: no global state, no torch (a ``gym("Id")``
+phase that failed.  The cyclic garbage collector is paused while they run
+(``gc_pause``; it is restored after).  Pure: no global state, no torch (a ``gym("Id")``
 environment is made once by the checker, ``check.gym_info``, to read its
 spaces and parameters).
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
+from .gc_pause import paused
 from .syntax import ast
 from .syntax.parser import parse
 
@@ -81,8 +83,9 @@ def decode_source(data: bytes, filename: str = "<input>") -> str:
 def check_source(source: str, filename: str = "<input>") -> ast.Module:
     """Every static error of .spec text: parse, check, build the IR and validate its
     instances; return the checked AST or raise ``SpecError``."""
-    module = check_module_source(source, filename)
-    _build_and_validate(module, source, filename)
+    with paused():
+        module = check_module_source(source, filename)
+        _build_and_validate(module, source, filename)
     return module
 
 
@@ -104,7 +107,8 @@ def check_module_source(source: str, filename: str = "<input>") -> ast.Module:
 
 def compile_source(source: str, filename: str = "<input>"):
     """Parse, check and build the IR (``spectrl_dsl.ir.TaskIR``) of .spec text."""
-    return _build_and_validate(check_module_source(source, filename), source, filename)
+    with paused():
+        return _build_and_validate(check_module_source(source, filename), source, filename)
 
 
 def _build_and_validate(module: ast.Module, source: str, filename: str):

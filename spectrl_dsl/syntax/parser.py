@@ -14,9 +14,9 @@ import re
 from importlib import resources
 from pathlib import Path
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Tree
 from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInput,
-                             UnexpectedToken, VisitError)
+                             UnexpectedToken)
 
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from ..gc_pause import paused
@@ -106,9 +106,9 @@ def _fold(cls, children: list, meta):
     return cls(node, children[-1], span=whole)
 
 
-@v_args(meta=True)
-class _ToAst(Transformer):
-    """Lark parse tree -> AST. One method per rule alias."""
+class _ToAst:
+    """Lark parse tree -> AST. One method per rule alias, called as ``method(meta, children)``
+    by :func:`_lower` (children already lowered)."""
 
     # ---- declarations
     def module(self, meta, children):
@@ -291,6 +291,34 @@ class _ToAst(Transformer):
 
 
 _TRANSFORMER = _ToAst()
+
+
+@functools.lru_cache(maxsize=1)
+def _lowering_table() -> dict:
+    return {name: getattr(_TRANSFORMER, name) for name in dir(_ToAst)
+            if not name.startswith("__")}
+
+
+def _lower(root: Tree):
+    """The AST of a parse tree: post-order, in a loop (no recursion, so a tree of any depth,
+    and no per-node dispatch through Lark's ``Transformer``)."""
+    table = _lowering_table()
+    values: list = []
+    stack: list = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if not isinstance(node, Tree):
+            values.append(node)  # a token, or None for an omitted optional part
+        elif ready:
+            n = len(node.children)
+            children = values[len(values) - n:] if n else []
+            if n:
+                del values[len(values) - n:]
+            values.append(table[node.data](node.meta, children))
+        else:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(node.children))
+    return values[0]
 
 # --------------------------------------------------------------------------- syntax errors
 
@@ -498,12 +526,4 @@ def _parse(source: str, filename: str) -> ast.Module:
     except RecursionError:
         raise SpecError([Diagnostic("E006", "specification nested too deeply to parse",
                                     Span.point(1, 1))], source, filename) from None
-    try:
-        return _TRANSFORMER.transform(tree)
-    except RecursionError:
-        raise SpecError([Diagnostic(
-            "E006", "expression nested too deeply", Span.point(1, 1),
-            help="split long expressions into named constants or predicates")],
-            source, filename) from None
-    except VisitError as err:  # pragma: no cover - lowering has no failure modes
-        raise err.orig_exc from None
+    return _lower(tree)  # a loop: trees of any depth (later phases refuse them with E006)
