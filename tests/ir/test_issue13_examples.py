@@ -42,3 +42,19 @@ def test_issue13_cartpole_always_keeps_the_pole_up_on_its_only_edge():
     assert pred_str(edge.target) == pred_str(edge.safety) == "upright"
     assert pred_str(ir.vertex(ir.finals[0]).final_safety) == "upright"
     assert [instantiate(ir, i).params["length"] for i in range(3)] == pytest.approx([0.4, 0.8, 1.2])
+
+
+def test_issue13_compile_prints_a_huge_path_count_as_a_magnitude(tmp_path):
+    # 2^9000 paths: a count of 2,710 digits used to be printed in full (issue 13, item 8).
+    from click.testing import CliRunner
+
+    from spectrl_dsl.cli.compile_cmd import compile_command
+
+    spec = tmp_path / "many.spec"
+    spec.write_text("env car2d()\npred a = reach((1, 1), 1)\npred b = reach((2, 2), 1)\n"
+                    "task t { spec repeat 90 { repeat 100 { achieve a or achieve b } } }\n")
+    result = CliRunner().invoke(compile_command, [str(spec), "-o", str(tmp_path),
+                                                  "--emit", "ir", "--dump-ir"])
+    assert result.exit_code == 0, result.output
+    assert "35998 edges, about 1.86e2709 paths from v0" in result.output
+    assert "edges (35998), paths about 1.86e2709" in result.output
