@@ -10,11 +10,14 @@ Phases of :func:`build_ir` (pure: no I/O, no global state):
    (``o -> o + v``), ``scale c`` a factor (``s -> s*c``), ``update_env x op v``
    the step ``x -> x op v``.  Each quantity changed by rules is an
    ``Iterate`` node of its step from the base value, ``i`` times, with the
-   closed form when the step is affine (``ir.symbolic``);
-3. **specification**: named specs and ``repeat`` forms expanded, predicates
-   evaluated (a reference to a named predicate at instance ``i`` is its
-   definition with the family indices rewritten ``i`` times, then shifted and
-   scaled ``i`` times);
+   closed form when the step is affine (``ir.symbolic``); env rules that read
+   other ruled parameters are one ``Iterate`` over all of them;
+3. **specification**: named specs and ``repeat`` forms expanded, ``always b``
+   built as ``achieve true ensuring b``, predicates evaluated (a reference to
+   a named predicate at instance ``i`` is its definition with the family
+   indices rewritten ``i`` times, then shifted and scaled ``i`` times; the
+   name ``i`` written in a definition, the init or the env line is the
+   instance index itself, ``Var("i")``, 0 inside predicates the init reads);
 4. **abstract graph** by DiRL's rules (docs/ir.md, "Constructs and their
    graphs"): achieve, ensuring, sequence (each final of G1 gets copies of
    G2's initial out-edges: several finals share one copy of G2), or (a new
@@ -57,6 +60,9 @@ __all__ = ["build_ir", "DEFAULT_TRAIN"]
 DEFAULT_TRAIN = ((0, 5),)
 
 _I = Var(INSTANCE)
+
+#: Chains of ``and`` / ``or`` up to this long nest to the left; longer ones are balanced.
+_FOLD_LEFT = 32
 
 
 class _Abort(Exception):
@@ -232,15 +238,18 @@ class _GraphBuilder:
         self._kill_vertex(g2.initial)
         return _Frag(g1.initial, g2.finals, g1.v_lo, g2.v_hi, g1.e_lo, len(self.src))
 
-    def choice(self, g1: _Frag, g2: _Frag, span: Span) -> _Frag:
+    def choice(self, frags: list[_Frag], span: Span) -> _Frag:
+        """``g1 or g2 or ...``: one new initial vertex takes every operand's initial
+        out-edges (n-ary, so a chain of n choices moves each edge once)."""
         o = self._vertex(TRUE, span)
-        for g in (g1, g2):
+        for g in frags:
             for e in self.out[g.initial]:
                 if self.ealive[e]:
                     self.src[e] = o
                     self.out[o].append(e)
             self._kill_vertex(g.initial)
-        return _Frag(o, g1.finals + g2.finals, g1.v_lo, o + 1, g1.e_lo, len(self.src))
+        finals = tuple(f for g in frags for f in g.finals)
+        return _Frag(o, finals, frags[0].v_lo, o + 1, frags[0].e_lo, len(self.src))
 
     def finish(self, g: _Frag) -> tuple[str, tuple[Vertex, ...], tuple[Edge, ...], tuple[str, ...]]:
         """Renumber: the initial vertex is v0, the others in construction order."""
@@ -324,6 +333,8 @@ class _Builder:
         self.ref_cache: dict[tuple, object] = {}
         self.active: list[str] = []   # definitions being expanded (recursion check)
         self.base_only = False        # evaluate references at instance 0 (the init)
+        #: What the name ``i`` (the instance index) stands for; None where it cannot be used.
+        self.instance_value: Expr | None = None
         self.checks: dict[tuple, InstanceCheck] = {}
         self.graph = _GraphBuilder()
 
@@ -369,7 +380,8 @@ class _Builder:
                 self.defs[d.name] = d
             elif isinstance(d, ast.SpecDef):
                 self.specs[d.name] = d
-        self.collect_rules(task)
+        self.collect_rules(task, envs[0])
+        self.instance_value = _I  # from here on, `i` is the instance index
         env = self.build_env(envs[0], task)
         spec_item = next((it for it in task.items if isinstance(it, ast.SpecItem)), None)
         if spec_item is None:
@@ -389,7 +401,10 @@ class _Builder:
 
     # ---- rules
 
-    def collect_rules(self, task: ast.TaskDecl) -> None:
+    def collect_rules(self, task: ast.TaskDecl, env: ast.EnvDecl) -> None:
+        sig = catalog.ENVIRONMENTS.get(env.name)
+        self.env_names = (sig.param_names if sig is not None else
+                          tuple(a.name for a in env.args if a.name is not None))
         self.env_rules: dict[str, list[tuple[Expr, RuleRef]]] = {}
         self.init_shifts: list[tuple[object, RuleRef]] = []
         self.init_scales: list[tuple[Expr, RuleRef]] = []
@@ -453,14 +468,18 @@ class _Builder:
         _fail("E610", f"shift takes a constant number or vector, not {_kind(v)}", e.span)
 
     def env_step(self, item: ast.EnvUpdate) -> Expr:
+        """The step ``x -> e`` of one rule; ``e`` may read every parameter (at instance i)."""
         x = Var(item.param)
-        v = self.eval(item.value, {item.param: x})
+        scope: dict[str, object] = {n: Var(n) for n in self.env_names
+                                    if n not in self.consts and n not in self.defs}
+        scope[item.param] = x
+        v = self.eval(item.value, scope)
         if not _is_number(v):
             _fail("E610", f"update_env needs a number, not {_kind(v)}", item.value.span)
-        other = sym.free_vars(v) - {item.param}
+        other = sym.free_vars(v) - set(scope)
         if other:
-            _fail("E610", f"update_env {item.param} may only use '{item.param}' and constants",
-                  item.value.span)
+            _fail("E610", f"update_env {item.param} may only use environment parameters and "
+                  "constants", item.value.span)
         if item.op == "+=":
             return sym.add(x, v)
         if item.op == "-=":
@@ -497,8 +516,8 @@ class _Builder:
         args = [a for a in decl.args if not (decl.name == catalog.GYM_ENV and a.name is None)]
         for key, a in _arg_keys(decl.name, names, args, closed=specs is not None):
             v = self.eval(a.value, {})
-            if not (isinstance(v, Const)):
-                _fail("E605", f"environment parameter '{key}' must be a constant number",
+            if not _is_number(v) or (sym.free_vars(v) - {INSTANCE}):
+                _fail("E605", f"environment parameter '{key}' must be a number (of 'i')",
                       a.value.span)
             given[key] = (v, a.span)
         base: list[tuple[str, Expr, str, Span]] = []
@@ -518,22 +537,69 @@ class _Builder:
                           f'env gym("{gym_id}", {name} = ...)', span)
                 _fail("E610", f"{decl.name} has no parameter '{name}'", span)
         params = []
-        for name, value, constraint, span in base:
+        values = self.env_values(base)
+        for name, given_value, constraint, span in base:
+            value = sym.substitute(given_value, {INSTANCE: Const(0)})  # at instance 0
             why = catalog.check_constraint(float(value.value), constraint)
             if why is not None:
                 _fail("E602", f"environment parameter {name} = "
                       f"{sym.format_number(value.value)} {why}", span)
             steps = self.env_rules.get(name, [])
             rules = tuple(r for _, r in steps)
+            sym_value = values[name]
             if steps:
-                step = self.compose(steps, name)
-                sym_value = sym.make_iterate((name,), (step,), (value,), _I, 0, rules=rules)
                 self.check("E602", f"environment parameter {name}", sym_value, constraint,
                            rules, steps[0][1].span)
-            else:
-                sym_value = value
+            elif sym.depends_on_instance(sym_value):  # written as an expression of i
+                self.check("E602", f"environment parameter {name}", sym_value, constraint,
+                           (), span)
             params.append(EnvParam(name, value, sym_value, constraint, rules, span=span))
         return EnvIR(decl.name, gym_id, tuple(params), span=decl.span)
+
+    def env_values(self, base) -> dict[str, Expr]:
+        """Each parameter's value at instance i.
+
+        A parameter without rules is its env-line value (an expression of ``i`` or a
+        number).  The rules of a parameter compose in source order into one step;
+        a step that reads only its own parameter is a one-variable ``Iterate``; steps
+        that read other parameters are iterated together, as one ``Iterate`` over the
+        parameters they read (directly or through others), each step reading the
+        values of instance i (a simultaneous update).  A parameter without rules
+        read by a rule is a constant there.
+        """
+        given = {name: value for name, value, _, _ in base}
+        out: dict[str, Expr] = dict(given)
+        steps: dict[str, Expr] = {}
+        for name, rules in self.env_rules.items():
+            if sym.depends_on_instance(given[name]):
+                _fail("E610", f"update_env {name}: '{name}' already varies with the instance "
+                      "index on the env line", rules[0][1].span)
+            step = self.compose(rules, name)
+            fixed = {q: given[q] for q in sym.free_vars(step)
+                     if q != name and q in given and q not in self.env_rules}
+            for q, v in fixed.items():
+                if sym.depends_on_instance(v):
+                    _fail("E610", f"update_env {name} reads '{q}', which varies with the "
+                          "instance index on the env line", rules[0][1].span)
+            steps[name] = sym.substitute(step, fixed)
+        order = [name for name, _, _, _ in base]
+        for name in steps:
+            group, todo = {name}, [name]
+            while todo:  # the parameters this one's step reads, directly or not
+                for q in sym.free_vars(steps[todo.pop()]):
+                    if q in steps and q not in group:
+                        group.add(q)
+                        todo.append(q)
+            rules = tuple(r for q in order if q in group for _, r in self.env_rules[q])
+            if group == {name}:
+                out[name] = sym.make_iterate((name,), (steps[name],), (given[name],), _I, 0,
+                                             rules=tuple(r for _, r in self.env_rules[name]))
+                continue
+            members = tuple(q for q in order if q in group)
+            out[name] = sym.make_iterate(members, tuple(steps[q] for q in members),
+                                         tuple(given[q] for q in members), _I,
+                                         members.index(name), rules=rules)
+        return out
 
     # ---- initial distribution
 
@@ -642,16 +708,41 @@ class _Builder:
         if isinstance(e, ast.BinOp):
             return self.arith(e.op, self.eval(e.left, scope), self.eval(e.right, scope), e)
         if isinstance(e, (ast.And, ast.Or)):
-            left, right = self.eval(e.left, scope), self.eval(e.right, scope)
-            for v, node in ((left, e.left), (right, e.right)):
-                if not _is_pred(v):
-                    _fail("E605", f"'{'and' if isinstance(e, ast.And) else 'or'}' combines "
-                          f"predicates, not {_kind(v)}", node.span)
-            cls = PAnd if isinstance(e, ast.And) else POr
-            return cls(left, right, span=e.span)
+            return self.logic(e, scope)
         if isinstance(e, ast.Call):
             return self.call(e, scope)
         _fail("E605", "cannot compile this expression", getattr(e, "span", NO_SPAN))
+
+    def logic(self, e: ast.And | ast.Or, scope: dict[str, object]):
+        """``p and q and ...`` / ``p or q or ...``: a chain is evaluated in a loop.
+
+        Up to ``_FOLD_LEFT`` operands nest to the left, as written; a longer chain
+        becomes a balanced tree (min and max are associative: the same predicate),
+        so a 10,000-term disjunction is 14 levels deep, not 10,000.
+        """
+        cls = PAnd if isinstance(e, ast.And) else POr
+        parts = ast.chain(e, type(e))
+        values = []
+        for node in parts:
+            v = self.eval(node, scope)
+            if not _is_pred(v):
+                _fail("E605", f"'{'and' if cls is PAnd else 'or'}' combines predicates, not "
+                      f"{_kind(v)}", node.span)
+            values.append((v, node.span))
+        if len(values) <= _FOLD_LEFT:
+            out = values[0][0]
+            for v, span in values[1:]:
+                out = cls(out, v, span=e.span)
+            return out
+        level = values
+        while len(level) > 1:
+            nxt = [(cls(a, b, span=sa.merge(sb)), sa.merge(sb))
+                   for (a, sa), (b, sb) in zip(level[::2], level[1::2])]
+            if len(level) % 2:
+                nxt.append(level[-1])
+            level = nxt
+        top = level[0][0]
+        return cls(top.left, top.right, span=e.span)
 
     def name(self, e: ast.Name, scope: dict[str, object]):
         n = e.id
@@ -667,6 +758,11 @@ class _Builder:
             return PTrue(span=e.span)
         if n in catalog.MATH_CONSTANTS:
             return Const(catalog.MATH_CONSTANTS[n])
+        if n == INSTANCE:
+            if self.instance_value is None:
+                _fail("E605", "the instance index 'i' cannot be used in a constant or an "
+                      "update rule", e.span)
+            return self.instance_value
         _fail("E605", f"unknown name '{n}'", e.span)
 
     def arith(self, op: str, a, b, node: ast.Node):
@@ -813,10 +909,14 @@ class _Builder:
             self.check("E601", f"{what} (in {label})", x, "int>=0",
                        tuple(rw.rules) if rw else (), span)
         self.active.append(name)
+        outer = self.instance_value
+        if self.base_only and outer is not None:
+            self.instance_value = Const(0)  # the base task's predicate: i = 0 in its body
         try:
             body = self.eval(d.value, dict(zip(d.params, idx)))
         finally:
             self.active.pop()
+            self.instance_value = outer
         is_pred = isinstance(d, ast.PredDef)
         if is_pred and not _is_pred(body):
             _fail("E605", f"predicate '{name}' is defined as {_kind(body)}", d.value.span)
@@ -899,6 +999,13 @@ class _Builder:
             if not _is_pred(p):
                 _fail("E605", f"achieve needs a predicate, not {_kind(p)}", node.pred.span)
             return SAchieve(p, span=node.span), g.achieve(p, node.span)
+        if isinstance(node, ast.Always):  # sugar: achieve true ensuring b
+            b = self.eval(node.pred, scope)
+            if not _is_pred(b):
+                _fail("E605", f"always needs a predicate, not {_kind(b)}", node.pred.span)
+            top = PTrue(span=node.span)
+            return (SEnsuring(SAchieve(top, span=node.span), b, span=node.span),
+                    g.ensuring(g.achieve(top, node.span), b))
         if isinstance(node, ast.Ensuring):
             inner, frag = self.spec(node.spec, scope)
             b = self.eval(node.pred, scope)
@@ -908,13 +1015,12 @@ class _Builder:
         if isinstance(node, ast.Sequence):
             return self.sequence([(p, scope) for p in _flatten(node, ast.Sequence)], node.span)
         if isinstance(node, ast.Choice):
-            parts = _flatten(node, ast.Choice)
-            specs, frag = [], None
-            for p in parts:
+            specs, frags = [], []
+            for p in _flatten(node, ast.Choice):
                 s, f = self.spec(p, scope)
                 specs.append(s)
-                frag = f if frag is None else g.choice(frag, f, node.span)
-            return SChoice(tuple(specs), span=node.span), frag
+                frags.append(f)
+            return SChoice(tuple(specs), span=node.span), g.choice(frags, node.span)
         if isinstance(node, ast.RepeatCount):
             n = self.count(node.count, scope, "repeat count")
             if n < 1:

@@ -10,14 +10,16 @@ so a grammar conflict is an error.  Syntax errors become diagnostics
 from __future__ import annotations
 
 import functools
+import re
 from importlib import resources
 from pathlib import Path
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Tree
 from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInput,
-                             UnexpectedToken, VisitError)
+                             UnexpectedToken)
 
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
+from ..gc_pause import paused
 from . import ast
 
 __all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING", "RESERVED_WORDS"]
@@ -31,8 +33,8 @@ _GRAMMAR_FILE = "spectrl.lark"
 #: The keywords of the grammar; none of them can be used as a name.
 RESERVED_WORDS = frozenset({
     "env", "const", "region", "pred", "spec", "task", "init", "update_pred", "update_init",
-    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "ensuring", "or",
-    "and", "repeat", "in",
+    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "always", "ensuring",
+    "or", "and", "repeat", "in",
 })
 
 
@@ -87,9 +89,26 @@ def _meta_span(meta) -> Span:
     return Span(meta.line, meta.column, meta.end_line, meta.end_column)
 
 
-@v_args(meta=True)
-class _ToAst(Transformer):
-    """Lark parse tree -> AST. One method per rule alias."""
+def _fold(cls, children: list, meta):
+    """A flat chain ``a op b op c`` (one parse-tree node) -> ``cls(cls(a, b), c)``.
+
+    Built in a loop, so a chain of any length costs no recursion here; each
+    inner node spans from the chain's start to the end of its last operand.
+    """
+    if len(children) == 1:
+        return children[0]
+    whole = _meta_span(meta)
+    node = children[0]
+    for child in children[1:-1]:
+        end = child.span
+        node = cls(node, child, span=Span(whole.line, whole.column, end.end_line,
+                                          end.end_column))
+    return cls(node, children[-1], span=whole)
+
+
+class _ToAst:
+    """Lark parse tree -> AST. One method per rule alias, called as ``method(meta, children)``
+    by :func:`_lower` (children already lowered)."""
 
     # ---- declarations
     def module(self, meta, children):
@@ -181,13 +200,16 @@ class _ToAst(Transformer):
         return ast.Ensuring(spec, pred, span=_meta_span(meta))
 
     def choice(self, meta, children):
-        return ast.Choice(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Choice, children, meta)
 
     def sequence(self, meta, children):
-        return ast.Sequence(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Sequence, children, meta)
 
     def achieve(self, meta, children):
         return ast.Achieve(children[0], span=_meta_span(meta))
+
+    def always(self, meta, children):
+        return ast.Always(children[0], span=_meta_span(meta))
 
     def spec_ref(self, meta, children):
         name, indices = children
@@ -203,10 +225,10 @@ class _ToAst(Transformer):
 
     # ---- expressions
     def or_(self, meta, children):
-        return ast.Or(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.Or, children, meta)
 
     def and_(self, meta, children):
-        return ast.And(children[0], children[1], span=_meta_span(meta))
+        return _fold(ast.And, children, meta)
 
     def _binop(op):  # noqa: N805 - a method factory used in the class body
         def method(self, meta, children):
@@ -269,6 +291,34 @@ class _ToAst(Transformer):
 
 
 _TRANSFORMER = _ToAst()
+
+
+@functools.lru_cache(maxsize=1)
+def _lowering_table() -> dict:
+    return {name: getattr(_TRANSFORMER, name) for name in dir(_ToAst)
+            if not name.startswith("__")}
+
+
+def _lower(root: Tree):
+    """The AST of a parse tree: post-order, in a loop (no recursion, so a tree of any depth,
+    and no per-node dispatch through Lark's ``Transformer``)."""
+    table = _lowering_table()
+    values: list = []
+    stack: list = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if not isinstance(node, Tree):
+            values.append(node)  # a token, or None for an omitted optional part
+        elif ready:
+            n = len(node.children)
+            children = values[len(values) - n:] if n else []
+            if n:
+                del values[len(values) - n:]
+            values.append(table[node.data](node.meta, children))
+        else:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(node.children))
+    return values[0]
 
 # --------------------------------------------------------------------------- syntax errors
 
@@ -344,22 +394,99 @@ def _end_of_file(source: str) -> Span:
     return Span.point(text.count("\n") + 1, len(last) + 1)
 
 
+_CLOSERS = {"(": ")", "[": "]", "{": "}"}
+_SPEC_KEYWORD = re.compile(r"\b(achieve|always|ensuring)\b")
+_OPEN_AFTER_KEYWORD = re.compile(r"\b(achieve|always|ensuring)\s*\(\s*$")
+_NEXT_ATOM = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*(?:\[[^\]\n]*\])?)")
+
+
+def _open_brackets(source: str, end: int) -> list[tuple[str, int, int]]:
+    """The brackets still open at offset ``end`` (strings and comments skipped), innermost
+    last: ``(char, line, column)``."""
+    stack: list[tuple[str, int, int]] = []
+    line, col = 1, 1
+    in_comment = in_string = False
+    for ch in source[:end]:
+        if ch == "\n":
+            line, col = line + 1, 1
+            in_comment = in_string = False
+            continue
+        if in_string:
+            in_string = ch != '"'
+        elif not in_comment:
+            if ch == "#":
+                in_comment = True
+            elif ch == '"':
+                in_string = True
+            elif ch in _CLOSERS:
+                stack.append((ch, line, col))
+            elif ch in ")]}" and stack:
+                stack.pop()
+        col += 1
+    return stack
+
+
+def _unclosed_note(source: str, end: int, accepts) -> tuple[str, ...]:
+    """A note naming the innermost bracket open at ``end`` when the file never closes it and
+    its closer could come here."""
+    stack = _open_brackets(source, end)
+    if not stack or stack[-1] not in _open_brackets(source, len(source)):
+        return ()
+    ch, line, col = stack[-1]
+    closer = _CLOSERS[ch]
+    if accepts is not None and closer not in {_describe_terminal(a).strip("'") for a in accepts}:
+        return ()
+    what = "block" if ch == "{" else "bracket"
+    return (f"the {what} '{ch}' opened at {line}:{col} is not closed (a '{closer}' is missing)",)
+
+
+def _keyword_hint(tok: Token, source: str, accepts) -> str | None:
+    """Help for two common slips: ``ensuring p and q`` and ``achieve (achieve p)``."""
+    before = source[max(0, tok.start_pos - 200):tok.start_pos]  # a window: linear time
+    if str(tok) == "and":
+        found = None
+        for found in _SPEC_KEYWORD.finditer(before):  # the last keyword before 'and'
+            pass
+        if found is not None:
+            keyword = found.group(1)
+            atom = " ".join(before[found.end():].split())
+            if atom and len(atom) <= 60:
+                return (f"'{keyword}' takes one predicate: put a conjunction in parentheses, "
+                        f"'{keyword} ({atom} and ...)'")
+        return "put a conjunction of predicates in parentheses: '(p and q)'"
+    if str(tok) in ("achieve", "always") and "NUMBER" in (accepts or ()):  # an expression
+        outer = _OPEN_AFTER_KEYWORD.search(before)
+        inner = _NEXT_ATOM.match(source, tok.end_pos)
+        if outer is not None and inner is not None:
+            return (f"'{outer.group(1)}' takes a predicate, not a specification: write "
+                    f"'{outer.group(1)} {inner.group(1)}'")
+        return (f"'{tok}' starts a specification, but a predicate is needed here: a name, a "
+                "call such as reach(...), or predicates joined by 'and' / 'or'")
+    return None
+
+
 def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
     if isinstance(err, UnexpectedToken):
         tok = err.token
-        expected = _expected(err.accepts or err.expected)
+        accepts = err.accepts or err.expected
+        expected = _expected(accepts)
         if tok.type == "$END":
             return Diagnostic("E003", "unexpected end of file", _end_of_file(source),
-                              help=f"expected {expected}" if expected else None)
+                              help=f"expected {expected}" if expected else None,
+                              notes=_unclosed_note(source, len(source), None))
         span = _tok_span(tok)
-        if str(tok) in RESERVED_WORDS and "NAME" in (err.accepts or err.expected or ()):
+        notes = _unclosed_note(source, tok.start_pos, accepts)
+        hint = _keyword_hint(tok, source, accepts)
+        if str(tok) in RESERVED_WORDS and "NAME" in (accepts or ()):
             return Diagnostic("E001", f"unexpected keyword '{tok}'", span,
-                              help=f"'{tok}' is a reserved word and cannot be used as a name"
-                              + (f"; expected {expected}" if expected != "a name" else ""))
+                              help=hint or f"'{tok}' is a reserved word and cannot be used as a "
+                              "name" + (f"; expected {expected}" if expected != "a name" else ""),
+                              notes=notes)
         what = f"'{tok}'" if tok.type not in ("NAME", "NUMBER", "STRING") else \
             f"{_FRIENDLY[tok.type].removeprefix('a ')} '{tok}'"
         return Diagnostic("E001", f"unexpected {what}", span,
-                          help=f"expected {expected}" if expected else None)
+                          help=hint or (f"expected {expected}" if expected else None),
+                          notes=notes)
     if isinstance(err, UnexpectedCharacters):
         ch = source[err.pos_in_stream] if 0 <= err.pos_in_stream < len(source) else "?"
         shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
@@ -381,8 +508,14 @@ def parse(source: str, filename: str = "<input>") -> ast.Module:
     """Parse .spec text into an ``ast.Module``.
 
     Raises ``SpecError`` with one syntax diagnostic (the first error; LALR
-    parsing stops there).
+    parsing stops there).  The cyclic garbage collector is paused meanwhile
+    (``gc_pause``: the parse tree and the AST are many live objects, no cycles).
     """
+    with paused():
+        return _parse(source, filename)
+
+
+def _parse(source: str, filename: str) -> ast.Module:
     nesting = _check_nesting(source)
     if nesting is not None:
         raise SpecError([nesting], source, filename)
@@ -393,12 +526,4 @@ def parse(source: str, filename: str = "<input>") -> ast.Module:
     except RecursionError:
         raise SpecError([Diagnostic("E006", "specification nested too deeply to parse",
                                     Span.point(1, 1))], source, filename) from None
-    try:
-        return _TRANSFORMER.transform(tree)
-    except RecursionError:
-        raise SpecError([Diagnostic(
-            "E006", "expression nested too deeply", Span.point(1, 1),
-            help="split long expressions into named constants or predicates")],
-            source, filename) from None
-    except VisitError as err:  # pragma: no cover - lowering has no failure modes
-        raise err.orig_exc from None
+    return _lower(tree)  # a loop: trees of any depth (later phases refuse them with E006)
