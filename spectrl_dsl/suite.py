@@ -199,9 +199,15 @@ def suite_of(specs: Iterable[str | os.PathLike], methods: Sequence[str] = ("genr
 def default_suite(methods: Sequence[str] = ("genrl",), seeds: int | Sequence[int] = 5,
                   directory: str | os.PathLike | None = None,
                   overrides: Mapping[str, object] | None = None) -> list[Job]:
-    """Every paper benchmark of ``examples/`` (sorted by name) at the spec's own settings."""
+    """Every paper benchmark of ``examples/`` (sorted by name) at the spec's own settings:
+    the examples the paper reports numbers for (``paper_results``); the other examples
+    (the language's own, e.g. ``nreach_together``) are not benchmarks. A directory with no
+    paper benchmark runs every spec in it."""
+    from spectrl_dsl.paper_results import PAPER_RESULTS
+
     folder = Path(directory) if directory else examples_dir()
-    specs = sorted(folder.glob("*.spec"))
+    every = sorted(folder.glob("*.spec"))
+    specs = [p for p in every if p.stem in PAPER_RESULTS] or every
     if not specs:
         raise SuiteError(f"no .spec files in {folder}")
     return suite_of(specs, methods, seeds, overrides)

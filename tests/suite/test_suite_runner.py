@@ -42,8 +42,12 @@ def test_suite_of_orders_jobs_by_spec_method_seed():
 
 
 def test_default_and_quick_suites_use_the_examples():
+    from spectrl_dsl.paper_results import PAPER_RESULTS
+
     jobs = default_suite(("genrl",), seeds=1)
-    assert sorted(j.benchmark for j in jobs) == sorted(p.stem for p in EXAMPLES.glob("*.spec"))
+    paper = sorted(p.stem for p in EXAMPLES.glob("*.spec") if p.stem in PAPER_RESULTS)
+    assert sorted(j.benchmark for j in jobs) == paper and len(paper) == 19
+    assert "nreach_together" not in paper  # a language example, not a paper benchmark
     quick = quick_suite()
     assert {j.benchmark for j in quick} <= {p.stem for p in EXAMPLES.glob("*.spec")}
     assert all(dict(j.overrides)["iterations"] <= 20 and j.max_unseen for j in quick)
