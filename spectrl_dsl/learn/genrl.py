@@ -637,12 +637,13 @@ def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, set
     fit = _fit_kappa(problem, key, template, base, norm, others, settings, seed, report)
     template_fallback = None
     if template.structure != "full":
-        worst = _worst_success(problem, key, template, base, norm, fit, settings, seed)
+        worst = _worst_success(problem, key, template, base, norm, fit, others, settings, seed)
         if worst <= threshold:
             full = KappaTemplate(degree, problem.shape.num_params)
             again = _fit_kappa(problem, key, full, base, norm, others, settings, seed, report,
                                label_suffix=" (full template)")
-            worst_full = _worst_success(problem, key, full, base, norm, again, settings, seed)
+            worst_full = _worst_success(problem, key, full, base, norm, again, others, settings,
+                                        seed)
             template_fallback = {"requested": template.structure, "requested_worst": worst,
                                  "full_worst": worst_full}
             if worst_full > worst:
@@ -655,15 +656,14 @@ def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, set
                       template_fallback=template_fallback, **fields)
 
 
-def _worst_success(problem, key, template, base, norm, fit, settings, seed) -> float:
-    """The lowest success over the instances kappa was fit on (1 when there are none)."""
-    kappa, trained_on = fit[0], fit[1]
-    if not trained_on:
-        return 1.0
+def _worst_success(problem, key, template, base, norm, fit, instances, settings, seed) -> float:
+    """The lowest success of the generated policies over ``instances`` (every reachable
+    training instance but 0: one the pre-processing dropped counts, it is lost too)."""
+    kappa = fit[0]
     srng, _ = _generators(seed, f"template-check:{edge_id(key)}:{template.structure}")
-    params = _instance_params(template, _partial(key, base, kappa, norm), trained_on)
+    params = _instance_params(template, _partial(key, base, kappa, norm), instances)
     estimate = estimate_success(problem, params, norm, int(settings["edge_rollouts"]), srng)
-    return min(estimate.success.get(i, 0.0) for i in trained_on)
+    return min(estimate.success.get(i, 0.0) for i in instances)
 
 
 def _fit_kappa(problem, key, template, base, norm, others, settings, seed, report,

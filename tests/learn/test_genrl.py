@@ -247,7 +247,8 @@ def test_restricted_template_falls_back_to_the_full_one(monkeypatch, restricted_
         return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
                                history=[SimpleNamespace(reward=-1.0)])
 
-    def fake_worst(problem, key, template, base, norm, fit, settings, seed):
+    def fake_worst(problem, key, template, base, norm, fit, instances, settings, seed):
+        assert instances == (1, 2)   # every reachable instance but 0, dropped or not
         return restricted_worst if template.structure == "io_biases" else full_worst
 
     monkeypatch.setattr(genrl, "train_base_policy", fake_base)
@@ -266,3 +267,39 @@ def test_restricted_template_falls_back_to_the_full_one(monkeypatch, restricted_
         assert result.template_fallback == {"requested": "io_biases", "requested_worst": restricted_worst,
                                             "full_worst": full_worst, "kept": kept}
     assert result.metrics()["template"] == result.template
+
+
+def test_instances_the_restricted_template_drops_count_as_lost(monkeypatch):
+    """A restricted template whose pre-processing drops every other instance has lost them:
+    the full template is tried (measured on acrobot: io_biases dropped instances 1-4)."""
+    from types import SimpleNamespace
+
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    shape = PolicyShape(2, 2, (4,))
+    problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
+    fitted = []
+
+    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
+        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
+
+    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
+                   kappa0=None, callback=None, regularization=0.0):
+        fitted.append((template.structure, tuple(instances)))
+        return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
+                               history=[SimpleNamespace(reward=-1.0)])
+
+    def fake_success(problem, params, norm, rollouts, rng):
+        restricted = fitted[-1][0] == "io_biases"
+        return SimpleNamespace(success={1: 0.0 if restricted else 0.95, 2: 0.0 if restricted else 0.97})
+
+    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
+    monkeypatch.setattr(genrl, "estimate_success", fake_success)
+    settings = effective_settings(compile_file("examples/tower.spec"), TINY)
+    result = genrl._train_edge(problem, ("v0", "v1"), "io_biases", 1, settings, 0, lambda event: None)
+    assert fitted == [("io_biases", (1, 2)), ("full", (1, 2))]
+    assert result.template == "full" and result.dropped == ()
+    assert result.template_fallback["requested_worst"] == 0.0
+    assert result.template_fallback["full_worst"] == 0.95
