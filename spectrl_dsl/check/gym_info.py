@@ -16,7 +16,6 @@ the checker's only contact with gymnasium, imported lazily: a spec without
 from __future__ import annotations
 
 import functools
-import numbers
 from dataclasses import dataclass
 
 __all__ = ["GymInfo", "gym_info", "gym_id_known"]
@@ -70,6 +69,8 @@ def gym_info(gym_id: str) -> GymInfo | None:
         return None
     import gymnasium
 
+    from spectrl_dsl.envs.gym_adapter import numeric_attributes
+
     try:
         env = gymnasium.make(gym_id)
     except Exception:  # noqa: BLE001 - any failure: leave the id to training's E511
@@ -84,7 +85,7 @@ def gym_info(gym_id: str) -> GymInfo | None:
         else:
             action_dim = None
         return GymInfo(gym_id, obs_dim, str(obs), action_dim, str(act),
-                       _numeric_attributes(env.unwrapped))
+                       numeric_attributes(env.unwrapped))
     finally:
         env.close()
 
@@ -96,15 +97,3 @@ def _prod(shape) -> int:
     return out
 
 
-def _numeric_attributes(u) -> tuple[tuple[str, float], ...]:
-    found = []
-    for name in dir(u):
-        if name.startswith("_") or name.startswith("np_random"):
-            continue
-        try:
-            value = getattr(u, name)
-        except Exception:  # noqa: BLE001 - properties that need state
-            continue
-        if isinstance(value, numbers.Real) and not isinstance(value, bool):
-            found.append((name, float(value)))
-    return tuple(sorted(found))

@@ -37,6 +37,7 @@ __all__ = [
     "BuiltinEnv",
     "suggest",
     "per_row",
+    "InputEnv",
 ]
 
 ParamValue = Union[float, np.ndarray]
@@ -189,3 +190,40 @@ class BuiltinEnv:
     def _actions(actions: np.ndarray, n: int, dim: int) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64).reshape(n, dim)
         return np.clip(a, -1.0, 1.0)
+
+
+class InputEnv:
+    """Base of the wrappers that give policies extra inputs through per-row parameters
+    (``learn/baselines.py:IndexedEnv``, ``learn/observation.py:ObservedEnv``).
+
+    ``own``: the parameter names the wrapper reads; every method but ``observe`` strips
+    them and delegates, so dynamics, predicates and quantities are the wrapped
+    environment's own. Attributes not defined here are the wrapped one's.
+    """
+
+    def __init__(self, env, own, obs_dim: int):
+        self.env = env
+        self._own = frozenset(own)
+        self.obs_dim = int(obs_dim)
+
+    def __getattr__(self, name):
+        if name == "env":
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def _strip(self, params):
+        if not params:
+            return params
+        inner = {k: v for k, v in params.items() if k not in self._own}
+        return inner or None
+
+    def step(self, states, actions, rng=None, params=None):
+        return self.env.step(states, actions, rng, self._strip(params))
+
+    def quantities(self, states, params=None):
+        return self.env.quantities(states, self._strip(params))
+
+    def reset(self, rng, init=None, n=None, params=None):
+        if init is None:
+            return self.env.reset(rng, n=n, params=self._strip(params))
+        return self.env.reset(rng, init, n=n, params=self._strip(params))

@@ -108,8 +108,10 @@ _QUANTITIES = {
 }
 
 
-def _numeric_attributes(u) -> tuple[str, ...]:
-    names = []
+def numeric_attributes(u) -> tuple[tuple[str, float], ...]:
+    """The public real-valued attributes of an unwrapped gymnasium env, ``(name, value)``
+    sorted by name: what a spec may set as its parameters."""
+    found = []
     for name in dir(u):
         if name.startswith("_") or name.startswith("np_random"):
             continue
@@ -118,8 +120,8 @@ def _numeric_attributes(u) -> tuple[str, ...]:
         except Exception:  # noqa: BLE001 - properties that need state
             continue
         if isinstance(value, numbers.Real) and not isinstance(value, bool):
-            names.append(name)
-    return tuple(sorted(names))
+            found.append((name, float(value)))
+    return tuple(sorted(found))
 
 
 class GymAdapter:
@@ -139,7 +141,7 @@ class GymAdapter:
             raise EnvError(f"cannot make gymnasium environment {gym_id!r}: {exc}") from exc
         u = probe.unwrapped
         self._cls = type(u).__name__
-        self._known = _numeric_attributes(u)
+        self._known = tuple(name for name, _ in numeric_attributes(u))
         self._attr = {}
         self.params: dict[str, float] = {}
         for key, value in (params or {}).items():

@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from spectrl_dsl.envs.base import InputEnv
 from spectrl_dsl.learn.ars import ARSConfig, IterationRecord, ars, ars_step
 from spectrl_dsl.learn.edges import EdgeProblem
 from spectrl_dsl.learn.genrl import EdgeMethod
@@ -78,7 +79,7 @@ INDEX_PARAM = "__instance_index__"
 Key = tuple[str, str]
 
 
-class IndexedEnv:
+class IndexedEnv(InputEnv):
     """An environment whose observations carry one more column: the instance index.
 
     ``observe(states, params)`` returns the wrapped environment's observation
@@ -89,11 +90,7 @@ class IndexedEnv:
     """
 
     def __init__(self, env):
-        self.env = env
-        self.obs_dim = int(env.obs_dim) + 1
-
-    def __getattr__(self, name):
-        return getattr(self.env, name)
+        super().__init__(env, (INDEX_PARAM,), int(env.obs_dim) + 1)
 
     def __repr__(self) -> str:
         return f"IndexedEnv({self.env!r})"
@@ -105,13 +102,6 @@ class IndexedEnv:
         rest = {k: v for k, v in params.items() if k != INDEX_PARAM}
         return params[INDEX_PARAM], (rest or None)
 
-    @staticmethod
-    def _strip(params):
-        if not params:
-            return params
-        rest = {k: v for k, v in params.items() if k != INDEX_PARAM}
-        return rest or None
-
     def observe(self, states: np.ndarray, params=None) -> np.ndarray:
         index, rest = self._split(params)
         obs = np.asarray(self.env.observe(states, rest), dtype=np.float64)
@@ -120,17 +110,6 @@ class IndexedEnv:
         index = index.reshape(index.shape + (1,) * (obs.ndim - index.ndim))
         column = np.broadcast_to(index, obs.shape[:-1] + (1,))
         return np.concatenate([obs, column], axis=-1)
-
-    def step(self, states, actions, rng, params=None):
-        return self.env.step(states, actions, rng, self._strip(params))
-
-    def quantities(self, states, params=None):
-        return self.env.quantities(states, self._strip(params))
-
-    def reset(self, rng, init=None, n=None, params=None):
-        if init is None:
-            return self.env.reset(rng, n=n, params=self._strip(params))
-        return self.env.reset(rng, init, n=n, params=self._strip(params))
 
 
 def index_scale(train_ids: Sequence[int]) -> float:

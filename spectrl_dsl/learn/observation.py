@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spectrl_dsl.envs.base import InputEnv
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
@@ -212,29 +213,21 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
 # --------------------------------------------------------------------------- the wrapper
 
 
-class ObservedEnv:
+class ObservedEnv(InputEnv):
     """``env`` observed through ``layout``; the layout's per-row parameters are stripped
     before the environment sees its parameters (dynamics, reset, quantities)."""
 
     def __init__(self, env, layout: ObservationLayout):
-        self.env = env
+        super().__init__(env, layout.feature_names(), layout.obs_dim(env.obs_dim))
         self.layout = layout
         self.name = env.name
         self.state_dim = env.state_dim
         self.action_dim = env.action_dim
-        self.obs_dim = layout.obs_dim(env.obs_dim)
         self.param_names = env.param_names
         self.params = env.params
-        self._own = frozenset(layout.feature_names())
 
     def __repr__(self) -> str:
         return f"ObservedEnv({self.env!r}, {self.layout.describe()})"
-
-    def _strip(self, params):
-        if not params:
-            return params
-        inner = {k: v for k, v in params.items() if k not in self._own}
-        return inner or None
 
     def _value(self, params, name: str, states: np.ndarray) -> np.ndarray:
         """Parameter ``name`` shaped ``(..., 1)`` against ``states (..., state_dim)``."""
@@ -271,14 +264,3 @@ class ObservedEnv:
         for name in self.layout.env_params:
             parts.append(self._value(params, name, states))
         return np.concatenate(parts, axis=-1)
-
-    def step(self, states, actions, rng=None, params=None):
-        return self.env.step(states, actions, rng, self._strip(params))
-
-    def quantities(self, states, params=None):
-        return self.env.quantities(states, self._strip(params))
-
-    def reset(self, rng, init=None, n=None, params=None):
-        if init is None:
-            return self.env.reset(rng, n=n, params=self._strip(params))
-        return self.env.reset(rng, init, n=n, params=self._strip(params))
