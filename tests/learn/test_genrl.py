@@ -18,6 +18,27 @@ TINY = {"iterations": 5, "kappa_iterations": 5, "edge_rollouts": 20, "train_roll
         "directions": 4, "top_directions": 2, "hidden": (8,)}
 
 
+def _fake_base(problem, config, theta0, rollouts, rng, gen, callback):
+    """A stand-in for ``train_base_policy``: theta0 itself, an empty normaliser."""
+    from types import SimpleNamespace
+
+    from spectrl_dsl.learn.policy import ObsNormalizer
+
+    return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
+
+
+def _kappa_recorder(fitted, what=lambda template, instances: template.structure):
+    """A stand-in for ``train_kappa`` that records ``what`` of every fit and returns the identity."""
+    from types import SimpleNamespace
+
+    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng,
+                   gen, kappa0=None, callback=None, regularization=0.0):
+        fitted.append(what(template, instances))
+        return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
+                               history=[SimpleNamespace(reward=-1.0)])
+    return fake_kappa
+
+
 @pytest.mark.parametrize("example", ["choice", "tower", "nreach_obs", "pick_drop_opposite"])
 def test_stacked_predicates_equal_per_instance_robustness(example):
     ir = compile_file(f"examples/{example}.spec")
@@ -146,15 +167,12 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
 
     from spectrl_dsl.learn import genrl
     from spectrl_dsl.learn.kappa import KappaTemplate
-    from spectrl_dsl.learn.policy import ObsNormalizer
 
     shape = PolicyShape(2, 2, (4,))
     template = KappaTemplate(1, shape.num_params)
     problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
     seen = []
 
-    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
-        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
 
     def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
                    kappa0=None, callback=None, regularization=0.0):
@@ -163,7 +181,7 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
         return SimpleNamespace(best_params=step, best_reward=-1.0,
                                history=[SimpleNamespace(reward=-1.0)])
 
-    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_base_policy", _fake_base)
     monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
     monkeypatch.setattr(genrl, "estimate_success",
                         lambda problem, params, norm, rollouts, rng: SimpleNamespace(success=success))
@@ -232,26 +250,19 @@ def test_restricted_template_falls_back_to_the_full_one(monkeypatch, restricted_
     from types import SimpleNamespace
 
     from spectrl_dsl.learn import genrl
-    from spectrl_dsl.learn.policy import ObsNormalizer
 
     shape = PolicyShape(2, 2, (4,))
     problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
     fitted = []
 
-    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
-        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
 
-    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
-                   kappa0=None, callback=None, regularization=0.0):
-        fitted.append(template.structure)
-        return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
-                               history=[SimpleNamespace(reward=-1.0)])
+    fake_kappa = _kappa_recorder(fitted)
 
     def fake_worst(problem, key, template, base, norm, fit, instances, settings, seed):
         assert instances == (1, 2)   # every reachable instance but 0, dropped or not
         return restricted_worst if template.structure == "io_biases" else full_worst
 
-    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_base_policy", _fake_base)
     monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
     monkeypatch.setattr(genrl, "_worst_success", fake_worst)
     monkeypatch.setattr(genrl, "estimate_success",
@@ -275,26 +286,19 @@ def test_instances_the_restricted_template_drops_count_as_lost(monkeypatch):
     from types import SimpleNamespace
 
     from spectrl_dsl.learn import genrl
-    from spectrl_dsl.learn.policy import ObsNormalizer
 
     shape = PolicyShape(2, 2, (4,))
     problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
     fitted = []
 
-    def fake_base(problem, config, theta0, rollouts, rng, gen, callback):
-        return SimpleNamespace(best_params=theta0, best_reward=0.0, history=[]), ObsNormalizer(2)
 
-    def fake_kappa(problem, template, base, norm, instances, config, rollouts, temperature, rng, gen,
-                   kappa0=None, callback=None, regularization=0.0):
-        fitted.append((template.structure, tuple(instances)))
-        return SimpleNamespace(best_params=template.flatten(template.identity()), best_reward=-1.0,
-                               history=[SimpleNamespace(reward=-1.0)])
+    fake_kappa = _kappa_recorder(fitted, lambda template, instances: (template.structure, tuple(instances)))
 
     def fake_success(problem, params, norm, rollouts, rng):
         restricted = fitted[-1][0] == "io_biases"
         return SimpleNamespace(success={1: 0.0 if restricted else 0.95, 2: 0.0 if restricted else 0.97})
 
-    monkeypatch.setattr(genrl, "train_base_policy", fake_base)
+    monkeypatch.setattr(genrl, "train_base_policy", _fake_base)
     monkeypatch.setattr(genrl, "train_kappa", fake_kappa)
     monkeypatch.setattr(genrl, "estimate_success", fake_success)
     settings = effective_settings(compile_file("examples/tower.spec"), TINY)
