@@ -311,6 +311,8 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "which coordinates of the edge policy kappa changes: all of them (the paper's "
       "reading), the biases of the first and output layers, or every bias",
       ("full", "io_biases", "biases")),
+    L("kappa_noise", 0.2, "number", "positive",
+      "kappa's ARS perturbs by this times exploration_noise (its step is already 0.2x)"),
     L("ir_kappa", "off", "word", "any",
       "genrl-ir: the kappa template on top of the IR-informed observation (off: every "
       "instance runs the same policy on its own observation)",
@@ -325,6 +327,12 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("ir_env_inputs", "off", "word", "any",
       "genrl-ir, environments without a position (classic control): also observe the "
       "environment parameters that vary across instances", ("off", "on")),
+    L("ir_env_kappa", "full", "word", "any",
+      "genrl-ir, environments without a position (classic control): the kappa template",
+      ("full", "io_biases", "biases")),
+    L("ir_env_kappa_noise", 1.0, "number", "positive",
+      "genrl-ir, environments without a position: kappa's ARS noise as a multiple of "
+      "exploration_noise"),
     L("goal_clip", 0.0, "number", "nonnegative",
       "genrl-ir: the goal vector is clipped to this times the median start distance of "
       "instance 0 (0: never clipped)"),

@@ -190,7 +190,7 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                                                          if result.template_fallback else None),
                                    "observation": (dict(result.observation)
                                                    if result.observation is not None else None),
-                                   "fit": result.fit,
+                                   "fit": result.fit, "kappa_noise": result.kappa_noise,
                                    "centered": result.norm.centered}})
     manifest = {"kind": "checkpoint",
                 "spec": _spec_section(source, filename),
@@ -247,7 +247,7 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
             dropped_success={int(i): v for i, v in r["dropped_success"].items()},
             safety_fallback=r.get("safety_fallback"), template=str(r.get("template", "full")),
             template_fallback=r.get("template_fallback"), observation=r.get("observation"),
-            fit=str(r.get("fit", "base")))
+            fit=str(r.get("fit", "base")), kappa_noise=r.get("kappa_noise"))
     return completed
 
 

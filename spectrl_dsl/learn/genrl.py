@@ -233,11 +233,12 @@ def ars_config(settings: Mapping[str, object], iterations_key: str) -> ARSConfig
 
 def kappa_config(settings: Mapping[str, object]) -> ARSConfig:
     """Kappa's ARS: the same settings, its rates ``KAPPA_RATE_SCALE`` times the base
-    policy's and its exploration noise ``KAPPA_NOISE_SCALE`` times (kappa entries near 1
-    are unrolled ``i`` times; docs/algorithm.md, "Step sizes")."""
+    policy's and its exploration noise ``kappa_noise`` times (default ``KAPPA_NOISE_SCALE``;
+    kappa entries near 1 are unrolled ``i`` times; docs/algorithm.md, "Step sizes")."""
     config = ARSConfig.from_settings(settings, iterations_key="kappa_iterations")
     scale = KAPPA_RATE_SCALE
-    return replace(config, exploration_noise=config.exploration_noise * KAPPA_NOISE_SCALE,
+    noise = float(settings.get("kappa_noise", KAPPA_NOISE_SCALE))
+    return replace(config, exploration_noise=config.exploration_noise * noise,
                    schedule=replace(config.schedule,
                                     step_size=config.schedule.step_size * scale,
                                     final_step_size=config.schedule.final_step_size * scale))
@@ -250,7 +251,8 @@ KAPPA_REGULARIZATION = 0.1
 #: Kappa's learning rate is the base policy's times this (docs/algorithm.md, "Step sizes").
 KAPPA_RATE_SCALE = 0.2
 
-#: Kappa's ARS perturbs by the base policy's ``exploration_noise`` times this: the
+#: The default of ``learn { kappa_noise }``: kappa's ARS perturbs by the base policy's
+#: ``exploration_noise`` times this: the
 #: perturbation is unrolled ``i`` times too, and at the unscaled 0.05 five steps moved
 #: every parameter by ~0.25, more than the hidden weights' own 0.17 rms.
 KAPPA_NOISE_SCALE = 0.2
@@ -287,11 +289,12 @@ class EdgeResult:
     # how the policy was fit (``base``: instance 0; ``all``: every reachable instance).
     observation: Mapping[str, object] | None = None
     fit: str = "base"
+    kappa_noise: float | None = None   # kappa's ARS noise (x exploration_noise), when trained
 
     def metrics(self) -> dict:
         return {"kappa_instances": list(self.kappa_instances), "dropped": list(self.dropped),
                 "safety_fallback": dict(self.safety_fallback) if self.safety_fallback else None,
-                "template": self.template, "fit": self.fit,
+                "template": self.template, "fit": self.fit, "kappa_noise": self.kappa_noise,
                 "template_fallback": dict(self.template_fallback) if self.template_fallback else None,
                 "dropped_success": {str(i): v for i, v in sorted(self.dropped_success.items())},
                 "base_best_reward": _finite(self.base_best),
@@ -653,7 +656,8 @@ def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, set
     return EdgeResult(kappa=kappa, kappa_instances=trained_on, dropped=dropped,
                       kappa_curve=kappa_curve, kappa_best=kappa_best,
                       dropped_success=dropped_success, template=template.structure,
-                      template_fallback=template_fallback, **fields)
+                      template_fallback=template_fallback,
+                      kappa_noise=float(settings.get("kappa_noise", KAPPA_NOISE_SCALE)), **fields)
 
 
 def _worst_success(problem, key, template, base, norm, fit, instances, settings, seed) -> float:

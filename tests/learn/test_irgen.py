@@ -178,3 +178,25 @@ def test_loader_refuses_a_forged_observation_layout(tower_training):
     edges[0]["observation"] = {"clip": -1}
     with pytest.raises(ArtifactError, match="clip"):
         PolicyGenerator({**manifest, "edges": edges}, tensors)
+
+
+def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
+    """On classic control the layout is ``env``: the env's own observation, an ``mlp``,
+    GenRL's kappa under ``ir_env_kappa`` and ``ir_env_kappa_noise`` (docs/algorithm.md)."""
+    from spectrl_dsl.learn.genrl import effective_settings
+    from spectrl_dsl.learn.irgen import IRInformed
+    from spectrl_dsl.pipeline import compile_file
+
+    ir = compile_file("examples/cartpole.spec")
+    settings = effective_settings(ir)
+    method = IRInformed()
+    env = make_env("cartpole", instantiate(ir, 0).params)
+    method.setup(ir, settings, {i: instantiate(ir, i) for i in (0, 1)}, env)
+    assert method.layout == ObservationLayout("env", 0, ())
+    assert method.shape.family == "mlp" and method.shape.obs_dim == env.obs_dim
+    assert method.structure == "full" and not method.kappa_off
+    assert method.settings["kappa_noise"] == 1.0 and settings["kappa_noise"] == 0.2
+    on = effective_settings(ir, {"ir_env_inputs": "on", "ir_env_kappa": "biases"})
+    method.setup(ir, on, {i: instantiate(ir, i) for i in (0, 1)}, env)
+    assert method.layout.env_params == ("length",) and method.structure == "biases"
+    assert method.shape.obs_dim == env.obs_dim + 1
