@@ -342,7 +342,7 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     # The title on a line of its own: as a table title rich wraps it to the table's width.
     console.print(f"{generator.ir.name} ({_method_text(generator)}): success over {rollouts} rollouts of "
                   f"{generator.settings['test_horizon']} steps (pass iff > "
-                  f"{generator.settings['threshold']})")
+                  f"{generator.settings['threshold']})", soft_wrap=True)
     table = Table()
     for column, justify in (("instance", "right"), ("kind", "left"), ("path", "left"),
                             ("success", "right"), ("result", "left")):
