@@ -24,6 +24,11 @@
 # the tip above 1.0 within 200 steps in 100%, 90%, 97% and 96% of the starts for link
 # masses 0.2, 0.6, 1.0 and 1.4 (instances 0, 4, 8, 12); a random policy in 18% (0.2)
 # and 0% (0.6).
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 27 (3:29, 27, 22, 31, 19);
+# genrl, the paper's algorithm at its default settings (run at 09df955), All / 27; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 1/5 / 0 (1:0, 5, 1:0, 1:0, 6).
 
 env acrobot(link_mass_1 = 0.2, link_mass_2 = 0.2)
 

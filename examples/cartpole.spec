@@ -22,6 +22,12 @@
 # towards theta + 0.3 theta_dot" satisfies the spec within 15 steps from every start
 # for every length 0.4..6.0 (instances 0..14); a random policy from 30% of the starts
 # (length 0.4), always pushing right from none.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 200 (200, 200, 200, 200,
+# 200); genrl, the paper's algorithm at its default settings (run at 09df955), All / 200;
+# genrl with kappa_template = io_biases and kappa_noise = 0.2 All / 200 (200, 200, 200,
+# 200, 200).
 
 env cartpole(length = 0.4)
 

@@ -25,6 +25,11 @@
 # (whole path 12.9-14.1); in training the longer branch is 0.6-4.9 longer.  The start
 # passes under the wall (y = 0 against y >= 5); the path through g2 stays under 54
 # (0.9 x 60 steps) through instance 55.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 24 (34, 32, 15, 18, 24);
+# genrl, the paper's algorithm at its default settings (run at 09df955), All / 7; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 All / 3 (4, 3, 4, 1, 1).
 
 env car2d
 

@@ -27,6 +27,11 @@
 # Feasibility (speed <= 1, 15 steps per training edge, 60 per test episode): along the
 # shorter branches each leg leaves 5.4-7.2 to the next disc in instances 0..13 (whole
 # path 23.4-28.3); the whole path stays under 54 (0.9 x 60 steps) through instance 21.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 3 (5, 4, 2, 3, 3); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 1 (1, 2, 1, 1, 0).
 
 env car2d
 

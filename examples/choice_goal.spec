@@ -19,6 +19,11 @@
 # shorter branch the legs leave 5.4-7.2 to the next disc in instances 0..13; the legs
 # grow by about 1 per instance after that, the whole path staying under 54 (0.9 x 60
 # steps) through instance 35.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 3 (4, 3, 3, 2, 4); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 2 (2, 3, 1, 1:0, 2).
 
 env car2d
 

@@ -19,6 +19,11 @@
 # geometry is the same in every instance; each leg leaves 6.5-7.1 to the next disc and
 # the whole path is 6.5 + 7.1 (n - 1), at most 34.8 for n = 5: every instance of every
 # n in 1..5 is reachable.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 200 (200, 200, 200, 200,
+# 200); genrl, the paper's algorithm at its default settings (run at 09df955), All / 1;
+# genrl with kappa_template = io_biases and kappa_noise = 0.2 All / 3 (3, 5, 3, 3, 7).
 
 env car2d
 

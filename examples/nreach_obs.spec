@@ -22,6 +22,11 @@
 # detours each leg leaves 7.7-9.4 to the next disc; the whole path is at most 46.5 for
 # n = 5 (instances 2 and 3) and under 54 for every instance; no goal disc or start
 # overlaps a bar.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 0 (0, 5:0, 5:0, 0, 0);
+# genrl, the paper's algorithm at its default settings (run at 09df955), 1/6 / 0; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 All / 0 (1:0, 0, 0, 0, 1:0).
 
 env car2d
 

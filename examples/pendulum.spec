@@ -23,6 +23,12 @@
 # steps from more than 92% of the starts for every m up to 2.2 (instance 12), and
 # within 200 steps from all of them up to m = 2.8 (instance 18); within 15 steps, from
 # only 5-11%.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, 4/5 / 37 (4:32, 16, 4:37, 4:37,
+# 4:37); genrl, the paper's algorithm at its default settings (run at 09df955), 4/5 / 37;
+# genrl with kappa_template = io_biases and kappa_noise = 0.2 All / 15 (4:26, 15, 14, 8,
+# 17).
 
 env pendulum(m = 1.0)
 

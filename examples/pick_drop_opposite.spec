@@ -18,6 +18,11 @@
 # episode): every box corner lies 2.0-8.5 from the base (reach 0..10); the swing
 # across the base takes 5.8-7.7 joint steps of 0.2 rad per leg, at most 15.4 for a
 # whole instance.  Instances 0..7 are all feasible.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 4 (3, 4, 4, 4, 4); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 1 (1, 2, 0, 1, 0).
 
 env arm2link(l1 = 5, l2 = 5)
 

@@ -18,6 +18,11 @@
 # episode): every box corner lies 2.0-18.9 from the base (reach 0..20); the legs need
 # 3.1-9.1 joint steps of 0.2 rad, at most 18.1 for a whole instance.  Instances 0..7
 # are all feasible; there are no blocks beyond instance 7.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 4 (4, 4, 4, 4, 4); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 2; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 1 (1, 2, 0, 1, 1).
 
 env arm2link(l1 = 10, l2 = 10)
 

@@ -15,6 +15,11 @@
 #
 # Feasibility: the geometry is the same in every instance (8.4 to the goal's disc,
 # 15 steps per training edge, 60 per test episode): every instance is reachable.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 200 (200, 200, 200, 200,
+# 200); genrl, the paper's algorithm at its default settings (run at 09df955), All / 0;
+# genrl with kappa_template = io_biases and kappa_noise = 0.2 All / 22 (25, 32, 7, 22, 7).
 
 env car2d
 

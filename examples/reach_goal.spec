@@ -14,6 +14,11 @@
 # Feasibility (speed <= 1 per step, 15 steps per training edge, 60 per test episode):
 # the distance left to the goal's disc is 8.4-9.7 in training and stays under 54
 # through instance 99 (goal at (53.5, 8)).
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 83 (102, 68, 74, 83, 103);
+# genrl, the paper's algorithm at its default settings (run at 09df955), All / 2; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 All / 6 (2, 4, 15, 10, 6).
 
 env car2d
 

@@ -14,6 +14,11 @@
 # Feasibility (speed <= 1, 15 steps per training edge, 60 per test episode): the path
 # around the obstacle leaves 9.0-10.8 to the goal's disc in training; the goal moves
 # along y = 8, never into the obstacle, and the path stays under 54 through instance 99.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 2 (1, 4, 6, 2, 1); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 1; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 1 (9, 1, 1, 1, 1).
 
 env car2d
 

@@ -18,6 +18,11 @@
 # the start lies within 0.42 of (0.5 i, 0); the distance left to the goal's disc is
 # 7.6-8.4 in training and stays under 54 (0.9 x 60 steps) through instance 115, so
 # instances 0..115 are reachable in a test episode.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 13 (13, 13, 11, 11, 16);
+# genrl, the paper's algorithm at its default settings (run at 09df955), All / 23; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 All / 8 (9, 7, 17, 4, 8).
 
 env car2d
 

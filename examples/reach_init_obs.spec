@@ -19,6 +19,11 @@
 # shortest path around the obstacle leaves 8.8-9.2 to the goal's disc in training; the
 # start never touches the obstacle (it moves along y = 0) and the whole path stays under
 # 54 through instance 115.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 10 (5, 3, 10, 10, 102);
+# genrl, the paper's algorithm at its default settings (run at 09df955), All / 3; genrl
+# with kappa_template = io_biases and kappa_noise = 0.2 All / 0 (3, 0, 0, 0, 0).
 
 env car2d
 

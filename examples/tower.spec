@@ -28,6 +28,11 @@
 # episode): every box corner lies 2.0-18.9 from the base (reach 0..20); the legs need
 # 2.0-9.3 joint steps of 0.2 rad, at most 17.6 for a whole instance.  Instances 0..7
 # are all feasible; there are no blocks beyond instance 7.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 4 (4, 3, 4, 4, 4); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 All / 0 (0, 0, 0, 0, 0).
 
 env arm2link(l1 = 10, l2 = 10)
 

@@ -19,6 +19,11 @@
 # episode): every box corner lies 2.0-18.4 from the base (reach 0..20); the towers
 # stand close to the base so that the swing across takes 2.3-10.3 joint steps of
 # 0.2 rad per leg, at most 18.5 for a whole instance.  Instances 0..7 are all feasible.
+#
+# Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
+# counts in parentheses): genrl-ir, the default method, All / 4 (4, 4, 4, 3, 2); genrl,
+# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# kappa_template = io_biases and kappa_noise = 0.2 3/4 / 0 (0, 1:0, 3:0, 3:0, 0).
 
 env arm2link(l1 = 10, l2 = 10)
 

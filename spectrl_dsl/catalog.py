@@ -307,11 +307,11 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "features of the guards: the instance index, or the environment inputs "
       "(the parameters of the instance's initial distribution)", ("index", "inputs")),
     # Measured over the suite (docs/algorithm.md, "Kappa templates").
-    L("kappa_template", "io_biases", "word", "any",
+    L("kappa_template", "full", "word", "any",
       "which coordinates of the edge policy kappa changes: all of them (the paper's "
       "reading), the biases of the first and output layers, or every bias",
       ("full", "io_biases", "biases")),
-    L("kappa_noise", 0.2, "number", "positive",
+    L("kappa_noise", 1.0, "number", "positive",
       "kappa's ARS perturbs by this times exploration_noise (its step is already 0.2x)"),
     L("ir_kappa", "off", "word", "any",
       "genrl-ir: the kappa template on top of the IR-informed observation (off: every "

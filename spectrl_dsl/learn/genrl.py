@@ -252,10 +252,10 @@ KAPPA_REGULARIZATION = 0.1
 KAPPA_RATE_SCALE = 0.2
 
 #: The default of ``learn { kappa_noise }``: kappa's ARS perturbs by the base policy's
-#: ``exploration_noise`` times this: the
-#: perturbation is unrolled ``i`` times too, and at the unscaled 0.05 five steps moved
-#: every parameter by ~0.25, more than the hidden weights' own 0.17 rms.
-KAPPA_NOISE_SCALE = 0.2
+#: ``exploration_noise`` times this. 0.2 (the perturbation is unrolled ``i`` times, like
+#: the step) was measured over the suite with the io_biases template and lost on the
+#: whole (docs/results.md, "Kappa templates"), so the default stays the original 1.
+KAPPA_NOISE_SCALE = 1.0
 
 
 # --------------------------------------------------------------------------- results

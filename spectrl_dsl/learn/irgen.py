@@ -24,8 +24,8 @@ Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
   ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
 * on an ``env`` layout (no position: classic control) the policies are the
   paper's ``mlp`` with GenRL's kappa under ``ir_env_kappa`` (default ``full``) and
-  ``ir_env_kappa_noise`` (default 1: the paper's template and the kappa noise of
-  the code before the structured templates, measured best on acrobot), reading
+  ``ir_env_kappa_noise`` (default 1; genrl's own defaults, measured best on
+  acrobot), reading
   the environment observation (and, with ``ir_env_inputs = on``, the varying
   environment parameters).
 

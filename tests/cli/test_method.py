@@ -77,8 +77,12 @@ def test_default_method_is_genrl_ir_and_the_paper_method_gets_its_own_artifact(s
     assert spectrl("run", str(spec), "--method", "genrl", "--json", "-q") == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["artifact"] == "build/tiny.genrl.genrl" and doc["training"]["method"] == "genrl"
-    assert doc["training"]["kappa_templates"] == {"v0->v1": "io_biases"} or \
-        doc["training"]["template_fallback"]
+    assert doc["training"]["kappa_templates"] == {"v0->v1": "full"}
+    assert spectrl("run", str(spec), "--method", "genrl", "--set", "kappa_template=io_biases",
+                   "--json", "-q") == 0
+    doc = json.loads(capsys.readouterr().out)
+    templates, fallback = doc["training"]["kappa_templates"], doc["training"]["template_fallback"]
+    assert templates == {"v0->v1": "io_biases"} or fallback["v0->v1"]["requested"] == "io_biases"
     assert spectrl("run", str(spec), "-q") == 0
     text = capsys.readouterr().out
     assert "method genrl-ir, policies observe goal vector" in text

@@ -195,7 +195,10 @@ def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
     assert method.layout == ObservationLayout("env", 0, ())
     assert method.shape.family == "mlp" and method.shape.obs_dim == env.obs_dim
     assert method.structure == "full" and not method.kappa_off
-    assert method.settings["kappa_noise"] == 1.0 and settings["kappa_noise"] == 0.2
+    assert method.settings["kappa_noise"] == 1.0
+    low = effective_settings(ir, {"ir_env_kappa_noise": 0.5})
+    method.setup(ir, low, {i: instantiate(ir, i) for i in (0, 1)}, env)
+    assert method.settings["kappa_noise"] == 0.5 and low["kappa_noise"] == 1.0
     on = effective_settings(ir, {"ir_env_inputs": "on", "ir_env_kappa": "biases"})
     method.setup(ir, on, {i: instantiate(ir, i) for i in (0, 1)}, env)
     assert method.layout.env_params == ("length",) and method.structure == "biases"
