@@ -267,19 +267,6 @@ class _GraphBuilder:
         return ids[g.initial], vertices, edges, finals
 
 
-def _flatten(node, cls) -> list:
-    """The operands of a left- or right-nested chain of ``cls`` nodes, without recursion."""
-    out, stack = [], [node]
-    while stack:
-        n = stack.pop()
-        if isinstance(n, cls):
-            stack.append(n.right)
-            stack.append(n.left)
-        else:
-            out.append(n)
-    return out
-
-
 # --------------------------------------------------------------------------- rules
 
 
@@ -1013,10 +1000,10 @@ class _Builder:
                 _fail("E605", f"ensuring needs a predicate, not {_kind(b)}", node.pred.span)
             return SEnsuring(inner, b, span=node.span), g.ensuring(frag, b)
         if isinstance(node, ast.Sequence):
-            return self.sequence([(p, scope) for p in _flatten(node, ast.Sequence)], node.span)
+            return self.sequence([(p, scope) for p in ast.chain(node, ast.Sequence)], node.span)
         if isinstance(node, ast.Choice):
             specs, frags = [], []
-            for p in _flatten(node, ast.Choice):
+            for p in ast.chain(node, ast.Choice):
                 s, f = self.spec(p, scope)
                 specs.append(s)
                 frags.append(f)
