@@ -308,7 +308,20 @@ _TRANSFORMABLE: dict[str, tuple[str | None, str | None]] = {
 }
 
 
+#: The most copies of ``repeat`` bodies one file may unroll into (docs/ir.md, E607).
+MAX_REPEAT_STEPS = 100_000
+
+
 class _Builder:
+    def _expand(self, steps: int, span) -> None:
+        """Count ``steps`` more copies of a ``repeat`` body; E607 past ``MAX_REPEAT_STEPS``
+        copies in one file (memory stays bounded however large a count is written)."""
+        self._expanded = getattr(self, "_expanded", 0) + steps
+        if steps > MAX_REPEAT_STEPS or self._expanded > MAX_REPEAT_STEPS:
+            _fail("E607", f"repeat unrolls to {self._expanded} copies of its body in this file; "
+                          f"at most {MAX_REPEAT_STEPS}", span,
+                  help="a repeat is unrolled into the abstract graph: use a smaller count")
+
     def __init__(self, module: ast.Module, source: str | None):
         self.module = module
         self.source = source
@@ -1012,6 +1025,7 @@ class _Builder:
             n = self.count(node.count, scope, "repeat count")
             if n < 1:
                 _fail("E607", f"repeat count must be >= 1, got {n}", node.count.span)
+            self._expand(n, node.count.span)
             return self.sequence([(node.body, scope)] * n, node.span)
         if isinstance(node, ast.RepeatRange):
             a = self.count(node.start, scope, "range start")
@@ -1019,6 +1033,7 @@ class _Builder:
             if b < a:
                 _fail("E607", f"empty repeat range {a}..{b}", node.span,
                       help="ranges are inclusive and must not be empty: write a..b with a <= b")
+            self._expand(b - a + 1, node.span)
             parts = [(node.body, {**scope, node.var: Const(k)}) for k in range(a, b + 1)]
             return self.sequence(parts, node.span)
         if isinstance(node, ast.SpecRef):

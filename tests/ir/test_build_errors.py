@@ -91,3 +91,20 @@ def test_default_train_and_open_test():
     ir = compile_text(task("achieve a") + "test 8..\n")
     assert ir.train.indices() == (0, 1, 2, 3, 4, 5)
     assert ir.test.is_open and 1000 in ir.test and 7 not in ir.test
+
+
+@pytest.mark.parametrize("spec", ["repeat k in 1..3000000000 { achieve g[k] }",
+                                  "repeat 3000 { repeat 3000 { achieve g[1] } }",
+                                  "repeat 99999999999 { achieve g[1] }"])
+def test_a_huge_repeat_is_e607_not_a_memory_blow_up(spec):
+    """A count written by mistake (or by a fuzzer: it once took the test run to 24 GB) is
+    refused before anything of that size is built."""
+    from spectrl_dsl.diagnostics import SpecError
+    from spectrl_dsl.pipeline import compile_source
+
+    text = ("env car2d\npred g[k] = reach((5 * k, 5 * k), 1)\n"
+            f"task t {{\n    init normal((0, 0), 0.3)\n    spec {spec}\n}}\ntrain 0..1\n")
+    with pytest.raises(SpecError) as err:
+        compile_source(text, "huge.spec")
+    assert err.value.diagnostics[0].code == "E607"
+    assert "at most 100000" in err.value.diagnostics[0].message
