@@ -166,7 +166,19 @@ def validate_instances(ir, source: str | None = None, filename: str = "<input>")
     """
     from .ir.instantiate import check_instance, instance_exprs
 
+    from .catalog import MAX_INSTANCE_INDEX
+
     diagnostics: list[Diagnostic] = []
+    for label, instances in (("training", ir.train), ("test", ir.test)):
+        top = max((max(a, a if b is None else b) for a, b in instances.ranges), default=0)
+        if top > MAX_INSTANCE_INDEX:
+            diagnostics.append(Diagnostic(
+                "E601", f"{label} instance {top} is beyond the largest instance index, "
+                        f"{MAX_INSTANCE_INDEX}", instances.span,
+                help="instance indices are bounded so that every listed instance can be "
+                     "built and checked"))
+    if diagnostics:
+        raise SpecError(diagnostics, source if source is not None else ir.source or "", filename)
     exprs = instance_exprs(ir)
     for label, instances in (("training", ir.train), ("test", ir.test)):
         closed = [i for i in instances.indices()

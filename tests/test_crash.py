@@ -131,7 +131,8 @@ train 0..2
 #: Codes the IR builder and the instance validation may report for a file the checker passed:
 #: values out of range that the checker cannot compute (a rule takes instance N out of range,
 #: a box is empty only once its family index is known) and E006.
-AFTER_CHECK = {"E006", "E601", "E602", "E603", "E604"}
+AFTER_CHECK = {"E006", "E601", "E602", "E603", "E604",
+               "E607"}  # the repeat unroll limit is counted while the builder unrolls
 
 
 def found_late(diagnostic) -> bool:

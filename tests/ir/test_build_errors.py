@@ -108,3 +108,17 @@ def test_a_huge_repeat_is_e607_not_a_memory_blow_up(spec):
         compile_source(text, "huge.spec")
     assert err.value.diagnostics[0].code == "E607"
     assert "at most 100000" in err.value.diagnostics[0].message
+
+
+def test_an_instance_range_past_the_largest_index_is_e601_at_once():
+    """``train 0..3000000000`` is refused before its instances are listed (it once took the
+    crash test to a MemoryError)."""
+    from spectrl_dsl.pipeline import compile_source
+
+    text = ("env car2d\npred g = reach((1, 1), 1)\ntask t {\n    init normal((0, 0), 0.3)\n"
+            "    spec achieve g\n}\ntrain 0..3000000000\n")
+    with pytest.raises(SpecError) as err:
+        compile_source(text, "big.spec")
+    d = err.value.diagnostics[0]
+    assert d.code == "E601" and "3000000000" in d.message and "1000000" in d.message
+    assert d.span.line == 7
