@@ -327,12 +327,6 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("ir_env_inputs", "off", "word", "any",
       "genrl-ir, environments without a position (classic control): also observe the "
       "environment parameters that vary across instances", ("off", "on")),
-    L("ir_env_kappa", "full", "word", "any",
-      "genrl-ir, environments without a position (classic control): the kappa template",
-      ("full", "io_biases", "biases")),
-    L("ir_env_kappa_noise", 1.0, "number", "positive",
-      "genrl-ir, environments without a position: kappa's ARS noise as a multiple of "
-      "exploration_noise"),
     L("goal_clip", 0.0, "number", "nonnegative",
       "genrl-ir: the goal vector is clipped to this times the median start distance of "
       "instance 0 (0: never clipped)"),

@@ -23,9 +23,8 @@ Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
   its own observation), or a kappa template on top (``full``, ``io_biases``,
   ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
 * on an ``env`` layout (no position: classic control) the policies are the
-  paper's ``mlp`` with GenRL's kappa under ``ir_env_kappa`` (default ``full``) and
-  ``ir_env_kappa_noise`` (default 1; genrl's own defaults, measured best on
-  acrobot), reading
+  paper's ``mlp`` with GenRL's kappa under genrl's own settings
+  (``kappa_template``, ``kappa_noise``), reading
   the environment observation (and, with ``ir_env_inputs = on``, the varying
   environment parameters).
 
@@ -85,9 +84,7 @@ class IRInformed(genrl.EdgeMethod):
                                  family=family)
         self.degree = int(settings["degree"])
         self.fit = str(settings["ir_fit"]) if relative else "base"
-        kappa = str(settings["ir_kappa"]) if relative else str(settings["ir_env_kappa"])
-        if not relative:   # GenRL's base policy and kappa under ir_env_kappa(_noise)
-            self.settings = {**settings, "kappa_noise": float(settings["ir_env_kappa_noise"])}
+        kappa = str(settings["ir_kappa"]) if relative else str(settings["kappa_template"])
         self.kappa_off = kappa == "off"
         self.structure = "full" if self.kappa_off else kappa
         self.clip_factor = float(settings["goal_clip"])

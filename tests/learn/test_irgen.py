@@ -182,7 +182,7 @@ def test_loader_refuses_a_forged_observation_layout(tower_training):
 
 def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
     """On classic control the layout is ``env``: the env's own observation, an ``mlp``,
-    GenRL's kappa under ``ir_env_kappa`` and ``ir_env_kappa_noise`` (docs/algorithm.md)."""
+    GenRL's kappa under ``kappa_template`` and ``kappa_noise`` (docs/algorithm.md)."""
     from spectrl_dsl.learn.genrl import effective_settings
     from spectrl_dsl.learn.irgen import IRInformed
     from spectrl_dsl.pipeline import compile_file
@@ -196,10 +196,10 @@ def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
     assert method.shape.family == "mlp" and method.shape.obs_dim == env.obs_dim
     assert method.structure == "full" and not method.kappa_off
     assert method.settings["kappa_noise"] == 1.0
-    low = effective_settings(ir, {"ir_env_kappa_noise": 0.5})
+    low = effective_settings(ir, {"kappa_noise": 0.5})
     method.setup(ir, low, {i: instantiate(ir, i) for i in (0, 1)}, env)
-    assert method.settings["kappa_noise"] == 0.5 and low["kappa_noise"] == 1.0
-    on = effective_settings(ir, {"ir_env_inputs": "on", "ir_env_kappa": "biases"})
+    assert method.settings["kappa_noise"] == 0.5
+    on = effective_settings(ir, {"ir_env_inputs": "on", "kappa_template": "biases"})
     method.setup(ir, on, {i: instantiate(ir, i) for i in (0, 1)}, env)
     assert method.layout.env_params == ("length",) and method.structure == "biases"
     assert method.shape.obs_dim == env.obs_dim + 1
