@@ -77,9 +77,17 @@ def report_spec_error(err: SpecError) -> None:
 
 
 def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: str | None = None,
-        user_errors: tuple[type[BaseException], ...] = ()) -> int:
-    """Run a click command and map every outcome to an exit code (never a traceback)."""
+        user_errors: tuple[type[BaseException], ...]
+        | Callable[[], tuple[type[BaseException], ...]] = ()) -> int:
+    """Run a click command and map every outcome to an exit code (never a traceback).
+
+    ``user_errors``: more exception types reported like :class:`UserError` (exit 1), or
+    a function that returns them once one is raised (so that their modules, e.g. the
+    artifact's with torch, need not be imported for a command that never raises them).
+    """
     args = list(sys.argv[1:] if argv is None else argv)
+    if not callable(user_errors):
+        user_errors = (lambda fixed: lambda: fixed)(tuple(user_errors))
     try:
         result = command.main(args=args, prog_name=prog_name, standalone_mode=False)
     except click.exceptions.Exit as err:  # pragma: no cover - click returns these itself
@@ -93,7 +101,7 @@ def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: st
     except SpecError as err:
         report_spec_error(err)
         return EXIT_SPEC
-    except (UserError, *user_errors) as err:
+    except UserError as err:
         click.echo(f"error: {err}", err=True)
         return EXIT_SPEC
     except KeyboardInterrupt:
@@ -110,6 +118,9 @@ def run(command: click.Command, argv: Sequence[str] | None = None, prog_name: st
         click.echo(f"error: {where}{err.strerror or err}", err=True)
         return EXIT_SPEC
     except Exception as err:  # noqa: BLE001 - the one place that turns bugs into a message
+        if isinstance(err, user_errors()):
+            click.echo(f"error: {err}", err=True)
+            return EXIT_SPEC
         if _want_traceback(args):
             traceback.print_exc()
         click.echo(

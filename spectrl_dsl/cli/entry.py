@@ -17,17 +17,30 @@ import sys
 from spectrl_dsl import interrupts
 
 
+#: Arguments after which a command only prints text (help or version): no torch needed.
+_TEXT_ONLY = ("-h", "--help", "--version")
+
+
+def needs_backend(argv: list[str]) -> bool:
+    """Whether ``spectrl ARGV`` runs a command that will import torch: not for no
+    arguments, ``--help``/``-h`` or ``--version`` anywhere (``spectrl``, ``spectrl
+    --version``, ``spectrl render --help``), which print and exit in a tenth of a second."""
+    return bool(argv) and not any(arg in _TEXT_ONLY for arg in argv)
+
+
 def _start(module: str) -> None:
     interrupts.install()
     # Imports are never cut: torch's import, interrupted half-way, can abort the
     # interpreter (SIGABRT) or re-raise the signal at exit. A signal that arrives
     # meanwhile is recorded and honoured once they are done (a second or two).
+    # torch is imported here, up front, only for a command that will use it.
     with interrupts.deferred():
         if module == "spectrlc":
             from spectrl_dsl.cli.spectrlc import main
         else:
             from spectrl_dsl.cli.spectrl import main
-            import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
+            if needs_backend(sys.argv[1:]):
+                import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
     if interrupts.received() is not None:
         interrupts.quiet()
         sys.stderr.write("Interrupted.\n" if interrupts.exit_code() == 130

@@ -524,17 +524,15 @@ def _register_suite_commands() -> None:
 _register_suite_commands()
 
 
+def _artifact_errors() -> tuple[type[BaseException], ...]:
+    # Only an imported artifact module can have raised its error: --help and --version
+    # never import it (nor torch).
+    module = sys.modules.get("spectrl_dsl.generator.artifact")
+    return (module.ArtifactError,) if module is not None else ()
+
+
 def main(argv: list[str] | None = None) -> None:
-    def body() -> int:
-        from .. import interrupts
-
-        with interrupts.deferred():  # torch's import must not be cut (see cli/entry.py)
-            from ..generator.artifact import ArtifactError
-        if interrupts.received() is not None:
-            raise KeyboardInterrupt
-        return run(cli, argv, prog_name="spectrl", user_errors=(ArtifactError,))
-
-    main_shell(body)
+    main_shell(lambda: run(cli, argv, prog_name="spectrl", user_errors=_artifact_errors))
 
 
 if __name__ == "__main__":
