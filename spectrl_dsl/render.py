@@ -37,11 +37,17 @@ from .ir.graph import TaskIR, vertex_index
 from .ir.terms import dist_str, pred_str
 
 __all__ = ["Overlay", "to_pydot", "write_outputs", "concrete_pred_str", "concrete_dist_str",
-           "PATH_COLORS", "WRAP"]
+           "PATH_COLORS", "TRAIN_COLORS", "UNSEEN_COLORS", "WRAP"]
 
 #: Colours of the chosen paths, in the order of ``Overlay.paths``.
 PATH_COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2",
                "#17becf")
+#: ``(colour, name)`` of the paths of training instances: blues, as ``spectrl plot`` draws
+#: training instances (``plots.TRAIN_COLOR`` first); unseen instances in reds.
+TRAIN_COLORS = (("#1f4fd1", "blue"), ("#6baed6", "light blue"), ("#08306b", "dark blue"),
+                ("#17becf", "cyan"))
+UNSEEN_COLORS = (("#d62728", "red"), ("#ff9896", "light red"), ("#67000d", "dark red"),
+                 ("#ff7f0e", "orange"))
 #: Label lines are wrapped at this many characters.
 WRAP = 44
 _FONT = "Helvetica"
@@ -54,13 +60,20 @@ class Overlay:
     ``guards``: ``(vertex id, text)`` pairs, e.g. ``("v0", "i <= 4 -> v1 else v2")``;
     ``paths``: ``(label, vertex ids)`` pairs, e.g. ``("instance 2", ("v0", "v1", "v3"))``;
     ``edge_notes``: ``((source, dest), text)`` pairs, e.g. success probabilities;
-    ``title``: a line above the legend.
+    ``title``: a line above the legend;
+    ``path_colors``: ``(colour, name)`` of each path (default: ``PATH_COLORS`` in turn).
     """
 
     guards: tuple[tuple[str, str], ...] = ()
     paths: tuple[tuple[str, tuple[str, ...]], ...] = ()
     edge_notes: tuple[tuple[tuple[str, str], str], ...] = ()
     title: str | None = None
+    path_colors: tuple[tuple[str, str], ...] = ()
+
+    def color(self, k: int) -> tuple[str, str]:
+        if k < len(self.path_colors):
+            return self.path_colors[k]
+        return PATH_COLORS[k % len(PATH_COLORS)], _color_name(k)
 
     def guard(self, vid: str) -> str | None:
         return next((t for v, t in self.guards if v == vid), None)
@@ -191,7 +204,7 @@ def to_pydot(ir: TaskIR, overlay: Overlay | None = None, instance=None) -> pydot
         attrs = {"label": _label(lines)}
         paths = on_path.get(e.key)
         if paths:
-            attrs["color"] = ":".join(PATH_COLORS[k % len(PATH_COLORS)] for k in paths)
+            attrs["color"] = ":".join(overlay.color(k)[0] for k in paths)
             attrs["penwidth"] = "2.5"
         graph.add_edge(pydot.Edge(_node_id(e.source), _node_id(e.dest), **attrs))
 
@@ -199,7 +212,7 @@ def to_pydot(ir: TaskIR, overlay: Overlay | None = None, instance=None) -> pydot
     if overlay.title:
         title.append(overlay.title)
     for k, (label, path) in enumerate(overlay.paths):
-        title.append(f"{label}: {' -> '.join(path)} ({_color_name(k)})")
+        title.append(f"{label}: {' -> '.join(path)} ({overlay.color(k)[1]})")
     graph.set_label(_label(title))
     return graph
 

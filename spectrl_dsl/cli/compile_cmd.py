@@ -7,7 +7,8 @@ Writes ``DIR/STEM.ir.json`` and ``DIR/STEM.dot`` (DIR defaults to
 ``build/``), and ``STEM.svg`` / ``STEM.png`` when Graphviz's ``dot`` is
 installed (otherwise a one-line note; the exit status stays 0).  Prints the
 number of vertices, edges and initial-to-final paths and the
-instance-dependent parameters in closed form.  ``--instance I`` labels the
+instance-dependent parameters in closed form (on stderr with ``--dump-ast`` or
+``--dump-ir``, whose dump is then all of stdout).  ``--instance I`` labels the
 drawing with instance I's concrete predicates.  Spec errors propagate as
 ``SpecError`` (the ``spectrlc`` shell prints them and exits 1); a bad flag
 value is a usage error (exit 2).
@@ -130,24 +131,29 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
     except OSError as err:
         raise UserError(f"cannot write to {out_dir}: {err.strerror or err}") from None
 
+    # With --dump-ast/--dump-ir stdout is the dump alone (to pipe or diff): the summary
+    # goes to stderr.
+    def say(text: str) -> None:
+        click.echo(text, err=dump_ast or dump_ir)
+
     env = ir.env.name + (f'("{ir.env.gym_id}")' if ir.env.gym_id else "")
     paths_n = ir.path_count()
-    click.echo(f"{name}: task {ir.name} on {env}: {_count(len(ir.vertices), 'vertex', 'vertices')}, "
-               f"{_count(len(ir.edges), 'edge')}, {ir.path_count_text()} "
-               f"path{'' if paths_n == 1 else 's'} "
-               f"from {ir.initial} to {', '.join(ir.finals)}")
+    say(f"{name}: task {ir.name} on {env}: {_count(len(ir.vertices), 'vertex', 'vertices')}, "
+        f"{_count(len(ir.edges), 'edge')}, {ir.path_count_text()} "
+        f"path{'' if paths_n == 1 else 's'} "
+        f"from {ir.initial} to {', '.join(ir.finals)}")
     params = ir.instance_parameters()
     if params:
-        click.echo("instance-dependent parameters:")
+        say("instance-dependent parameters:")
         width = min(max(len(label) for label, _ in params), 30)
         for label, text in params:
-            click.echo(f"  {label:<{width}} = {text}")
+            say(f"  {label:<{width}} = {text}")
     else:
-        click.echo("no instance-dependent parameters")
+        say("no instance-dependent parameters")
     if instance is not None:
-        click.echo(f"drawing labelled with instance {instance.index}")
+        say(f"drawing labelled with instance {instance.index}")
     if written:
-        click.echo("wrote " + ", ".join(str(p) for p in written))
+        say("wrote " + ", ".join(str(p) for p in written))
     if note:
-        click.echo(f"note: {note}")
+        say(f"note: {note}")
     return EXIT_OK

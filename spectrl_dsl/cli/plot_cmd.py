@@ -23,7 +23,10 @@ import click
 
 from .common import EXIT_OK, UserError, traceback_option
 
-__all__ = ["plot_command", "OPEN_RANGE_SHOWN"]
+__all__ = ["plot_command", "OPEN_RANGE_SHOWN", "IMAGE_SUFFIXES"]
+
+#: The image formats of ``-o``, by suffix (matplotlib writes each; JPEG through Pillow).
+IMAGE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
 
 #: How many instances of an open test range (``test 8..``) are drawn by default.
 OPEN_RANGE_SHOWN = 8
@@ -56,7 +59,8 @@ def _default_instances(ir) -> list[int]:
 @click.option("--instances", callback=_instances_option, default=None, metavar="RANGES",
               help="Instances to draw, e.g. 0..15 or 0,2,4..6 (default: train and test).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="The image file (.png, .svg, .pdf); default <artifact>-<kind>.png.")
+              help="The image file: .png, .svg, .pdf or .jpg/.jpeg (the format comes from "
+                   "the suffix); default <artifact>-<kind>.png.")
 @click.option("--kind", type=click.Choice(["trajectories", "success", "curves"]),
               default="trajectories", show_default=True, help="Which figure.")
 @click.option("--rollouts", type=click.IntRange(min=1), default=None,
@@ -74,9 +78,9 @@ def plot_command(artifact, instances, output, kind, rollouts, seed, title) -> in
 
     generator = load_generator(artifact)
     output = output or artifact.with_name(f"{artifact.stem}-{kind}.png")
-    if output.suffix.lower() not in (".png", ".svg", ".pdf", ".jpg", ".jpeg"):
+    if output.suffix.lower() not in IMAGE_SUFFIXES:
         raise click.BadParameter(f"{output.name}: the image format comes from the suffix "
-                                 f"(.png, .svg, .pdf)", param_hint="'-o'")
+                                 f"({', '.join(IMAGE_SUFFIXES)})", param_hint="'-o'")
     ir = generator.ir
     chosen = instances if instances is not None else _default_instances(ir)
     train = set(generator.train_instances)

@@ -24,6 +24,7 @@ from .. import __version__
 from ..catalog import LEARN_SETTINGS, MAX_INSTANCE_INDEX
 from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
                      main_shell, run, set_option, traceback_option)
+from .progress import ProgressUI, progress_mode
 
 __all__ = ["cli", "main", "parse_instances", "Ranges"]
 
@@ -102,56 +103,10 @@ def _ranges_text(ranges: Ranges) -> str:
 # --------------------------------------------------------------------------- progress
 
 
-class ProgressUI:
-    """Rich progress bars on stderr for the library's progress events (or nothing)."""
-
-    _NAMES = {"base": "base policy", "kappa": "kappa", "measure": "edge success",
-              "guards": "guards", "evaluate": "evaluate"}
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.progress = None
-        self.tasks: dict[tuple[str, str], int] = {}
-
-    def __enter__(self):
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                       TimeElapsedColumn)
-
-            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
-                                     MofNCompleteColumn(), TimeElapsedColumn(),
-                                     TextColumn("{task.fields[note]}"),
-                                     console=Console(stderr=True), transient=False)
-            self.progress.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.progress is not None:
-            self.progress.__exit__(*exc)
-        return False
-
-    def __call__(self, event) -> None:
-        if self.progress is None or event.phase == "edge":
-            return
-        key = (event.phase, event.label)
-        name = f"{self._NAMES.get(event.phase, event.phase)} {event.label}".strip()
-        if event.kind == "start":
-            self.tasks[key] = self.progress.add_task(name, total=event.total, note="")
-        elif key in self.tasks:
-            task = self.tasks[key]
-            if event.kind == "advance":
-                note = ""
-                if "reward" in event.info:
-                    note = f"reward {event.info['reward']:.3f}"
-                self.progress.update(task, advance=1, note=note)
-            elif event.kind == "end":
-                total = self.progress.tasks[task].total
-                self.progress.update(task, completed=total)
-
-
-def _progress_enabled(quiet: bool, as_json: bool) -> bool:
-    return not quiet and sys.stderr.isatty()
+def _progress_enabled(quiet: bool, as_json: bool) -> str | None:
+    """The progress display on stderr (cli/progress.py): rich bars on a terminal, a plain
+    line every 10 s otherwise, nothing with ``-q``."""
+    return progress_mode(quiet)
 
 
 # --------------------------------------------------------------------------- shared steps
@@ -185,13 +140,28 @@ def _matching_artifact(path: Path, ir, settings, method: str = DEFAULT_METHOD) -
             and manifest.get("hyperparameters") == _settings_json(settings))
 
 
+def _refuse_artifact_as_spec(spec_file: Path) -> None:
+    """``spectrl run build/x.genrl``: an artifact (a zip file) given where a spec belongs."""
+    try:
+        with open(spec_file, "rb") as handle:
+            head = handle.read(4)
+    except OSError:
+        return  # compile_file reports it
+    if head == b"PK\x03\x04":
+        raise UserError(f"{spec_file} is a policy-generator artifact, not a .spec file; "
+                        f"evaluate it with `spectrl eval {spec_file}` (or draw it with "
+                        f"`spectrl render` / `spectrl plot`)")
+
+
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
-           quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD) -> tuple[Path, dict]:
+           quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD,
+           show_guards: bool = True) -> tuple[Path, dict]:
     from ..generator.generator import train_to_artifact
     from ..learn.baselines import baseline_settings, baseline_to_artifact
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
     from ..pipeline import compile_file
 
+    _refuse_artifact_as_spec(spec_file)
     genrl_like = method in ("genrl", "genrl-ir")
     if resume and not genrl_like:
         raise click.UsageError(f"--resume continues a GenRL training; the baseline {method} "
@@ -237,8 +207,9 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
         raise UserError(f"training failed: {err}") from None
     seconds = time.perf_counter() - start
     say(f"trained {spec_file} in {seconds:.1f} s -> {written}")
-    for u, guard in sorted(training.guards.items()):
-        say(f"guard at {u}: {guard}")
+    if show_guards:  # `run` prints them above its table
+        for u, guard in sorted(training.guards.items()):
+            say(f"guard at {u}: {guard}")
     dropped = {f"{k[0]}->{k[1]}": list(r.dropped) for k, r in training.edges.items() if r.dropped}
     for edge, insts in dropped.items():
         say(f"edge {edge}: dropped training instances {insts} (infeasible)")
@@ -286,19 +257,29 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
     if too_many:
         raise click.BadParameter(too_many, param_hint="--rollouts")
     results = []
+    open_range = any(b is None for _, b in instances)
+    total = None if open_range else len({i for a, b in instances for i in range(a, b + 1)})
     with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
-        if ui.progress is not None:
-            task = ui.progress.add_task("evaluate", total=None, note="")
+        ui.add_task("evaluate", "evaluate", total)
         for result in evaluate_instances(generator, instances, rollouts=rollouts, seed=seed):
             results.append(result)
-            if ui.progress is not None:
-                ui.progress.update(task, advance=1, note=f"instance {result.index}")
-    train = [r for r in results if r.train]
-    unseen = [r for r in results if not r.train]
+            ui.advance("evaluate", f"instance {result.index}")
+        ui.finish("evaluate")
+    closed_set = {i for a, b in instances if b is not None for i in range(a, b + 1)}
+    # The instance that ends an open range (it does not exist) is no row of the table;
+    # instances that do not exist are counted in neither total.
+    results = [r for r in results if r.error is None or r.index in closed_set]
+    existing = [r for r in results if r.error is None]
+    if not existing:
+        raise UserError(_no_instances_message(generator, instances))
+    train = [r for r in existing if r.train]
+    unseen = [r for r in existing if not r.train]
     summary = {"train_passed": sum(r.passed for r in train), "train_total": len(train),
                "unseen_passed": sum(r.passed for r in unseen), "unseen_total": len(unseen)}
+    missing = [r.index for r in results if r.error is not None]
+    if missing:
+        summary["missing"] = missing
     cap = int(generator.settings.get("max_open_instances", 200))
-    closed_set = {i for a, b in instances if b is not None for i in range(a, b + 1)}
     if any(b is None for _, b in instances) and \
             sum(r.index not in closed_set for r in results) >= cap:
         summary["open_range_capped_at"] = cap
@@ -316,9 +297,33 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
                      rollouts or generator.settings["rollouts"])
     # An instance asked for by name (a closed range) that does not exist is an error;
     # an open range simply ends there.
-    closed = {i for a, b in instances if b is not None for i in range(a, b + 1)}
-    missing = [r for r in results if r.error is not None and r.index in closed]
     return EXIT_SPEC if missing else EXIT_OK
+
+
+def _existing_text(generator, below: int) -> str:
+    """Which instances exist below ``below``: ``0..7`` (the ones that instantiate)."""
+    from ..diagnostics import SpecError
+
+    for last in range(below - 1, max(-1, below - 10_001), -1):
+        try:
+            generator.instance(last)
+        except SpecError:
+            continue
+        return f"its instances are 0..{last}" if last else "its only instance is 0"
+    return "no instance below it exists either"
+
+
+def _no_instances_message(generator, instances: Ranges) -> str:
+    from ..diagnostics import SpecError
+
+    first = instances[0][0]
+    try:
+        generator.instance(first)
+        why = ""
+    except SpecError as err:
+        why = f" ({err.diagnostics[0].message})" if err.diagnostics else ""
+    return (f"{generator.ir.name} has no instance in {_ranges_text(instances)}: instance "
+            f"{first} does not exist{why}; {_existing_text(generator, first)}")
 
 
 def _method_text(generator) -> str:
@@ -358,6 +363,8 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
                   f"unseen {summary['unseen_passed']}"
                   + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else "")
+                  + (f"; no such instance: {_ranges_text(tuple((i, i) for i in summary['missing']))}"
+                     if summary.get("missing") else "")
                   + (f"; the open range stopped at max_open_instances = "
                      f"{summary['open_range_capped_at']}: at least that many"
                      if "open_range_capped_at" in summary else ""))
@@ -426,7 +433,7 @@ def run_command(spec_file, instances, output, retrain, method, resume, seed, ove
                 as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
-                            reuse=True, method=method)
+                            reuse=True, method=method, show_guards=False)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
                      as_json, info)
 
@@ -463,11 +470,40 @@ def eval_command(artifact, instances, rollouts, seed, as_json, quiet) -> int:
     return _evaluate(artifact, instances, rollouts, seed, quiet, as_json)
 
 
+def _render_instances_option(ctx, param, value):
+    ranges = _instances_option(ctx, param, value)
+    if ranges is not None and any(stop is None for _, stop in ranges):
+        raise click.BadParameter("render needs closed ranges (e.g. 0..9), not an open one",
+                                 ctx=ctx, param=param)
+    return ranges
+
+
+def _render_groups(per_instance: dict[int, tuple[str, ...]], train: set[int]):
+    """The legend's groups: per path, its training instances and its unseen ones apart
+    (``training instances 0..4``, ``unseen instances 6..9``), each with its colour: blues
+    for training, reds for unseen, as ``spectrl plot`` draws them."""
+    from ..render import TRAIN_COLORS, UNSEEN_COLORS
+
+    groups, colors, used = [], [], {True: 0, False: 0}
+    for is_train in (True, False):
+        part = {i: p for i, p in per_instance.items() if (i in train) == is_train}
+        for label, path in _group_paths(part):
+            shades = TRAIN_COLORS if is_train else UNSEEN_COLORS
+            colors.append(shades[used[is_train] % len(shades)])
+            used[is_train] += 1
+            groups.append((f"{'training' if is_train else 'unseen'} {label}", path))
+    return groups, tuple(colors)
+
+
 @cli.command("render")
 @click.argument("artifact", type=click.Path(path_type=Path))
 @click.option("-o", "--output-dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("build"), show_default=True, help="Directory for the drawings.")
-@_instances
+              default=Path("build"), show_default=True,
+              help="Directory for the drawings, named STEM.learned.{dot,svg,png} (so that "
+                   "they never replace spectrlc compile's STEM.{dot,svg,png}).")
+@click.option("--instances", callback=_render_instances_option, default=None, metavar="RANGES",
+              help="Instances whose paths to draw: 3, 0..7 or 0,2,4..6 (closed ranges). "
+                   "Default: the training instances.")
 @_json
 @_quiet
 @traceback_option
@@ -479,9 +515,6 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
     generator = load_generator(artifact)
     if instances is None:
         instances = tuple((i, i) for i in generator.train_instances)
-    if any(stop is None for _, stop in instances):
-        raise click.BadParameter("render needs closed ranges (e.g. 0..9), not an open one",
-                                 param_hint="--instances")
     chosen = sorted({i for a, b in instances for i in range(a, b + 1)})
     per_instance: dict[int, tuple[str, ...]] = {}
     for i in chosen:
@@ -493,12 +526,14 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
             if isinstance(err, SpecError):
                 raise UserError(f"instance {i}: {err.diagnostics[0].message}") from None
             raise
-    paths = _group_paths(per_instance)
+    paths, colors = _render_groups(per_instance, set(generator.train_instances))
     guards = tuple((u, str(g)) for u, g in sorted(generator.guards.items()))
-    overlay = Overlay(guards=guards, paths=tuple(paths),
-                      title=f"{generator.ir.name}: learned guards and paths")
+    what = "learned guards and paths" if guards else "paths (no branching vertex: no guards)"
+    overlay = Overlay(guards=guards, paths=tuple(paths), path_colors=colors,
+                      title=f"{generator.ir.name}: {what}")
     dot = to_pydot(generator.ir, overlay=overlay)
-    written, note = write_outputs(dot, output_dir, artifact.stem, ("dot", "svg", "png"))
+    written, note = write_outputs(dot, output_dir, f"{artifact.stem}.learned",
+                                  ("dot", "svg", "png"))
     if as_json:
         click.echo(json.dumps({"written": [str(p) for p in written], "note": note,
                                "guards": dict(guards),

@@ -85,7 +85,7 @@ def test_eval_json_and_a_missing_instance(trained, capsys):
 def test_render_writes_the_dot_with_guards_and_paths(trained, tmp_path, capsys):
     _, artifact = trained
     assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "0..1") == 0
-    dot = (tmp_path / "tiny.dot").read_text()
+    dot = (tmp_path / "tiny.learned.dot").read_text()  # never spectrlc compile's tiny.dot
     assert "instances 0..1" in dot or ("instance 0" in dot and "instance 1" in dot)
     assert spectrl("render", str(artifact), "-o", str(tmp_path), "--instances", "3..") == 2
 
