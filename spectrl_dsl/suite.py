@@ -255,7 +255,7 @@ def _train_baseline(method: str, ir, overrides: Mapping[str, object], seed: int,
     """A baseline of the paper (``learn/baselines.py``): one policy per edge for every
     instance; its artifact loads and evaluates like GenRL's. No instance is dropped."""
     from spectrl_dsl.generator.generator import load_generator
-    from spectrl_dsl.learn.baselines import baseline_to_artifact
+    from spectrl_dsl.generator.baselines import baseline_to_artifact
 
     _, path = baseline_to_artifact(ir, method, workdir / f"generator.{method}.genrl",
                                    overrides=overrides, seed=seed)

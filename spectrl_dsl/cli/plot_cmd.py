@@ -22,6 +22,7 @@ from pathlib import Path
 import click
 
 from .common import EXIT_OK, UserError, traceback_option
+from .instances import parse_instances
 
 __all__ = ["plot_command", "OPEN_RANGE_SHOWN", "IMAGE_SUFFIXES"]
 
@@ -35,8 +36,6 @@ OPEN_RANGE_SHOWN = 8
 def _instances_option(ctx, param, value):
     if value is None:
         return None
-    from .spectrl import parse_instances
-
     try:
         ranges = parse_instances(value)
     except ValueError as err:

@@ -13,7 +13,6 @@ continues).
 from __future__ import annotations
 
 import json
-import re
 import sys
 import time
 from pathlib import Path
@@ -21,52 +20,13 @@ from pathlib import Path
 import click
 
 from .. import __version__
-from ..catalog import LEARN_SETTINGS, MAX_INSTANCE_INDEX
+from ..catalog import LEARN_SETTINGS
 from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
                      main_shell, run, set_option, traceback_option)
+from .instances import Ranges, parse_instances
 from .progress import ProgressUI, progress_mode
 
 __all__ = ["cli", "main", "parse_instances", "Ranges"]
-
-Ranges = tuple[tuple[int, "int | None"], ...]
-
-_ITEM = re.compile(r"^\s*(\d+)\s*(?:(\.\.)\s*(\d+)?)?\s*$")
-
-
-def parse_instances(text: str) -> Ranges:
-    """``"0..7"``, ``"0,2,4..6"``, ``"8.."`` -> inclusive ``(start, stop)`` ranges (``None``: open).
-
-    Indices lie in ``0..MAX_INSTANCE_INDEX``. Raises ``ValueError`` with a
-    message fit for the user.
-    """
-    if not text or not text.strip():
-        raise ValueError("no instances given; write e.g. 0..7, 0,2,4..6 or 8..")
-    ranges = []
-    for item in text.split(","):
-        match = _ITEM.match(item)
-        if not match:
-            stripped = item.strip()
-            if stripped.startswith("-") or re.match(r"^-?\d+\s*\.\.\s*-", stripped):
-                raise ValueError(f"{stripped!r}: instance indices are integers >= 0")
-            raise ValueError(f"{stripped!r} is not an instance or a range "
-                             "(write e.g. 3, 0..7 or 8..)")
-        for digits in (match.group(1), match.group(3)):
-            if digits is not None and (len(digits) > 12 or int(digits) > MAX_INSTANCE_INDEX):
-                raise ValueError(f"instance {digits[:20]}{'...' if len(digits) > 20 else ''} is "
-                                 f"out of range: instance indices are at most {MAX_INSTANCE_INDEX}")
-        start = int(match.group(1))
-        if match.group(2) is None:
-            ranges.append((start, start))
-        elif match.group(3) is None:
-            ranges.append((start, None))
-        else:
-            stop = int(match.group(3))
-            if stop < start:
-                raise ValueError(f"{item.strip()!r} is empty: the range ends before it starts "
-                                 f"(ranges are inclusive: {stop}..{start}?)")
-            ranges.append((start, stop))
-    return tuple(ranges)
-
 
 def _instances_option(ctx, param, value):
     if value is None:
@@ -157,7 +117,8 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
            quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD,
            show_guards: bool = True) -> tuple[Path, dict]:
     from ..generator.generator import train_to_artifact
-    from ..learn.baselines import baseline_settings, baseline_to_artifact
+    from ..generator.baselines import baseline_to_artifact
+    from ..learn.baselines import baseline_settings
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
     from ..pipeline import compile_file
 

@@ -1,7 +1,7 @@
 """The paper's baselines (section 6): one policy per edge shared by every instance.
 
     training = train_baseline(ir, "base2", overrides, seed)       # -> BaselineTraining
-    baseline_to_artifact(ir, "base3", "build/x.base3.genrl")       # loads with load_generator
+    generator.baselines.baseline_to_artifact(ir, "base3", "build/x.base3.genrl")  # its artifact
 
 The baselines are ablations of GenRL: they keep everything GenRL does around
 an edge (the abstract graph of the spec, the canonical vertex order, the
@@ -41,10 +41,8 @@ reads to append the index column when it runs the policy.
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -63,9 +61,6 @@ __all__ = [
     "IndexedEnv",
     "BaselineTraining",
     "train_baseline",
-    "baseline_manifest",
-    "save_baseline",
-    "baseline_to_artifact",
 ]
 
 #: The baselines of the paper's section 6.
@@ -308,36 +303,6 @@ class BaselineMethod(EdgeMethod):
 
     def instance_params(self, result, instances):
         return {i: result.base for i in instances}
-
-
-# --------------------------------------------------------------------------- artifacts
-
-
-def baseline_manifest(result: BaselineTraining, source: str, filename: str) -> tuple[dict, dict]:
-    """GenRL's manifest of the baseline's Training, plus ``method`` and ``policy_input``."""
-    from spectrl_dsl.generator.generator import training_manifest
-
-    manifest, tensors = training_manifest(result.training, source, filename)
-    manifest["method"] = result.method
-    if result.index_scale is not None:
-        manifest["policy_input"] = {"instance_index": {"scale": result.index_scale}}
-    return manifest, tensors
-
-
-def save_baseline(result: BaselineTraining, path: os.PathLike | str, source: str,
-                  filename: str) -> Path:
-    from spectrl_dsl.generator.artifact import write_artifact
-
-    manifest, tensors = baseline_manifest(result, source, filename)
-    return write_artifact(path, manifest, tensors)
-
-
-def baseline_to_artifact(ir, method: str, path: os.PathLike | str,
-                         overrides: Mapping[str, object] | None = None, seed: int | None = None,
-                         progress=None) -> tuple[BaselineTraining, Path]:
-    """Train baseline ``method`` and write its artifact (no checkpoints: a baseline is retrained)."""
-    result = train_baseline(ir, method, overrides, seed, progress)
-    return result, save_baseline(result, path, ir.source or "", ir.filename)
 
 
 def baseline_settings(ir, overrides: Mapping[str, object] | None = None,

@@ -7,8 +7,8 @@ import torch
 from spectrl_dsl.envs import make_env
 from spectrl_dsl.generator.artifact import ArtifactError, read_artifact, write_artifact
 from spectrl_dsl.generator.generator import PolicyGenerator, evaluate_instances, load_generator
-from spectrl_dsl.learn.baselines import (BASELINES, INDEX_PARAM, IndexedEnv, baseline_to_artifact,
-                                         train_baseline)
+from spectrl_dsl.generator.baselines import baseline_to_artifact
+from spectrl_dsl.learn.baselines import BASELINES, INDEX_PARAM, IndexedEnv, train_baseline
 from spectrl_dsl.pipeline import compile_source
 
 SPEC = """env car2d
