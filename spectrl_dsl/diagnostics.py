@@ -29,6 +29,7 @@ __all__ = [
     "did_you_mean",
     "NO_SPAN",
     "MAX_ERRORS",
+    "diagnostic_json",
 ]
 
 
@@ -72,6 +73,26 @@ class Diagnostic:
 
     def sort_key(self) -> tuple:
         return (self.span.line, self.span.column, self.code, self.message)
+
+
+def diagnostic_json(d: Diagnostic, filename: str) -> dict:
+    """One diagnostic as ``spectrlc check --format json`` prints it (docs/cli.md)::
+
+        {"file": "tower.spec", "range": {"start": {"line": 12, "column": 17},
+         "end": {"line": 12, "column": 23}}, "code": "E103", "severity": "error",
+         "message": "unknown predicate 'sourse'", "help": "did you mean 'source'?",
+         "notes": []}
+
+    Lines and columns are 1-based, the end column exclusive; ``range`` is null for a
+    diagnostic without a place in the source (a missing file), ``help`` null without one.
+    """
+    span = d.span
+    where = None
+    if span != NO_SPAN and span.line > 0:
+        where = {"start": {"line": span.line, "column": span.column},
+                 "end": {"line": span.end_line, "column": span.end_column}}
+    return {"file": filename, "range": where, "code": d.code, "severity": d.severity,
+            "message": d.message, "help": d.help, "notes": list(d.notes)}
 
 
 #: At most this many diagnostics are printed by default; then a line says how many more.

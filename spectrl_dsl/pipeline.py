@@ -8,11 +8,14 @@ Phases, each a function of its own:
 4. ``ir.build.build_ir``      checked AST -> abstract-graph IR, symbolic in the instance index
 5. ``validate_instances``     every training instance and every listed test instance
                               instantiates (E601-E603 name the instance and the rule)
+6. ``probe_environment``      (``check_source`` only) the environment of the first training
+                              instances steps without overflowing (E513), as ``spectrl
+                              run`` checks before training
 
-``check_source`` and ``compile_source`` both run 2-5 (so ``spectrlc check``
+``compile_source`` runs 2-5 and ``check_source`` 2-6 (so ``spectrlc check``
 reports every static error ``compile`` or training would meet: the checker's
-own, then the builder's and the instances'); ``check_module_source`` runs
-2-3 only.  All raise ``SpecError`` carrying all diagnostics of the first
+own, then the builder's and the instances', then the environment probe's);
+``check_module_source`` runs 2-3 only.  All raise ``SpecError`` carrying all diagnostics of the first
 phase that failed.  The cyclic garbage collector is paused while they run
 (``gc_pause``; it is restored after).  Pure: no global state, no torch (a ``gym("Id")``
 environment is made once by the checker, ``check.gym_info``, to read its
@@ -21,7 +24,9 @@ spaces and parameters).
 
 from __future__ import annotations
 
+import math
 import re
+from itertools import islice
 from pathlib import Path
 
 from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
@@ -30,7 +35,8 @@ from .syntax import ast
 from .syntax.parser import parse
 
 __all__ = ["read_source", "decode_source", "check_source", "check_module_source",
-           "compile_source", "compile_file", "validate_instances", "MAX_SOURCE_BYTES"]
+           "compile_source", "compile_file", "validate_instances", "environment_problem",
+           "probe_environment", "MAX_SOURCE_BYTES"]
 
 #: Larger files are refused (E005) rather than parsed.
 MAX_SOURCE_BYTES = 16 * 1024 * 1024
@@ -90,7 +96,8 @@ def check_source(source: str, filename: str = "<input>") -> ast.Module:
     instances; return the checked AST or raise ``SpecError``."""
     with paused():
         module = check_module_source(source, filename)
-        _build_and_validate(module, source, filename)
+        ir = _build_and_validate(module, source, filename)
+    probe_environment(ir, source, filename)
     return module
 
 
@@ -201,3 +208,74 @@ def validate_instances(ir, source: str | None = None, filename: str = "<input>")
 def compile_file(path: str | Path):
     """``compile_source`` of a file's text."""
     return compile_source(read_source(path), str(path))
+
+
+# --------------------------------------------------------------------------- environment probe
+
+
+#: Larger observations overflow the policies' float32 inputs (3.4e38) or their squares
+#: in the normaliser; no physical quantity of the environments comes near.
+_MAX_OBSERVATION = 1e30
+
+
+def environment_problem(ir, instances, steps: int, rows: int = 8, seed: int = 0) -> str | None:
+    """Why the environment cannot be trained or evaluated on ``instances``, or None.
+
+    A quick probe before training: each instance's parameters must be finite,
+    and ``rows`` states from its initial distribution, stepped ``steps`` times
+    under random actions in [-1, 1], must stay finite. ``env cartpole(length =
+    1e300)`` passes the checker (the length is positive) but overflows in the
+    first steps: without the probe, inf reaches the observation normaliser.
+    Observations beyond ``1e30`` count as overflowed.
+    """
+    import numpy as np
+
+    from .envs import EnvError, make_env
+    from .ir.instantiate import instantiate
+
+    rng = np.random.default_rng(seed)
+    env = None
+    for i in instances:
+        inst = instantiate(ir, int(i))
+        bad = sorted(k for k, v in inst.params.items() if not math.isfinite(float(v)))
+        if bad:
+            return f"instance {i}: the environment parameter {bad[0]} is not finite"
+        shown = ", ".join(f"{k} = {v:g}" for k, v in sorted(inst.params.items()))
+        if env is None:
+            try:
+                env = make_env(ir.env.name, inst.params, ir.env.gym_id)
+            except EnvError:
+                return None  # training reports it, with its own message
+        with np.errstate(all="ignore"):
+            states = env.reset(rng, inst.init, n=rows, params=inst.params)
+            for t in range(steps + 1):
+                obs = env.observe(states, inst.params)
+                if not (np.isfinite(states).all() and np.isfinite(obs).all()
+                        and np.abs(obs).max(initial=0.0) <= _MAX_OBSERVATION):
+                    return (f"instance {i}: the environment's observations overflow after "
+                            f"{t} step(s) (inf, nan or beyond {_MAX_OBSERVATION:g}; "
+                            f"{ir.env.name} with {shown}); are the parameters physically "
+                            f"sensible?")
+                if t < steps:
+                    actions = rng.uniform(-1, 1, size=(rows, env.action_dim))
+                    states = env.step(states, actions, rng, inst.params)
+    return None
+
+
+#: How many training instances (the first ones) the probe steps.
+PROBED_INSTANCES = 8
+
+
+def probe_environment(ir, source: str | None = None, filename: str = "<input>",
+                      steps: int | None = None) -> None:
+    """Phase 6: :func:`environment_problem` on the first training instances for ``steps``
+    (default: the ``horizon`` learn setting); a problem is ``SpecError`` E513 at the
+    ``env`` line. ``spectrl run`` makes the same probe (with its ``--set`` overrides)."""
+    steps = int(ir.learn.get("horizon", 0)) if steps is None else steps
+    problem = environment_problem(ir, tuple(islice(iter(ir.train), PROBED_INSTANCES)), steps)
+    if problem:
+        raise SpecError([Diagnostic("E513", f"the environment cannot be trained: {problem}",
+                                    ir.env.span,
+                                    help="change the environment's parameters (or the "
+                                         "update_env rules) to physically sensible values")],
+                        source if source is not None else ir.source or "", filename)

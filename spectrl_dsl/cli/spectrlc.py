@@ -1,4 +1,4 @@
-"""``spectrlc``: the compiler's command line (check, fmt, compile).
+"""``spectrlc``: the compiler's command line (check, fmt, compile, explain).
 
 A thin shell over the library: ``pipeline.check_source``,
 ``syntax.format.format_source`` and the compile command of
@@ -15,7 +15,7 @@ import click
 
 from .. import __version__
 from ..diagnostics import SpecError
-from ..pipeline import check_source, read_source
+from ..pipeline import check_source, decode_source, read_source
 from .common import (EXIT_OK, EXIT_SPEC, main_shell, report_spec_error, run, traceback_option,
                      write_text_atomic)
 
@@ -27,25 +27,74 @@ def cli() -> None:
     """Check, format and compile .spec files (inductive RL tasks in SPECTRL)."""
 
 
+#: The name of standard input in diagnostics (``spectrlc check -``).
+STDIN_NAME = "<stdin>"
+
+
+def _read_check_input(path: Path) -> tuple[str, str]:
+    """``(source, name)`` of a FILE argument; ``-`` is standard input, named ``<stdin>``."""
+    if str(path) == "-":
+        stream = click.get_binary_stream("stdin")
+        return decode_source(stream.read(), STDIN_NAME), STDIN_NAME
+    return read_source(path), str(path)
+
+
 @cli.command("check")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=True, path_type=Path))
+@click.argument("files", nargs=-1, required=True,
+                type=click.Path(dir_okay=True, allow_dash=True, path_type=Path))
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing for files without errors.")
+@click.option("--format", "output_format", type=click.Choice(["text", "json"]), default="text",
+              show_default=True, help="json: one JSON object per diagnostic and line on "
+              "stdout (file, range, code, severity, message, help, notes), for editors and CI.")
 @traceback_option
-def check_command(files: tuple[Path, ...], quiet: bool) -> int:
-    """Parse and check FILES; print every error found, sorted by position."""
+def check_command(files: tuple[Path, ...], quiet: bool, output_format: str) -> int:
+    """Parse and check FILES (- reads standard input); print every error found, sorted by
+    position.  Runs every static check of compile and of run before training."""
+    import json
+
+    from ..diagnostics import diagnostic_json
+
+    if sum(str(f) == "-" for f in files) > 1:
+        raise click.UsageError("standard input (-) can be checked only once")
     failed = 0
     for path in files:
+        name = STDIN_NAME if str(path) == "-" else str(path)
         try:
-            check_source(read_source(path), str(path))
+            source, name = _read_check_input(path)
+            check_source(source, name)
         except SpecError as err:
-            report_spec_error(err)
+            if output_format == "json":
+                for d in err.diagnostics:
+                    click.echo(json.dumps(diagnostic_json(d, err.filename or name),
+                                          sort_keys=True))
+            else:
+                report_spec_error(err)
             failed += 1
             continue
-        if not quiet:
-            click.echo(f"{path}: ok")
-    if failed and len(files) > 1:
+        if not quiet and output_format == "text":
+            click.echo(f"{name}: ok")
+    if failed and len(files) > 1 and output_format == "text":
         click.echo(f"{failed} of {len(files)} files have errors", err=True)
     return EXIT_SPEC if failed else EXIT_OK
+
+
+@cli.command("explain")
+@click.argument("code")
+@traceback_option
+def explain_command(code: str) -> int:
+    """Print the entry of CODE (e.g. E103) in the diagnostics catalogue, docs/diagnostics.md."""
+    from ..explain import catalogued_codes, explain
+
+    text = explain(code)
+    if text is None:
+        near = [c for c in catalogued_codes() if c[:2] == code.strip().upper()[:2]]
+        hint = (f"; codes of the {near[0][:2]}xx range: {', '.join(near)}" if near else
+                "; codes look like E103 (docs/diagnostics.md lists them all)")
+        click.echo(f"error: no diagnostic code {code.strip()!r} in the catalogue{hint}",
+                   err=True)
+        return EXIT_SPEC
+    click.echo(text, nl=False)
+    return EXIT_OK
 
 
 @cli.command("fmt")

@@ -35,6 +35,7 @@ import torch
 
 from spectrl_dsl import catalog
 from spectrl_dsl.generator.artifact import ArtifactError
+from spectrl_dsl.pipeline import environment_problem  # noqa: F401 - moved there (issue 12)
 
 __all__ = ["validate_generator", "validate_checkpoint", "check_gym_id", "rollout_budget_error", "environment_problem",
            "MAX_ROLLOUT_STATES", "MAX_KAPPA_DEGREE"]
@@ -62,55 +63,6 @@ def rollout_budget_error(rollouts: int, horizon: int) -> str | None:
         return (f"{rollouts} rollouts of {horizon} steps would hold "
                 f"{rollouts * (horizon + 1)} states; the limit is {MAX_ROLLOUT_STATES} "
                 f"(use fewer rollouts)")
-    return None
-
-
-#: Larger observations overflow the policies' float32 inputs (3.4e38) or their squares
-#: in the normaliser; no physical quantity of the environments comes near.
-_MAX_OBSERVATION = 1e30
-
-
-def environment_problem(ir, instances, steps: int, rows: int = 8, seed: int = 0) -> str | None:
-    """Why the environment cannot be trained or evaluated on ``instances``, or None.
-
-    A quick probe before training: each instance's parameters must be finite,
-    and ``rows`` states from its initial distribution, stepped ``steps`` times
-    under random actions in [-1, 1], must stay finite. ``env cartpole(length =
-    1e300)`` passes the checker (the length is positive) but overflows in the
-    first steps: without the probe, inf reaches the observation normaliser.
-    Observations beyond ``1e30`` count as overflowed.
-    """
-    import numpy as np
-
-    from spectrl_dsl.envs import EnvError, make_env
-    from spectrl_dsl.ir.instantiate import instantiate
-
-    rng = np.random.default_rng(seed)
-    env = None
-    for i in instances:
-        inst = instantiate(ir, int(i))
-        bad = sorted(k for k, v in inst.params.items() if not math.isfinite(float(v)))
-        if bad:
-            return f"instance {i}: the environment parameter {bad[0]} is not finite"
-        shown = ", ".join(f"{k} = {v:g}" for k, v in sorted(inst.params.items()))
-        if env is None:
-            try:
-                env = make_env(ir.env.name, inst.params, ir.env.gym_id)
-            except EnvError:
-                return None  # training reports it, with its own message
-        with np.errstate(all="ignore"):
-            states = env.reset(rng, inst.init, n=rows, params=inst.params)
-            for t in range(steps + 1):
-                obs = env.observe(states, inst.params)
-                if not (np.isfinite(states).all() and np.isfinite(obs).all()
-                        and np.abs(obs).max(initial=0.0) <= _MAX_OBSERVATION):
-                    return (f"instance {i}: the environment's observations overflow after "
-                            f"{t} step(s) (inf, nan or beyond {_MAX_OBSERVATION:g}; "
-                            f"{ir.env.name} with {shown}); are the parameters physically "
-                            f"sensible?")
-                if t < steps:
-                    actions = rng.uniform(-1, 1, size=(rows, env.action_dim))
-                    states = env.step(states, actions, rng, inst.params)
     return None
 
 
