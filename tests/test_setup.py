@@ -54,3 +54,48 @@ def test_ray_is_an_extra_the_default_install_does_not_need():
     assert not any(d.lower().startswith("ray") for d in project["dependencies"])
     assert any(d.startswith("ray") for d in project["optional-dependencies"]["ray"])
     assert "SPECTRL_EXTRAS=test,ray bash .ci/setup" in CI_RUN  # CI runs the Ray test too
+
+
+_FAKE_PYTHON = """#!/bin/bash
+# A python3 whose venv module is missing until python3-venv is "installed".
+if [ "$1 $2" = "-m venv" ]; then
+    [ -f "$FAKE_ROOT/venv-installed" ] || { echo "ensurepip is not available" >&2; exit 1; }
+    mkdir -p "$3/bin"
+    printf '#!/bin/bash\\necho "venv-python $*" >> "$FAKE_ROOT/log"\\n' > "$3/bin/python"
+    chmod +x "$3/bin/python"
+    exit 0
+fi
+if [ "$1" = "-c" ]; then echo 3.11; exit 0; fi
+exit 1
+"""
+
+_FAKE_APT = """#!/bin/bash
+echo "apt-get $*" >> "$FAKE_ROOT/log"
+case " $* " in *" install "*python3-venv*) touch "$FAKE_ROOT/venv-installed";; esac
+"""
+
+
+def test_setup_installs_python3_venv_when_venv_fails(tmp_path):
+    # .ci/setup on a stock Debian: `python3 -m venv` fails until apt-get installs python3-venv.
+    import os
+    import shutil
+
+    tree = tmp_path / "tree"
+    (tree / ".ci").mkdir(parents=True)
+    shutil.copy(ROOT / ".ci" / "setup", tree / ".ci" / "setup")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    for name, text in (("python3", _FAKE_PYTHON), ("apt-get", _FAKE_APT), ("dot", "#!/bin/sh\n")):
+        (bin_dir / name).write_text(text)
+        (bin_dir / name).chmod(0o755)
+    env = {"PATH": f"{bin_dir}:/usr/bin:/bin", "FAKE_ROOT": str(tmp_path), "HOME": str(tmp_path)}
+    done = subprocess.run(["bash", str(tree / ".ci" / "setup")], env=env, capture_output=True,
+                          text=True, timeout=60)
+    log = (tmp_path / "log").read_text() if (tmp_path / "log").exists() else ""
+    if os.geteuid() != 0:  # no apt-get for a user: a message that says what to install
+        assert done.returncode == 1 and "python3-venv" in done.stderr
+        return
+    assert done.returncode == 0, done.stderr
+    assert "apt-get update -qq" in log and "install -y -qq python3-venv" in log
+    assert "venv-python -m pip install -q torch==2.13.0" in log
+    assert "venv-python -m pip install -q -e .[test]" in log
