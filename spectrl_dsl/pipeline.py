@@ -91,13 +91,19 @@ def decode_source(data: bytes, filename: str = "<input>") -> str:
     return text
 
 
-def check_source(source: str, filename: str = "<input>") -> ast.Module:
-    """Every static error of .spec text: parse, check, build the IR and validate its
-    instances; return the checked AST or raise ``SpecError``."""
+def check_source(source: str, filename: str = "<input>", probe: bool = True) -> ast.Module:
+    """Every static error of .spec text: parse, check, build the IR, validate its
+    instances and (``probe``) probe its environment as ``spectrl run`` does before
+    training; return the checked AST or raise ``SpecError``.
+
+    The probe steps the environment ``horizon`` times (milliseconds for the examples);
+    ``probe=False`` leaves it out (the front end's fuzz tests, which mutate settings).
+    """
     with paused():
         module = check_module_source(source, filename)
         ir = _build_and_validate(module, source, filename)
-    probe_environment(ir, source, filename)
+    if probe:
+        probe_environment(ir, source, filename)
     return module
 
 

@@ -156,7 +156,8 @@ def run_front_end(data: bytes, name: str = "fuzz.spec", *, format_too: bool = Tr
         text = decode_source(data, name)
         check_module_source(text, name)
         checked = True
-        check_source(text, name)
+        # No environment probe: a mutated horizon would step it up to 100,000 times.
+        check_source(text, name, probe=False)
     except SpecError as err:
         assert_well_formed(err, text, data)
         # The checker is the single place for static errors (issue 13): what it passes, the
