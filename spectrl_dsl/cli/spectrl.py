@@ -56,6 +56,17 @@ def _group_paths(per_instance: dict[int, tuple[str, ...]]) -> list[tuple[str, tu
     return out
 
 
+def _runs(indices) -> Ranges:
+    """Sorted indices as runs of consecutive ones: ``[3, 4, 5, 9]`` -> ``((3, 5), (9, 9))``."""
+    runs: list[tuple[int, int]] = []
+    for i in sorted(indices):
+        if runs and i == runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], i)
+        else:
+            runs.append((i, i))
+    return tuple(runs)
+
+
 def _ranges_text(ranges: Ranges) -> str:
     return ", ".join(f"{a}" if a == b else f"{a}.." if b is None else f"{a}..{b}" for a, b in ranges)
 
@@ -324,7 +335,7 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
                   f"unseen {summary['unseen_passed']}"
                   + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else "")
-                  + (f"; no such instance: {_ranges_text(tuple((i, i) for i in summary['missing']))}"
+                  + (f"; no such instance: {_ranges_text(_runs(summary['missing']))}"
                      if summary.get("missing") else "")
                   + (f"; the open range stopped at max_open_instances = "
                      f"{summary['open_range_capped_at']}: at least that many"

@@ -96,7 +96,7 @@ def test_issue12_closed_range_counts_only_existing_instances(finite, capsys):
     _, artifact = finite
     assert spectrl("eval", str(artifact), "--instances", "1..4") == 1
     out = capsys.readouterr().out
-    assert "(of 1 tried); no such instance: 3, 4" in out
+    assert "(of 1 tried); no such instance: 3..4" in out
     assert spectrl("eval", str(artifact), "--instances", "1..4", "--json") == 1
     summary = json.loads(capsys.readouterr().out)["summary"]
     assert summary["missing"] == [3, 4] and summary["unseen_total"] == 1
