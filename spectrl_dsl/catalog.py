@@ -327,6 +327,15 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("ir_env_inputs", "off", "word", "any",
       "genrl-ir, environments without a position (classic control): also observe the "
       "environment parameters that vary across instances", ("off", "on")),
+    L("ir_frame", "auto", "word", "any",
+      "genrl-ir: observe and act in the goal frame (the observation rotated so the goal "
+      "vector is its first axis, the action a displacement in that frame), in the world "
+      "frame, or auto: the goal frame where the environment moves by displacements (car2d)",
+      ("auto", "world", "goal")),
+    L("ir_detour", 0.0, "number", "nonnegative",
+      "genrl-ir: read the vector to the next waypoint of the shortest path around the "
+      "edge's avoided boxes grown by this margin, instead of the goal vector and the "
+      "boxes (0: off)"),
     L("goal_clip", 0.0, "number", "nonnegative",
       "genrl-ir: the goal vector is clipped to this times the median start distance of "
       "instance 0 (0: never clipped)"),

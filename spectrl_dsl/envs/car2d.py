@@ -51,6 +51,14 @@ class Car2D(BuiltinEnv):
             out += (noise[:, None] if np.ndim(noise) else noise) * z
         return out
 
+    @staticmethod
+    def position_action(displacement: np.ndarray) -> np.ndarray:
+        """The action that moves by ``displacement`` (in units of ``max_speed``; longer
+        than 1 moves at full speed): speed ``|d|``, heading ``atan2(d_y, d_x)``."""
+        d = np.asarray(displacement, dtype=np.float64)
+        speed = np.minimum(np.linalg.norm(d, axis=-1), 1.0)
+        return np.stack([2.0 * speed - 1.0, np.arctan2(d[..., 1], d[..., 0]) / np.pi], axis=-1)
+
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
         return np.asarray(states, dtype=np.float64)
 

@@ -373,6 +373,14 @@ def validate_generator(manifest: dict, tensors: Mapping[str, torch.Tensor], wher
         if kind not in ("relative", "env"):
             c.fail(f"observation 'kind' must be 'relative' or 'env', found {_brief(kind)}")
         c.int(layout.get("obstacles", 0), "observation 'obstacles'", 0, 64)
+        frame = c.str(layout.get("frame", "world"), "observation 'frame'")
+        if frame not in ("world", "goal"):
+            c.fail(f"observation 'frame' must be 'world' or 'goal', found {_brief(frame)}")
+        detour = c.number(layout.get("detour", 0.0), "observation 'detour'")
+        if not (math.isfinite(detour) and 0 <= detour <= 1e6):
+            c.fail(f"observation 'detour' must be a margin in [0, 1e6], found {detour}")
+        if kind == "env" and (frame != "world" or detour):
+            c.fail("an 'env' observation has neither a goal frame nor detours")
         known = {p.name for p in ir.env.params}
         for name in c.list(layout.get("env_params", []), "observation 'env_params'"):
             if c.str(name, "an observed environment parameter") not in known:

@@ -73,7 +73,9 @@ class IRInformed(genrl.EdgeMethod):
         self.settings = settings
         keys = [tuple(e) for e in ir.graph.edges]
         varying = varying_env_params(ir)
-        self.layout = plan_layout(env, list(instances.values()), keys, varying)
+        self.layout = plan_layout(env, list(instances.values()), keys, varying,
+                                  frame=str(settings["ir_frame"]),
+                                  detour=float(settings["ir_detour"]))
         if self.layout.kind == "env" and settings["ir_env_inputs"] == "off":
             self.layout = replace(self.layout, env_params=())
         self.raw_env = env

@@ -23,6 +23,22 @@ has the same input width) is either
   own observation followed by the environment parameters that vary across
   instances (a pole length, a mass), as the IR gives them.
 
+Two options of a ``relative`` layout, both built from the same predicates:
+
+* ``detour > 0`` (a margin): the vector the policy reads is not ``g_i - p``
+  but the vector to the next *waypoint* of the shortest path from ``p`` to
+  ``g_i`` around the edge's avoided boxes, each grown by ``detour``
+  (:func:`waypoints`: a visibility graph over the grown boxes' corners, solved
+  per row); the boxes are then not observed themselves. A learned reach then
+  goes around whatever the instance's safety constraint avoids;
+* ``frame = "goal"``: the observation is written in the frame whose first axis
+  points along that vector (so it reads ``(|w|, 0)``, and a box its nearest
+  point and its centre, which turn with the scene), and the policy's action is
+  a displacement in that frame, rotated back and turned into the environment's
+  own action by its ``position_action`` (car2d: speed and heading). A policy
+  learned for one direction is then the same policy for every direction. Only
+  for environments with ``position_action``.
+
 The numbers of instance ``i`` travel with its rows as extra per-row
 parameters (:func:`edge_features`, names starting with ``__``), the same way
 instance parameters do; :class:`ObservedEnv` wraps the environment, strips
@@ -40,7 +56,7 @@ from spectrl_dsl.envs.base import InputEnv
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
-           "edge_features", "goal_clip"]
+           "edge_features", "goal_clip", "waypoints"]
 
 GOAL = ("__goal_x", "__goal_y")
 CLIP = "__goal_clip"
@@ -57,6 +73,8 @@ class ObservationLayout:
     kind: str                       # "relative" or "env"
     obstacles: int = 0              # box slots (relative only)
     env_params: tuple[str, ...] = ()
+    frame: str = "world"            # "world" or "goal" (relative only)
+    detour: float = 0.0             # waypoint margin around avoided boxes; 0: off
 
     def __post_init__(self) -> None:
         if self.kind not in ("relative", "env"):
@@ -65,6 +83,14 @@ class ObservationLayout:
             raise ValueError(f"obstacle slots must be an integer >= 0, got {self.obstacles!r}")
         if self.kind == "env" and self.obstacles:
             raise ValueError("an 'env' layout has no obstacle slots")
+        if self.frame not in ("world", "goal"):
+            raise ValueError(f"observation frame must be 'world' or 'goal', got {self.frame!r}")
+        detour = float(self.detour)
+        if not (np.isfinite(detour) and detour >= 0):
+            raise ValueError(f"the detour margin must be a finite number >= 0, got {self.detour!r}")
+        if self.kind == "env" and (self.frame != "world" or detour):
+            raise ValueError("an 'env' layout has neither a goal frame nor detours")
+        object.__setattr__(self, "detour", detour)
         object.__setattr__(self, "env_params", tuple(str(n) for n in self.env_params))
 
     def feature_names(self) -> tuple[str, ...]:
@@ -76,28 +102,36 @@ class ObservationLayout:
             names.extend(_box_names(k))
         return tuple(names)
 
+    @property
+    def observed_obstacles(self) -> int:
+        """Box slots the policy reads (none when it reads waypoints instead)."""
+        return 0 if self.detour else self.obstacles
+
     def obs_dim(self, env_obs_dim: int) -> int:
-        base = 2 + 4 * self.obstacles if self.kind == "relative" else env_obs_dim
+        base = 2 + 4 * self.observed_obstacles if self.kind == "relative" else env_obs_dim
         return base + len(self.env_params)
 
     def describe(self) -> str:
         if self.kind == "env":
             extra = f" + {', '.join(self.env_params)}" if self.env_params else ""
             return f"env observation{extra}"
-        parts = ["goal vector"]
-        if self.obstacles:
+        parts = [f"waypoint vector (detours {self.detour:g} around {self.obstacles} "
+                 f"box{'es' if self.obstacles != 1 else ''})" if self.detour else "goal vector"]
+        if self.observed_obstacles:
             parts.append(f"{self.obstacles} obstacle box{'es' if self.obstacles > 1 else ''}")
         parts.extend(self.env_params)
-        return " + ".join(parts)
+        text = " + ".join(parts)
+        return text + (", in the goal frame" if self.frame == "goal" else "")
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "obstacles": self.obstacles, "env_params": list(self.env_params),
-                "description": self.describe()}
+                "frame": self.frame, "detour": self.detour, "description": self.describe()}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "ObservationLayout":
         return cls(str(data["kind"]), int(data.get("obstacles", 0)),
-                   tuple(str(n) for n in data.get("env_params", ())))
+                   tuple(str(n) for n in data.get("env_params", ())),
+                   str(data.get("frame", "world")), float(data.get("detour", 0.0)))
 
 
 # --------------------------------------------------------------------------- predicates
@@ -155,10 +189,13 @@ def avoided_boxes(*preds: Pred) -> tuple[Box, ...]:
 
 
 def plan_layout(env, instances: Sequence, keys: Sequence[tuple[str, str]],
-                varying_params: Sequence[str]) -> ObservationLayout:
+                varying_params: Sequence[str], frame: str = "world",
+                detour: float = 0.0) -> ObservationLayout:
     """The layout for ``env`` and the edges ``keys`` of the (training) ``instances``:
     ``relative`` when the environment has a position and every edge's target a centre in
-    every instance, with as many obstacle slots as the most an edge avoids; else ``env``."""
+    every instance, with as many obstacle slots as the most an edge avoids; else ``env``.
+    ``frame``: ``world``, ``goal``, or ``auto`` (``goal`` where the environment has a
+    ``position_action``); ``frame`` and ``detour`` apply to ``relative`` layouts only."""
     probe = env.quantities(np.zeros((1, env.state_dim)))
     spatial = "position" in probe and np.shape(probe["position"])[-1] == 2
     if spatial and keys:
@@ -173,7 +210,13 @@ def plan_layout(env, instances: Sequence, keys: Sequence[tuple[str, str]],
             if not spatial:
                 break
         if spatial:
-            return ObservationLayout("relative", most, tuple(varying_params))
+            if frame == "auto":
+                frame = "goal" if hasattr(env, "position_action") else "world"
+            if frame == "goal" and not hasattr(env, "position_action"):
+                raise ValueError(f"the goal frame needs displacement actions, which "
+                                 f"{getattr(env, 'name', 'this environment')} does not have")
+            return ObservationLayout("relative", most, tuple(varying_params), frame,
+                                     detour if most else 0.0)
     return ObservationLayout("env", 0, tuple(varying_params))
 
 
@@ -210,6 +253,85 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
     return max(factor * distance, 1e-3)
 
 
+# --------------------------------------------------------------------------- waypoints
+
+
+def _hits(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Whether the segment ``a -> b`` passes through the open box ``(lo, hi)``
+    (slab test, broadcast over leading axes; a NaN box is never hit)."""
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t1 = (lo - a) / d
+        t2 = (hi - a) / d
+        near = np.max(np.minimum(t1, t2), axis=-1)
+        far = np.min(np.maximum(t1, t2), axis=-1)
+        return (near < far) & (far > 0) & (near < 1)
+
+
+def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.all((p > lo) & (p < hi), axis=-1)
+
+
+def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              margin: float) -> np.ndarray:
+    """The next waypoint of the shortest path from ``pos`` to ``goal`` around boxes.
+
+    ``pos``, ``goal``: ``(..., 2)``; ``lo``, ``hi``: ``(..., K, 2)`` (a NaN box is
+    absent). The path may turn only at the corners of the boxes grown by
+    ``margin``; it must keep out of the boxes grown by ``margin / 2`` (or, for a
+    segment from ``pos`` or to ``goal`` lying inside one of those, out of the box
+    itself). Returns ``goal`` where the straight segment is clear or no detour
+    exists, else the first corner of the shortest detour.
+    """
+    pos = np.asarray(pos, dtype=np.float64)
+    goal = np.asarray(goal, dtype=np.float64)
+    k = lo.shape[-2]
+    if k == 0:
+        return goal
+    half_lo, half_hi = lo - margin / 2, hi + margin / 2
+    # Corners of the grown boxes: (..., 4K, 2).
+    g_lo, g_hi = lo - margin, hi + margin
+    corners = np.stack([g_lo, np.stack([g_hi[..., 0], g_lo[..., 1]], axis=-1), g_hi,
+                        np.stack([g_lo[..., 0], g_hi[..., 1]], axis=-1)], axis=-2)
+    corners = corners.reshape(corners.shape[:-3] + (4 * k, 2))
+
+    def boxes_for(point):  # (..., 1, K, 2): the half-grown boxes, or the raw ones holding point
+        inside = _inside(point[..., None, :], half_lo, half_hi)[..., None]
+        return (np.where(inside, lo, half_lo)[..., None, :, :],
+                np.where(inside, hi, half_hi)[..., None, :, :])
+
+    def clear(a, b, box_lo, box_hi):  # a, b: (..., M, 2) -> (..., M)
+        return ~np.any(_hits(a[..., None, :], b[..., None, :], box_lo, box_hi), axis=-1)
+
+    m = 4 * k
+    blo, bhi = half_lo[..., None, :, :], half_hi[..., None, :, :]
+    # Corner -> goal, then relax over corner -> corner edges (M rounds of Bellman-Ford).
+    g_lo_b, g_hi_b = boxes_for(goal)
+    goal_m = np.broadcast_to(goal[..., None, :], corners.shape)
+    dist = np.where(clear(corners, goal_m, g_lo_b, g_hi_b),
+                    np.linalg.norm(corners - goal_m, axis=-1), np.inf)
+    dist = np.where(np.isnan(dist), np.inf, dist)
+    a = np.broadcast_to(corners[..., :, None, :], corners.shape[:-2] + (m, m, 2))
+    b = np.broadcast_to(corners[..., None, :, :], corners.shape[:-2] + (m, m, 2))
+    flat = a.shape[:-3] + (m * m, 2)
+    pair_clear = clear(a.reshape(flat), b.reshape(flat), blo, bhi).reshape(a.shape[:-1])
+    pair = np.where(pair_clear, np.linalg.norm(a - b, axis=-1), np.inf)
+    pair = np.where(np.isnan(pair), np.inf, pair)
+    for _ in range(m):
+        dist = np.minimum(dist, np.min(pair + dist[..., None, :], axis=-1))
+    # From the position: straight to the goal, or via the best visible corner.
+    p_lo_b, p_hi_b = boxes_for(pos)
+    direct = clear(pos[..., None, :], goal[..., None, :], p_lo_b, p_hi_b)[..., 0]
+    pos_m = np.broadcast_to(pos[..., None, :], corners.shape)
+    via = np.where(clear(pos_m, corners, p_lo_b, p_hi_b),
+                   np.linalg.norm(corners - pos_m, axis=-1) + dist, np.inf)
+    via = np.where(np.isnan(via), np.inf, via)
+    best = np.argmin(via, axis=-1)
+    corner = np.take_along_axis(corners, best[..., None, None], axis=-2)[..., 0, :]
+    usable = ~direct & np.isfinite(np.min(via, axis=-1))
+    return np.where(usable[..., None], corner, goal)
+
+
 # --------------------------------------------------------------------------- the wrapper
 
 
@@ -219,6 +341,9 @@ class ObservedEnv(InputEnv):
 
     def __init__(self, env, layout: ObservationLayout):
         super().__init__(env, layout.feature_names(), layout.obs_dim(env.obs_dim))
+        if layout.frame == "goal" and not hasattr(env, "position_action"):
+            raise ValueError(f"the goal frame needs displacement actions, which "
+                             f"{getattr(env, 'name', 'this environment')} does not have")
         self.layout = layout
         self.name = env.name
         self.state_dim = env.state_dim
@@ -242,25 +367,88 @@ class ObservedEnv(InputEnv):
         value = value.reshape(value.shape + (1,) * (states.ndim - 2))   # (B, 1, ...)
         return np.broadcast_to(value[..., None], states.shape[:-1] + (1,))
 
+    def _boxes(self, params, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The avoided boxes, ``(..., K, 2)`` each (NaN where a slot is empty)."""
+        lo, hi = [], []
+        for k in range(self.layout.obstacles):
+            lo_x, lo_y, hi_x, hi_y = (self._value(params, n, states) for n in _box_names(k))
+            lo.append(np.concatenate([lo_x, lo_y], axis=-1))
+            hi.append(np.concatenate([hi_x, hi_y], axis=-1))
+        shape = states.shape[:-1] + (0, 2)
+        return ((np.stack(lo, axis=-2), np.stack(hi, axis=-2)) if lo
+                else (np.zeros(shape), np.zeros(shape)))
+
+    def _vector(self, states: np.ndarray, params):
+        """The position, the (clipped) vector the policy reads, and the boxes."""
+        inner = self._strip(params)
+        pos = np.asarray(self.env.quantities(states, inner)["position"], dtype=np.float64)
+        goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
+        lo, hi = self._boxes(params, states)
+        if self.layout.detour:
+            goal = waypoints(pos, goal, lo, hi, self.layout.detour)
+        vector = goal - pos
+        clip = self._value(params, CLIP, states)
+        length = np.linalg.norm(vector, axis=-1, keepdims=True)
+        scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
+        return pos, vector * scale, lo, hi
+
+    @staticmethod
+    def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The goal frame's unit axes (along ``vector``, and a quarter turn from it)."""
+        length = np.linalg.norm(vector, axis=-1, keepdims=True)
+        u = np.where(length > 1e-9, vector / np.maximum(length, 1e-12), np.array([1.0, 0.0]))
+        return u, np.stack([-u[..., 1], u[..., 0]], axis=-1)
+
     def observe(self, states: np.ndarray, params=None) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)
-        inner = self._strip(params)
         parts: list[np.ndarray] = []
         if self.layout.kind == "env":
-            parts.append(self.env.observe(states, inner))
+            parts.append(self.env.observe(states, self._strip(params)))
         else:
-            pos = np.asarray(self.env.quantities(states, inner)["position"], dtype=np.float64)
-            goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
-            vector = goal - pos
-            clip = self._value(params, CLIP, states)
-            length = np.linalg.norm(vector, axis=-1, keepdims=True)
-            scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
-            parts.append(vector * scale)
-            for k in range(self.layout.obstacles):
-                lo_x, lo_y, hi_x, hi_y = (self._value(params, n, states) for n in _box_names(k))
-                corners = np.concatenate([lo_x - pos[..., :1], lo_y - pos[..., 1:],
-                                          hi_x - pos[..., :1], hi_y - pos[..., 1:]], axis=-1)
-                parts.append(np.nan_to_num(corners, nan=0.0))
+            pos, vector, lo, hi = self._vector(states, params)
+            goal_frame = self.layout.frame == "goal"
+            if goal_frame:
+                u, v = self._axes(vector)
+
+                def rotate(x):
+                    return np.stack([np.sum(x * u, axis=-1), np.sum(x * v, axis=-1)], axis=-1)
+            else:
+                def rotate(x):
+                    return x
+            parts.append(rotate(vector))
+            for k in range(self.layout.observed_obstacles):
+                box_lo, box_hi = lo[..., k, :], hi[..., k, :]
+                if goal_frame:  # the nearest point and the centre: both turn with the scene
+                    ends = [np.clip(pos, box_lo, box_hi), (box_lo + box_hi) / 2]
+                else:           # the corners lo and hi (a box the world frame keeps upright)
+                    ends = [box_lo, box_hi]
+                corners = [rotate(e - pos) for e in ends]
+                parts.append(np.nan_to_num(np.concatenate(corners, axis=-1), nan=0.0))
         for name in self.layout.env_params:
             parts.append(self._value(params, name, states))
         return np.concatenate(parts, axis=-1)
+
+    @property
+    def transforms_actions(self) -> bool:
+        """Whether policy actions are displacements in the goal frame (see ``native_actions``)."""
+        return self.layout.frame == "goal"
+
+    def native_actions(self, states, actions, params=None) -> np.ndarray:
+        """The environment's own actions for policy ``actions`` read with ``params``
+        (in the goal frame: a displacement along the frame's axes, rotated back)."""
+        if not self.transforms_actions:
+            return actions
+        states = np.asarray(states, dtype=np.float64)
+        _, vector, _, _ = self._vector(states, params)
+        u, v = self._axes(vector)
+        d = np.clip(np.asarray(actions, dtype=np.float64).reshape(vector.shape), -1.0, 1.0)
+        return self.env.position_action(d[..., :1] * u + d[..., 1:] * v)
+
+    def step(self, states, actions, rng=None, params=None):
+        """One step of policy ``actions``, each row read with its own ``params``."""
+        return self.env.step(states, self.native_actions(states, actions, params), rng,
+                             self._strip(params))
+
+    def step_native(self, states, actions, rng=None, params=None):
+        """One step of the environment's own ``actions`` (already ``native_actions``)."""
+        return self.env.step(states, actions, rng, self._strip(params))

@@ -461,6 +461,12 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
         else:
             x = np.stack([env.observe(states[:, t], edge_params[z]) for z in range(L)])
         all_actions = _policy_actions(shape, params, x, mean, std)   # (L, B, a)
+        if edge_params is not None and getattr(env, "transforms_actions", False):
+            # Each edge's actions are relative to its own observation (the goal frame).
+            native = np.stack([env.native_actions(states[:, t], all_actions[z], edge_params[z])
+                               for z in range(L)])
+            states[:, t + 1] = env.step_native(states[:, t], native[acting, rows], rng, env_params)
+            continue
         actions = all_actions[acting, rows]
         states[:, t + 1] = env.step(states[:, t], actions, rng, env_params)
     return PathRollouts(states=states, edge_index=edge_index)

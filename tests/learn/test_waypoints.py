@@ -1,0 +1,208 @@
+"""genrl-ir's geometric options (``learn/observation.py``): waypoints around the avoided
+boxes (``ir_detour``) and the goal frame (``ir_frame``), with car2d's displacement actions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.ir.instantiate import instantiate
+from spectrl_dsl.learn.observation import (ObservationLayout, ObservedEnv, edge_features,
+                                           plan_layout, waypoints)
+from spectrl_dsl.pipeline import compile_source
+
+BOX_LO = np.array([[1.0, 3.0]])
+BOX_HI = np.array([[5.0, 5.0]])
+
+
+def _one(pos, goal, lo=BOX_LO, hi=BOX_HI, margin=0.5):
+    return waypoints(np.array(pos, float), np.array(goal, float), np.array(lo, float),
+                     np.array(hi, float), margin)
+
+
+def _hits_box(a, b, lo, hi, samples=2001):
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    points = a + t * (b - a)
+    return bool(np.any(np.all((points > lo) & (points < hi), axis=-1)))
+
+
+def test_a_clear_segment_goes_straight_to_the_goal():
+    assert np.allclose(_one([0, 0], [0, -8]), [0, -8])
+    assert np.allclose(_one([5.5, 2.5], [9, 8]), [9, 8])
+
+
+def test_a_blocked_segment_turns_at_the_corner_of_the_shorter_detour():
+    # From below-left to (4, 8): left around the box (via (0.5, 5.5)) is shorter.
+    assert np.allclose(_one([0, 0], [4, 8]), [0.5, 5.5])
+    # The goal moved right: now the detour on the right is shorter.
+    assert np.allclose(_one([0, 0], [14, 8]), [5.5, 2.5])
+    # Right under the box's right half: the right end is nearer.
+    assert np.allclose(_one([3, 2.6], [4, 8]), [5.5, 2.5])
+
+
+def test_an_absent_box_is_ignored():
+    nan = np.full((1, 2), np.nan)
+    assert np.allclose(_one([0, 0], [4, 8], nan, nan), [4, 8])
+    empty = np.zeros((0, 2))
+    assert np.allclose(_one([0, 0], [4, 8], empty, empty), [4, 8])
+
+
+def test_following_the_waypoints_reaches_the_goal_without_entering_a_box():
+    """Random scenes of two boxes: walking waypoint to waypoint never crosses a box and
+    ends at the goal within 4K + 1 legs (the path is a shortest visibility path)."""
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(200):
+        lo = rng.uniform(-5, 5, size=(2, 2))
+        hi = lo + rng.uniform(0.5, 4, size=(2, 2))
+        pos, goal = rng.uniform(-8, 8, size=(2, 2))
+        grown_lo, grown_hi = lo - 0.25, hi + 0.25
+        if any(np.all((p > grown_lo) & (p < grown_hi), axis=-1).any() for p in (pos, goal)):
+            continue  # start or goal too close to a box: not this test's case
+        p = pos
+        for _leg in range(9):
+            w = waypoints(p, goal, lo, hi, 0.5)
+            for k in range(2):
+                assert not _hits_box(p, w, lo[k], hi[k])
+            if np.allclose(w, goal):
+                break
+            p = w
+        else:
+            continue  # boxes that overlap can leave no detour; then the goal is returned
+        checked += 1
+        assert np.allclose(w, goal)
+    assert checked > 100
+
+
+def test_waypoints_broadcast_over_rows_and_time():
+    pos = np.zeros((3, 4, 2))
+    goal = np.broadcast_to(np.array([4.0, 8.0]), (3, 4, 2))
+    lo = np.broadcast_to(BOX_LO, (3, 4, 1, 2))
+    hi = np.broadcast_to(BOX_HI, (3, 4, 1, 2))
+    out = waypoints(pos, goal, lo, hi, 0.5)
+    assert out.shape == (3, 4, 2) and np.allclose(out, [0.5, 5.5])
+
+
+def test_car2d_position_action_moves_by_the_displacement():
+    env = make_env("car2d", {"noise": 0.0})
+    start = np.zeros((3, 2))
+    d = np.array([[0.0, 0.5], [-0.3, 0.0], [3.0, 4.0]])
+    moved = env.step(start, env.position_action(d), None)
+    assert np.allclose(moved, [[0.0, 0.5], [-0.3, 0.0], [0.6, 0.8]])
+
+
+SCENE = """
+env car2d(noise = 0)
+region obs = box((1, 3), (5, 5))
+pred goal = reach((4, 8), 1)
+task t {
+    init normal((0, 0), 0.3)
+    spec achieve goal ensuring avoid(obs)
+    update_pred goal shift (0.5, 0)
+}
+train 0..2
+test 3..4
+"""
+
+
+def _observed(frame="goal", detour=0.5):
+    ir = compile_source(SCENE, "t.spec")
+    env = make_env("car2d", {"noise": 0.0})
+    insts = [instantiate(ir, i) for i in range(3)]
+    layout = plan_layout(env, insts, [("v0", "v1")], (), frame=frame, detour=detour)
+    return ir, env, layout, ObservedEnv(env, layout)
+
+
+def test_auto_frame_is_the_goal_frame_where_the_env_moves_by_displacements():
+    ir = compile_source(SCENE, "t.spec")
+    insts = [instantiate(ir, i) for i in range(3)]
+    car = plan_layout(make_env("car2d", {}), insts, [("v0", "v1")], (), frame="auto", detour=0.5)
+    assert car == ObservationLayout("relative", 1, (), "goal", 0.5)
+    assert car.obs_dim(2) == 2 and "waypoint" in car.describe()
+    assert ObservationLayout.from_dict(car.to_dict()) == car
+    # Without avoided boxes the margin is moot and recorded as 0.
+    clear = compile_source(SCENE.replace(" ensuring avoid(obs)", ""), "t.spec")
+    plain = plan_layout(make_env("car2d", {}), [instantiate(clear, 0)], [("v0", "v1")], (),
+                        frame="auto", detour=0.5)
+    assert plain.detour == 0.0
+
+
+def test_the_goal_frame_needs_displacement_actions():
+    arm = make_env("arm2link", {})
+    with pytest.raises(ValueError, match="displacement"):
+        ObservedEnv(arm, ObservationLayout("relative", 0, (), "goal"))
+    with pytest.raises(ValueError, match="frame"):
+        ObservationLayout("relative", 0, (), "sideways")
+    with pytest.raises(ValueError, match="neither"):
+        ObservationLayout("env", 0, (), "goal")
+    with pytest.raises(ValueError, match="margin"):
+        ObservationLayout("relative", 1, (), "world", -1.0)
+
+
+def test_goal_frame_observation_reads_the_distance_to_the_waypoint():
+    ir, env, layout, observed = _observed()
+    params = edge_features(layout, instantiate(ir, 0).edge("v0", "v1"), clip=float("inf"))
+    states = np.array([[0.0, 0.0], [0.5, 6.0]])
+    obs = observed.observe(states, params)
+    # Row 0 heads for the corner (0.5, 5.5); row 1 is past the box and sees the goal.
+    assert np.allclose(obs, [[np.hypot(0.5, 5.5), 0.0], [np.hypot(3.5, 2.0), 0.0]])
+
+
+def test_goal_frame_actions_are_displacements_along_the_frame():
+    """Action (s, 0) moves s * max_speed towards the waypoint, (0, s) a quarter turn left."""
+    ir, env, layout, observed = _observed()
+    params = edge_features(layout, instantiate(ir, 0).edge("v0", "v1"), clip=float("inf"))
+    start = np.array([[0.5, 6.0], [0.5, 6.0]])
+    moved = observed.step(start, np.array([[0.5, 0.0], [0.0, 0.5]]), None, params)
+    u = np.array([3.5, 2.0]) / np.hypot(3.5, 2.0)
+    assert np.allclose(moved[0], start[0] + 0.5 * u)
+    assert np.allclose(moved[1], start[1] + 0.5 * np.array([-u[1], u[0]]))
+
+
+def test_goal_frame_is_rotation_equivariant():
+    """Turning the whole scene a quarter turn leaves the observation as it is and turns
+    the motion with it: one policy for every direction."""
+    ir, env, layout, observed = _observed(detour=0.0)
+    turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+    params = {"__goal_x": 4.0, "__goal_y": 8.0, "__goal_clip": np.inf,
+              "__obstacle0_lo_x": 1.0, "__obstacle0_lo_y": 3.0,
+              "__obstacle0_hi_x": 5.0, "__obstacle0_hi_y": 5.0}
+    g = turn @ np.array([4.0, 8.0])
+    corners = np.array([turn @ np.array([1.0, 3.0]), turn @ np.array([5.0, 5.0])])
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    turned = {"__goal_x": g[0], "__goal_y": g[1], "__goal_clip": np.inf,
+              "__obstacle0_lo_x": lo[0], "__obstacle0_lo_y": lo[1],
+              "__obstacle0_hi_x": hi[0], "__obstacle0_hi_y": hi[1]}
+    state = np.array([[0.3, -0.7]])
+    a = observed.observe(state, params)
+    b = observed.observe(state @ turn.T, turned)
+    assert np.allclose(a, b)   # goal vector, nearest point and centre of the box
+    near = np.clip(state[0], [1.0, 3.0], [5.0, 5.0]) - state[0]
+    assert np.linalg.norm(a[0, 2:4]) == pytest.approx(np.linalg.norm(near))
+    action = np.array([[0.4, 0.2]])
+    step_a = observed.step(state, action, None, params) - state
+    step_b = observed.step(state @ turn.T, action, None, turned) - state @ turn.T
+    assert np.allclose(step_a @ turn.T, step_b)
+
+
+def test_artifact_records_the_frame_and_the_detour_and_refuses_forged_ones(tmp_path):
+    from spectrl_dsl.generator.artifact import ArtifactError, read_artifact
+    from spectrl_dsl.generator.generator import PolicyGenerator, load_generator, train_to_artifact
+
+    text = SCENE.replace("train 0..2", "learn { iterations = 8  kappa_iterations = 2  "
+                         "edge_rollouts = 20  rollouts = 20  ir_detour = 0.5 }\ntrain 0..1")
+    ir = compile_source(text, "t.spec")
+    training, written = train_to_artifact(ir, tmp_path / "t.genrl", method="genrl-ir")
+    assert training.layout == ObservationLayout("relative", 1, (), "goal", 0.5)
+    generator = load_generator(written)
+    assert generator.layout == training.layout
+    manifest, tensors = read_artifact(written)
+    again = PolicyGenerator(manifest, tensors)
+    assert generator.evaluate(3, rollouts=20, seed=1) == again.evaluate(3, rollouts=20, seed=1)
+    layout = manifest["observation"]
+    for bad, message in (({**layout, "frame": "sideways"}, "frame"),
+                         ({**layout, "detour": -1.0}, "detour"),
+                         ({**layout, "detour": float("nan")}, "detour")):
+        with pytest.raises(ArtifactError, match=message):
+            PolicyGenerator({**manifest, "observation": bad}, tensors)
