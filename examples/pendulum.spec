@@ -24,6 +24,15 @@
 # within 200 steps from all of them up to m = 2.8 (instance 18); within 15 steps, from
 # only 5-11%.
 #
+# The window: the paper gives no epsilon for reachtheta; 0.1 rad (under 6 degrees) is
+# kept because it asks for an upright pendulum, not one that swings past the top.  It
+# is also why instance 3 (m = 1.3) fails on 4 of 5 seeds at about 0.87 success: in the
+# failed rollouts (all 129 of 1000 on seed 0, measured) the pendulum swings over the
+# top at about 8 rad/s, 0.4 rad per 0.05 s step, so no observed state lands inside the
+# 0.2 rad-wide window; a window wide enough to catch those would count a pendulum that
+# flies over the top as upright.  Instances 0-2 and 4 pass, and so do the unseen
+# instances from 5 on (32-37 of them on seeds 0, 2, 3, 4).
+#
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
 # counts in parentheses): genrl-ir, the default method, 4/5 / 37 (4:32, 16, 4:37, 4:37,
 # 4:37); genrl, the paper's algorithm at its default settings (run at 09df955), 4/5 / 37;
