@@ -56,7 +56,7 @@ from spectrl_dsl.envs.base import InputEnv
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
-           "edge_features", "goal_clip", "waypoints"]
+           "edge_features", "goal_clip", "waypoints", "detour_graph"]
 
 GOAL = ("__goal_x", "__goal_y")
 CLIP = "__goal_clip"
@@ -272,8 +272,50 @@ def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.all((p > lo) & (p < hi), axis=-1)
 
 
+def _test_boxes(point, lo, hi, half_lo, half_hi):
+    """Per box, the box a segment from or to ``point`` must keep out of: the one grown
+    by half the margin, or the box itself where ``point`` lies inside the grown one."""
+    inside = _inside(point[..., None, :], half_lo, half_hi)[..., None]
+    return (np.where(inside, lo, half_lo)[..., None, :, :],
+            np.where(inside, hi, half_hi)[..., None, :, :])
+
+
+def _clear(a, b, box_lo, box_hi):
+    """Segments ``a -> b`` ``(..., M, 2)`` that pass through none of the boxes -> ``(..., M)``."""
+    return ~np.any(_hits(a[..., None, :], b[..., None, :], box_lo, box_hi), axis=-1)
+
+
+def detour_graph(goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The part of :func:`waypoints` that does not depend on the position: the grown
+    boxes' corners ``(..., 4K, 2)`` and each corner's shortest distance to ``goal``
+    ``(..., 4K)`` (``inf`` where none), by Bellman-Ford over the corners."""
+    goal = np.asarray(goal, dtype=np.float64)
+    k = lo.shape[-2]
+    m = 4 * k
+    half_lo, half_hi = lo - margin / 2, hi + margin / 2
+    g_lo, g_hi = lo - margin, hi + margin
+    corners = np.stack([g_lo, np.stack([g_hi[..., 0], g_lo[..., 1]], axis=-1), g_hi,
+                        np.stack([g_lo[..., 0], g_hi[..., 1]], axis=-1)], axis=-2)
+    corners = corners.reshape(corners.shape[:-3] + (m, 2))
+    goal_m = np.broadcast_to(goal[..., None, :], corners.shape)
+    dist = np.where(_clear(corners, goal_m, *_test_boxes(goal, lo, hi, half_lo, half_hi)),
+                    np.linalg.norm(corners - goal_m, axis=-1), np.inf)
+    dist = np.where(np.isnan(dist), np.inf, dist)
+    a = np.broadcast_to(corners[..., :, None, :], corners.shape[:-2] + (m, m, 2))
+    b = np.broadcast_to(corners[..., None, :, :], corners.shape[:-2] + (m, m, 2))
+    flat = a.shape[:-3] + (m * m, 2)
+    blo, bhi = half_lo[..., None, :, :], half_hi[..., None, :, :]
+    pair_clear = _clear(a.reshape(flat), b.reshape(flat), blo, bhi).reshape(a.shape[:-1])
+    pair = np.where(pair_clear, np.linalg.norm(a - b, axis=-1), np.inf)
+    pair = np.where(np.isnan(pair), np.inf, pair)
+    for _ in range(m):
+        dist = np.minimum(dist, np.min(pair + dist[..., None, :], axis=-1))
+    return corners, dist
+
+
 def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-              margin: float) -> np.ndarray:
+              margin: float, graph: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The next waypoint of the shortest path from ``pos`` to ``goal`` around boxes.
 
     ``pos``, ``goal``: ``(..., 2)``; ``lo``, ``hi``: ``(..., K, 2)`` (a NaN box is
@@ -281,49 +323,19 @@ def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     ``margin``; it must keep out of the boxes grown by ``margin / 2`` (or, for a
     segment from ``pos`` or to ``goal`` lying inside one of those, out of the box
     itself). Returns ``goal`` where the straight segment is clear or no detour
-    exists, else the first corner of the shortest detour.
+    exists, else the first corner of the shortest detour. ``graph``:
+    :func:`detour_graph` of the same goal and boxes, when the caller keeps it.
     """
     pos = np.asarray(pos, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
-    k = lo.shape[-2]
-    if k == 0:
-        return goal
+    if lo.shape[-2] == 0:
+        return np.broadcast_to(goal, pos.shape)
+    corners, dist = detour_graph(goal, lo, hi, margin) if graph is None else graph
     half_lo, half_hi = lo - margin / 2, hi + margin / 2
-    # Corners of the grown boxes: (..., 4K, 2).
-    g_lo, g_hi = lo - margin, hi + margin
-    corners = np.stack([g_lo, np.stack([g_hi[..., 0], g_lo[..., 1]], axis=-1), g_hi,
-                        np.stack([g_lo[..., 0], g_hi[..., 1]], axis=-1)], axis=-2)
-    corners = corners.reshape(corners.shape[:-3] + (4 * k, 2))
-
-    def boxes_for(point):  # (..., 1, K, 2): the half-grown boxes, or the raw ones holding point
-        inside = _inside(point[..., None, :], half_lo, half_hi)[..., None]
-        return (np.where(inside, lo, half_lo)[..., None, :, :],
-                np.where(inside, hi, half_hi)[..., None, :, :])
-
-    def clear(a, b, box_lo, box_hi):  # a, b: (..., M, 2) -> (..., M)
-        return ~np.any(_hits(a[..., None, :], b[..., None, :], box_lo, box_hi), axis=-1)
-
-    m = 4 * k
-    blo, bhi = half_lo[..., None, :, :], half_hi[..., None, :, :]
-    # Corner -> goal, then relax over corner -> corner edges (M rounds of Bellman-Ford).
-    g_lo_b, g_hi_b = boxes_for(goal)
-    goal_m = np.broadcast_to(goal[..., None, :], corners.shape)
-    dist = np.where(clear(corners, goal_m, g_lo_b, g_hi_b),
-                    np.linalg.norm(corners - goal_m, axis=-1), np.inf)
-    dist = np.where(np.isnan(dist), np.inf, dist)
-    a = np.broadcast_to(corners[..., :, None, :], corners.shape[:-2] + (m, m, 2))
-    b = np.broadcast_to(corners[..., None, :, :], corners.shape[:-2] + (m, m, 2))
-    flat = a.shape[:-3] + (m * m, 2)
-    pair_clear = clear(a.reshape(flat), b.reshape(flat), blo, bhi).reshape(a.shape[:-1])
-    pair = np.where(pair_clear, np.linalg.norm(a - b, axis=-1), np.inf)
-    pair = np.where(np.isnan(pair), np.inf, pair)
-    for _ in range(m):
-        dist = np.minimum(dist, np.min(pair + dist[..., None, :], axis=-1))
-    # From the position: straight to the goal, or via the best visible corner.
-    p_lo_b, p_hi_b = boxes_for(pos)
-    direct = clear(pos[..., None, :], goal[..., None, :], p_lo_b, p_hi_b)[..., 0]
+    p_lo, p_hi = _test_boxes(pos, lo, hi, half_lo, half_hi)
+    direct = _clear(pos[..., None, :], goal[..., None, :], p_lo, p_hi)[..., 0]
     pos_m = np.broadcast_to(pos[..., None, :], corners.shape)
-    via = np.where(clear(pos_m, corners, p_lo_b, p_hi_b),
+    via = np.where(_clear(pos_m, corners, p_lo, p_hi),
                    np.linalg.norm(corners - pos_m, axis=-1) + dist, np.inf)
     via = np.where(np.isnan(via), np.inf, via)
     best = np.argmin(via, axis=-1)
@@ -345,6 +357,8 @@ class ObservedEnv(InputEnv):
             raise ValueError(f"the goal frame needs displacement actions, which "
                              f"{getattr(env, 'name', 'this environment')} does not have")
         self.layout = layout
+        self._graphs: dict = {}       # detour graphs per parameter mapping (see _vector)
+        self._last = None             # the last _vector call, reused by the next step
         self.name = env.name
         self.state_dim = env.state_dim
         self.action_dim = env.action_dim
@@ -379,18 +393,38 @@ class ObservedEnv(InputEnv):
                 else (np.zeros(shape), np.zeros(shape)))
 
     def _vector(self, states: np.ndarray, params):
-        """The position, the (clipped) vector the policy reads, and the boxes."""
+        """The position, the (clipped) vector the policy reads, and the boxes.
+
+        A rollout observes and then steps the same states with the same parameter
+        mapping, every step with the same mapping: the last result is reused for an
+        equal call, and the detour graph (which does not depend on the states) is
+        kept per mapping (a few at a time)."""
+        last = self._last
+        if (last is not None and last[0] is params and last[1].shape == states.shape
+                and np.array_equal(last[1], states)):
+            return last[2]
         inner = self._strip(params)
         pos = np.asarray(self.env.quantities(states, inner)["position"], dtype=np.float64)
         goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
         lo, hi = self._boxes(params, states)
-        if self.layout.detour:
-            goal = waypoints(pos, goal, lo, hi, self.layout.detour)
+        if self.layout.detour and lo.shape[-2]:
+            key = (id(params), states.shape[:-1])
+            kept = self._graphs.get(key)
+            if (kept is None or kept[0] is not params
+                    or any(a is not b for a, b in zip(kept[1], params.values()))):
+                if len(self._graphs) >= 16:
+                    self._graphs.pop(next(iter(self._graphs)))
+                kept = (params, tuple(params.values()),
+                        detour_graph(goal, lo, hi, self.layout.detour))
+                self._graphs[key] = kept
+            goal = waypoints(pos, goal, lo, hi, self.layout.detour, kept[2])
         vector = goal - pos
         clip = self._value(params, CLIP, states)
         length = np.linalg.norm(vector, axis=-1, keepdims=True)
         scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
-        return pos, vector * scale, lo, hi
+        out = (pos, vector * scale, lo, hi)
+        self._last = (params, np.array(states, copy=True), out)
+        return out
 
     @staticmethod
     def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
