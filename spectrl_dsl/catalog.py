@@ -332,7 +332,7 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "vector is its first axis, the action a displacement in that frame), in the world "
       "frame, or auto: the goal frame where the environment moves by displacements (car2d)",
       ("auto", "world", "goal")),
-    L("ir_detour", 0.0, "number", "nonnegative",
+    L("ir_detour", 0.5, "number", "nonnegative",
       "genrl-ir: read the vector to the next waypoint of the shortest path around the "
       "edge's avoided boxes grown by this margin, instead of the goal vector and the "
       "boxes (0: off)"),

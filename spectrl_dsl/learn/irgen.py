@@ -12,16 +12,23 @@ vary), so one learned policy is a different policy in every instance.
 
 Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
 
-* ``ir_fit = base`` (default): ARS on instance 0, as GenRL's base policy
-  (with the DiRL-reward retrain when it fails instance 0);
-  ``ir_fit = all``: one ARS run on the softmin over every reachable training
-  instance (Base2's objective, on the IR-informed observation);
+* ``ir_fit = base``: ARS on instance 0, as GenRL's base policy (with the
+  DiRL-reward retrain when it fails instance 0); ``ir_fit = all``: one ARS
+  run on the softmin over every reachable training instance (Base2's
+  objective, on the IR-informed observation); ``ir_fit = refine`` (default):
+  ``base``, then ARS on the softmin from there, kept unless it is worse;
 * ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
   not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
-  reverses above it) or the paper's ``mlp``;
+  reverses above it), ``odd_relu`` or the paper's ``mlp``;
 * ``ir_kappa``: ``off`` (default: every instance runs the same parameters on
   its own observation), or a kappa template on top (``full``, ``io_biases``,
   ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
+* ``ir_detour`` (default 0.5): on edges whose safety constraint avoids boxes,
+  the policy reads the vector to the next waypoint of the shortest path around
+  them (grown by this margin) instead of the goal vector and the boxes;
+* ``ir_frame`` (default ``auto``): in the goal frame (car2d) the observation is
+  turned so the goal or waypoint vector is its first axis and the action is a
+  displacement in that frame, so one policy serves every direction;
 * on an ``env`` layout (no position: classic control) the policies are the
   paper's ``mlp`` with GenRL's kappa under genrl's own settings
   (``kappa_template``, ``kappa_noise``), reading
