@@ -15,12 +15,12 @@ from __future__ import annotations
 import json
 import re
 import sys
-import time
 from pathlib import Path
 
 import click
 
 from .. import __version__
+from .. import api as _api
 from ..catalog import LEARN_SETTINGS, MAX_INSTANCE_INDEX
 from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
                      main_shell, run, set_option, traceback_option)
@@ -157,39 +157,16 @@ def _progress_enabled(quiet: bool, as_json: bool) -> bool:
 # --------------------------------------------------------------------------- shared steps
 
 
-#: The default method of ``spectrl run``/``train``: the one that generalised best over the
-#: whole suite (docs/results.md).
-DEFAULT_METHOD = "genrl-ir"
-
-
-def _default_artifact(spec_file: Path, method: str | None = None) -> Path:
-    """``build/STEM.genrl`` for the default method, ``build/STEM.METHOD.genrl`` for another."""
-    method = method or DEFAULT_METHOD
-    suffix = ".genrl" if method == DEFAULT_METHOD else f".{method}.genrl"
-    return Path("build") / f"{spec_file.stem}{suffix}"
-
-
-def _matching_artifact(path: Path, ir, settings, method: str = DEFAULT_METHOD) -> bool:
-    from ..generator.artifact import read_artifact, sha256_text
-    from ..generator.generator import _settings_json
-
-    try:
-        if not path.is_file():
-            return False
-    except OSError:  # e.g. a name too long: check_output_path says so
-        return False
-    manifest, _ = read_artifact(path)
-    return (manifest.get("kind") != "checkpoint"
-            and manifest.get("method", "genrl") == method
-            and manifest["spec"].get("sha256") == sha256_text(ir.source or "")
-            and manifest.get("hyperparameters") == _settings_json(settings))
+#: The default method of ``spectrl run``/``train`` (``api.DEFAULT_METHOD``).
+DEFAULT_METHOD = _api.DEFAULT_METHOD
+_default_artifact = _api.default_artifact
 
 
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
-           quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD) -> tuple[Path, dict]:
-    from ..generator.generator import train_to_artifact
-    from ..learn.baselines import baseline_settings, baseline_to_artifact
-    from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted, effective_settings
+           quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD,
+           log_dir: Path | None = None) -> tuple[Path, dict]:
+    """``api.train_artifact`` with progress bars, notes on stderr and CLI errors."""
+    from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted
     from ..pipeline import compile_file
 
     genrl_like = method in ("genrl", "genrl-ir")
@@ -198,32 +175,25 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
                                f"keeps no checkpoint (train it again without --resume)")
     ir = compile_file(spec_file)
     try:
-        settings = (effective_settings if genrl_like else baseline_settings)(ir, overrides, seed)
+        _api.train_settings(ir, method, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
     path = _default_artifact(spec_file, method) if output is None else output
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
-    if reuse and not retrain and not resume and _matching_artifact(path, ir, settings, method):
-        say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)")
-        return path, {"trained": False, "seconds": 0.0, "method": method}
-    # Before any training: an output that cannot be written, or an environment whose
-    # states overflow, must not cost the run.
-    check_output_path(path, ".ckpt")
-    from itertools import islice
-
-    from ..generator.validate import environment_problem
-
-    problem = environment_problem(ir, tuple(islice(iter(ir.train), 8)), int(settings["horizon"]))
-    if problem:
-        raise UserError(f"{spec_file}: {problem}")
-    start = time.perf_counter()
+    if log_dir is not None:
+        # Before any training, like the output: a log that cannot be written must not cost the run.
+        check_output_path(Path(log_dir) / "iterations.csv")
     try:
         with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
-            if genrl_like:
-                training, written = train_to_artifact(ir, path, settings, progress=ui, resume=resume,
-                                                      method=method)
-            else:
-                training, written = baseline_to_artifact(ir, method, path, settings, progress=ui)
+            # Before any training (before_training, then the environment probe): an output
+            # that cannot be written, or an environment whose states overflow, must not
+            # cost the run.
+            outcome = _api.train_artifact(
+                ir, path, method=method, settings=overrides, seed=seed, progress=ui,
+                resume=resume, reuse=reuse and not retrain, log_dir=log_dir,
+                before_training=lambda: check_output_path(path, ".ckpt"))
+    except _api.EnvironmentProblem as err:
+        raise UserError(str(err)) from None
     except TrainingInterrupted as stop:
         ckpt = getattr(stop, "checkpoint", None)
         if ckpt is None:
@@ -235,7 +205,13 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
         raise click.exceptions.Exit(interrupted_exit()) from None
     except TrainingError as err:
         raise UserError(f"training failed: {err}") from None
-    seconds = time.perf_counter() - start
+    if not outcome.trained:
+        say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)"
+            + (f"; nothing trained, so no curves in {log_dir}" if log_dir is not None else ""))
+        return path, {"trained": False, "seconds": 0.0, "method": method}
+    training, written, seconds = outcome.training, outcome.artifact, outcome.seconds
+    if log_dir is not None:
+        say(f"training curves in {log_dir}")
     say(f"trained {spec_file} in {seconds:.1f} s -> {written}")
     for u, guard in sorted(training.guards.items()):
         say(f"guard at {u}: {guard}")
@@ -387,6 +363,11 @@ _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_ty
                        "build/STEM.METHOD.genrl for a method other than the default).")
 _resume = click.option("--resume", is_flag=True,
                        help="Continue an interrupted training from its checkpoint.")
+_log_dir = click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+                        metavar="DIR", help="Write the training curves to DIR: per edge and ARS "
+                        "iteration the reward, best reward, step size and wall time "
+                        "(iterations.csv), each edge's measured success (success.csv), and "
+                        "TensorBoard event files when tensorboard is installed.")
 _method = click.option("--method", type=click.Choice(["genrl-ir", "genrl", "base1", "base2", "base3"]),
                        default=DEFAULT_METHOD, show_default=True,
                        help="genrl-ir: edge policies that observe each instance's own "
@@ -419,14 +400,15 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_seed
 @_set
 @_rollouts
+@_log_dir
 @_json
 @_quiet
 @traceback_option
 def run_command(spec_file, instances, output, retrain, method, resume, seed, overrides, rollouts,
-                as_json, quiet) -> int:
+                log_dir, as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
-                            reuse=True, method=method)
+                            reuse=True, method=method, log_dir=log_dir)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
                      as_json, info)
 
@@ -438,13 +420,15 @@ def run_command(spec_file, instances, output, retrain, method, resume, seed, ove
 @_resume
 @_seed
 @_set
+@_log_dir
 @_json
 @_quiet
 @traceback_option
-def train_command(spec_file, output, method, resume, seed, overrides, as_json, quiet) -> int:
+def train_command(spec_file, output, method, resume, seed, overrides, log_dir, as_json,
+                  quiet) -> int:
     """Train FILE's policy generator and write its artifact."""
     artifact, info = _train(spec_file, output, seed, overrides, True, resume, quiet, as_json,
-                            reuse=False, method=method)
+                            reuse=False, method=method, log_dir=log_dir)
     if as_json:
         click.echo(json.dumps({"artifact": str(artifact), **info}, indent=2, sort_keys=True))
     return EXIT_OK

@@ -398,14 +398,41 @@ class PolicyGenerator:
             raise ArtifactError(where, f"the manifest is not a complete policy generator ({exc})") from None
         self.train_instances = tuple(manifest["metrics"]["train_instances"])
 
+    def __repr__(self) -> str:
+        where = f", artifact={str(self.artifact_path)!r}" if self.artifact_path else ""
+        return (f"PolicyGenerator({self.ir.name!r}, method={self.method!r}, "
+                f"env={self.ir.env.name}, edges={len(self.edges)}, "
+                f"train={list(self.train_instances)}{where})")
+
+    # -- the whole path of one instance, for reinforcement-learning users (api.md)
+
+    def controller(self, i: int):
+        """Instance ``i``'s whole path policy as a stateful controller
+        (:class:`~spectrl_dsl.generator.controller.PathController`: ``reset``/``act``,
+        stable-baselines3's ``predict``), switching edges as the evaluation does."""
+        from spectrl_dsl.generator.controller import PathController
+
+        return PathController(self, i)
+
+    def make_env(self, i: int, horizon: int | None = None):
+        """Instance ``i`` as a ``gymnasium.Env``
+        (:class:`~spectrl_dsl.generator.instance_env.InstanceEnv`): its initial
+        distribution and parameters, reward and termination from the spec, truncated
+        at ``horizon`` steps (default: the ``test_horizon`` learn setting)."""
+        from spectrl_dsl.generator.instance_env import InstanceEnv
+
+        return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]))
+
     # -- instances and paths
 
     def instance(self, i: int):
+        """Instance ``i`` of the task (``ir.instantiate``): its regions, parameters, init."""
         from spectrl_dsl.ir.instantiate import instantiate
 
         return instantiate(self.ir, check_instance_index(i))
 
     def features(self, i: int) -> tuple[float, ...]:
+        """What the guards read for instance ``i``: its index, or its environment inputs."""
         from spectrl_dsl.learn.features import instance_features
 
         return instance_features(self.ir, self.instance(i), self.feature_mode)
@@ -467,6 +494,8 @@ class PolicyGenerator:
 
     def evaluate(self, i: int, rollouts: int | None = None, seed: int | None = None,
                  horizon: int | None = None, threshold: float | None = None) -> Evaluation:
+        """Instance ``i``'s success probability over ``rollouts`` batched path rollouts
+        (``spectrl eval``'s number; passed iff above ``threshold``)."""
         from spectrl_dsl.diagnostics import SpecError
 
         rollouts = int(rollouts or self.settings["rollouts"])
@@ -568,6 +597,7 @@ class InstancePolicy:
 
     def success_probability(self, rollouts: int | None = None, seed: int | None = None,
                             horizon: int | None = None) -> float:
+        """The fraction of ``rollouts`` path rollouts the path monitor accepts."""
         rollouts = int(rollouts or self.generator.settings["rollouts"])
         return float(self.successes(self.rollout(rollouts, seed, horizon)).mean())
 

@@ -579,7 +579,8 @@ def _ars_reporter(report: Progress, phase: str, label: str, total: int):
 
     def callback(record: IterationRecord) -> None:
         report(ProgressEvent("advance", phase, label, total=total,
-                             info={"reward": record.reward, "best": record.best_reward, "lr": record.lr}))
+                             info={"reward": record.reward, "best": record.best_reward, "lr": record.lr,
+                                   "max_candidate": record.max_candidate, "sigma_r": record.sigma_r}))
     return callback
 
 

@@ -1,0 +1,339 @@
+"""One instance of a task as a ``gymnasium.Env``, and the controller's success in it.
+
+    env = InstanceEnv(ir, 7, horizon=60)     # or generator.make_env(7)
+    obs, info = env.reset(seed=0)            # from instance 7's initial distribution
+    obs, reward, terminated, truncated, info = env.step(action)
+
+The environment is the task's batched environment run with one row, with
+instance ``i``'s parameters and initial distribution (``ir.instantiate``);
+actions lie in ``[-1, 1]^action_dim``, observations are the environment's own
+(what the edge policies' inputs are built from).
+
+The spec decides the episode, read as the evaluation reads it: a trajectory
+satisfies instance ``i``'s spec iff it satisfies some path of its abstract
+graph in the sense of the path monitor (``envs/monitor.py:monitor_path``):
+each edge's target reached in turn (at most one switch per state), the edge's
+safety held until then, and the final vertex's safety held from there to the
+horizon. Every path is tracked online, state by state. Then
+
+* ``terminated`` (spec *violated*): no path can still succeed;
+* ``terminated`` (spec *satisfied*): a path has reached its final vertex and
+  that vertex has no safety left to hold (with one, as in ``... ensuring
+  avoid(wall)``, the episode must run to the horizon to be judged);
+* ``truncated``: the horizon (the ``test_horizon`` learn setting, the same
+  number of steps as a ``spectrl eval`` rollout) is reached.
+
+Reward: 1.0 on the step that ends a satisfied episode, else 0.0, so the
+return of an episode is its success and the mean return a success estimate.
+``info`` carries ``is_success`` (on the last step: the verdict; before it
+False), ``progress`` (the most edges completed on a path still alive),
+``state`` (the simulator state) and ``t`` (steps taken).
+
+:func:`evaluate` runs a controller (``generator.controller(i)``) in this
+environment, episode after episode, the way a reinforcement-learning user
+would; it estimates the same success probability as ``spectrl eval``
+(``PolicyGenerator.evaluate``), which rolls out the same path policy in one
+batch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from spectrl_dsl.values import Pred, TrueP
+
+__all__ = ["InstanceEnv", "SpecTracker", "instance_paths", "EpisodeEvaluation", "evaluate"]
+
+#: The most paths of an abstract graph an :class:`InstanceEnv` tracks.
+MAX_PATHS = 4096
+
+
+def instance_paths(inst, limit: int = MAX_PATHS) -> list[tuple[str, ...]]:
+    """Every path of instance ``inst``'s abstract graph from its initial vertex to a final
+    one (vertex ids), in a deterministic order (depth first, out-edges as the IR lists them)."""
+    finals = set(inst.finals)
+    out: list[tuple[str, ...]] = []
+    stack: list[tuple[str, ...]] = [(inst.initial,)]
+    while stack:
+        path = stack.pop()
+        u = path[-1]
+        if u in finals and len(path) > 1:
+            out.append(path)
+            if len(out) > limit:
+                raise ValueError(f"the abstract graph has more than {limit} paths to track")
+        for e in reversed(inst.out_edges(u)):
+            if e.dest not in path:
+                stack.append(path + (e.dest,))
+    return out
+
+
+def _constraints(safety) -> tuple[Pred, ...]:
+    if safety is None:
+        return (TrueP(),)
+    return tuple(safety) if isinstance(safety, tuple) else (safety,)
+
+
+class _PathState:
+    """The path monitor of one path, advanced one state at a time."""
+
+    __slots__ = ("targets", "safeties", "final", "z", "start", "level", "alive")
+
+    def __init__(self, targets, safeties, final):
+        self.targets = targets      # per edge: a Pred
+        self.safeties = safeties    # per edge: a tuple of Preds (c_1* ... c_m*)
+        self.final = final          # a tuple of Preds
+        self.reset()
+
+    def reset(self) -> None:
+        self.z, self.start, self.level, self.alive = 0, 0, 0, True
+
+    @property
+    def done(self) -> bool:
+        return self.alive and self.z == len(self.targets)
+
+    @property
+    def final_trivial(self) -> bool:
+        return all(isinstance(c, TrueP) for c in self.final)
+
+    def _safe(self, constraints, holds) -> bool:
+        # Greedy, as monitor_path: stay on the lowest constraint that still holds.
+        for k in range(self.level, len(constraints)):
+            if holds[constraints[k]]:
+                self.level = k
+                return True
+        return False
+
+    def advance(self, t: int, holds: Mapping[Pred, bool]) -> None:
+        if not self.alive:
+            return
+        L = len(self.targets)
+        if self.z == L:
+            self.alive = self._safe(self.final, holds)
+            return
+        if not self._safe(self.safeties[self.z], holds):
+            self.alive = False
+            return
+        low = self.start if self.z == 0 else self.start + 1
+        if t >= low and holds[self.targets[self.z]]:
+            self.z += 1
+            self.start, self.level = t, 0
+            # The next segment starts at this state: its constraint must hold here too.
+            nxt = self.final if self.z == L else self.safeties[self.z]
+            self.alive = self._safe(nxt, holds)
+
+
+class SpecTracker:
+    """Every path of an instance's abstract graph, judged online (see the module doc).
+
+    ``step(quantities)`` takes the quantities of the latest states (a window of
+    ``window`` states, time on axis 1, batch of one), returns nothing;
+    ``satisfied``/``violated``/``decided`` read the verdict so far.
+    """
+
+    def __init__(self, inst, limit: int = MAX_PATHS):
+        from spectrl_dsl.envs.predicates import history_needed
+
+        self.paths = instance_paths(inst, limit)
+        if not self.paths:
+            raise ValueError(f"instance {inst.index}: its abstract graph has no path to a final vertex")
+        self._states = []
+        preds: dict[Pred, None] = {}
+        for path in self.paths:
+            edges = [inst.edge(a, b) for a, b in zip(path[:-1], path[1:])]
+            targets = tuple(e.target for e in edges)
+            safeties = tuple(_constraints(e.safety) for e in edges)
+            final = _constraints(inst.vertex(path[-1]).final_safety)
+            self._states.append(_PathState(targets, safeties, final))
+            for p in (*targets, *(c for s in safeties for c in s), *final):
+                preds.setdefault(p, None)
+        self.preds = tuple(preds)
+        self.window = max(history_needed(p) for p in self.preds)
+        self.t = -1
+
+    def reset(self) -> None:
+        self.t = -1
+        for s in self._states:
+            s.reset()
+
+    def step(self, quantities) -> None:
+        from spectrl_dsl.envs.predicates import holds
+
+        self.t += 1
+        verdict = {p: bool(holds(p, quantities)[0, -1]) for p in self.preds}
+        for s in self._states:
+            s.advance(self.t, verdict)
+
+    @property
+    def satisfied(self) -> bool:
+        """A path has reached its final vertex with every constraint held so far."""
+        return any(s.done for s in self._states)
+
+    @property
+    def violated(self) -> bool:
+        """No path can succeed any more."""
+        return not any(s.alive for s in self._states)
+
+    @property
+    def decided(self) -> bool:
+        """The verdict cannot change: violated, or satisfied with nothing left to hold."""
+        return self.violated or any(s.done and s.final_trivial for s in self._states)
+
+    @property
+    def progress(self) -> int:
+        return max((s.z for s in self._states if s.alive), default=0)
+
+
+class InstanceEnv(gym.Env):
+    """Instance ``index`` of a task as a gymnasium environment (see the module doc).
+
+    ``ir``: the task's IR (``compile_file``, or ``generator.ir``); ``horizon``:
+    the steps of an episode (``generator.make_env`` passes the ``test_horizon``
+    learn setting). Spaces: actions ``Box(-1, 1, (action_dim,), float32)``,
+    observations ``Box(-inf, inf, (obs_dim,), float64)``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, ir, index: int, horizon: int, render_mode: str | None = None):
+        from spectrl_dsl.envs import make_env
+        from spectrl_dsl.generator.generator import check_instance_index
+        from spectrl_dsl.ir.instantiate import instantiate
+
+        self.ir = ir
+        self.index = check_instance_index(index)
+        self.instance = instantiate(ir, self.index)
+        self.horizon = int(horizon)
+        if self.horizon < 1:
+            raise ValueError(f"the horizon is a number of steps >= 1, got {horizon!r}")
+        self.params = self.instance.params
+        self.batched = make_env(ir.env.name, self.params, ir.env.gym_id)
+        self.tracker = SpecTracker(self.instance)
+        self.render_mode = render_mode
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.batched.action_dim,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.batched.obs_dim,),
+                                                np.float64)
+        self._window: list[np.ndarray] = []
+        self._state: np.ndarray | None = None
+        self._t = 0
+        self._over = False
+
+    def __repr__(self) -> str:
+        return (f"InstanceEnv({self.ir.name!r}, instance={self.index}, env={self.ir.env.name}"
+                f"{'(' + self.ir.env.gym_id + ')' if self.ir.env.gym_id else ''}, "
+                f"horizon={self.horizon}, paths={len(self.tracker.paths)})")
+
+    @property
+    def state(self) -> np.ndarray | None:
+        """The simulator state ``(state_dim,)`` (a copy), or None before ``reset``."""
+        return None if self._state is None else self._state[0].copy()
+
+    def _observe(self) -> np.ndarray:
+        return np.asarray(self.batched.observe(self._state, self.params)[0], dtype=np.float64)
+
+    def _judge(self) -> None:
+        self._window.append(self._state)
+        if len(self._window) > self.tracker.window:
+            self._window.pop(0)
+        states = np.stack(self._window, axis=1)          # (1, w, state_dim)
+        self.tracker.step(self.batched.quantities(states, self.params))
+
+    def _info(self, final: bool) -> dict:
+        return {"is_success": bool(final and self.tracker.satisfied),
+                "progress": self.tracker.progress, "state": self.state, "t": self._t}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._state = np.asarray(self.batched.reset(self.np_random, self.instance.init, n=1,
+                                                    params=self.params), dtype=np.float64)
+        self._window = []
+        self.tracker.reset()
+        self._t = 0
+        self._over = False
+        self._judge()
+        return self._observe(), self._info(False)
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        if self._over:
+            raise RuntimeError("the episode is over; call reset()")
+        a = np.asarray(action, dtype=np.float64).reshape(1, self.batched.action_dim)
+        self._state = np.asarray(self.batched.step(self._state, a, self.np_random, self.params),
+                                 dtype=np.float64)
+        self._t += 1
+        self._judge()
+        terminated = self.tracker.decided
+        truncated = not terminated and self._t >= self.horizon
+        self._over = terminated or truncated
+        info = self._info(self._over)
+        reward = 1.0 if info["is_success"] else 0.0
+        return self._observe(), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        close = getattr(self.batched, "close", None)
+        if close is not None:
+            close()
+
+
+@dataclass(frozen=True)
+class EpisodeEvaluation:
+    """The outcome of :func:`evaluate`: ``successes`` of ``episodes`` episodes of
+    instance ``index`` (``success`` = their fraction, ``stderr`` its standard error)."""
+
+    index: int
+    path: tuple[str, ...]
+    episodes: int
+    successes: int
+    mean_return: float
+    mean_length: float
+
+    @property
+    def success(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def stderr(self) -> float:
+        p = self.success
+        return math.sqrt(p * (1 - p) / self.episodes)
+
+    def __repr__(self) -> str:
+        return (f"EpisodeEvaluation(instance={self.index}, path={'->'.join(self.path)}, "
+                f"success={self.success:.3f} +- {self.stderr:.3f} over {self.episodes} episodes)")
+
+    def to_dict(self) -> dict:
+        return {"instance": self.index, "path": list(self.path), "episodes": self.episodes,
+                "successes": self.successes, "success": self.success, "stderr": self.stderr,
+                "mean_return": self.mean_return, "mean_length": self.mean_length}
+
+
+def evaluate(generator, index: int, n_episodes: int = 100, seed: int = 0,
+             horizon: int | None = None) -> EpisodeEvaluation:
+    """Run ``generator.controller(index)`` in ``generator.make_env(index)`` for
+    ``n_episodes`` episodes (the first reset seeded with ``seed``) and count the
+    successes (``info["is_success"]`` on each episode's last step)."""
+    n = int(n_episodes)
+    if n < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes!r}")
+    env = generator.make_env(index, horizon=horizon)
+    controller = generator.controller(index)
+    successes, total_return, total_length = 0, 0.0, 0
+    try:
+        for episode in range(n):
+            obs, _ = env.reset(seed=int(seed) if episode == 0 else None)
+            controller.reset(obs)
+            while True:
+                obs, reward, terminated, truncated, info = env.step(controller.act(obs))
+                total_return += reward
+                if terminated or truncated:
+                    break
+            successes += bool(info["is_success"])
+            total_length += info["t"]
+    finally:
+        env.close()
+    return EpisodeEvaluation(int(index), controller.path, n, successes, total_return / n,
+                             total_length / n)
