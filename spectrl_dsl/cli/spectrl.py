@@ -499,9 +499,11 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
 
 def _register_suite_commands() -> None:
     from .bench_cmd import bench_command
+    from .export_cmd import export_command
     from .plot_cmd import plot_command
 
     cli.add_command(bench_command)
+    cli.add_command(export_command)
     cli.add_command(plot_command)
 
 

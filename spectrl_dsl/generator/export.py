@@ -1,0 +1,315 @@
+"""Export instance ``i``'s edge policies to run outside spectrl_dsl: TorchScript, ONNX, JSON.
+
+    spectrl export build/choice.genrl --instance 7 -o build/choice-7.pt
+    # -> build/choice-7.pt (TorchScript) and build/choice-7.json (the sidecar)
+
+    model = torch.jit.load("build/choice-7.pt")
+    actions = model(obs)          # (L, B, action_dim): every edge's action, in path order
+
+The exported module reads the environment's own observation ``obs (B, obs_dim)``
+(float64 or float32; what ``generator.make_env(i)`` and the gymnasium env
+return) and computes, for each of the path's ``L`` edges, exactly what the
+generator computes: the edge policy's input (for a ``genrl-ir`` generator the
+goal vector to the edge's target and the obstacle corners of instance ``i``,
+``learn/observation.py``; for Base3 the normalised index), its frozen
+normalisation, and the MLP with instance ``i``'s parameters (the kappa unroll
+is done at export). Which edge acts is the caller's: the sidecar says how the
+path switches (the rule of ``generator/controller.py``) and lists each edge's
+target and safety predicates of instance ``i``.
+
+With the ``onnx`` extra installed, ``--format onnx`` writes the same module
+as ONNX (input ``obs``, output ``actions``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["ExportError", "PathModule", "path_module", "sidecar", "export_instance",
+           "pred_json", "FORMATS", "SIDECAR_FORMAT"]
+
+FORMATS = ("torchscript", "onnx")
+SIDECAR_FORMAT = "spectrl-export"
+SIDECAR_VERSION = 1
+
+class ExportError(ValueError):
+    """An instance whose policies cannot be exported (the message says why)."""
+
+
+# --------------------------------------------------------------------------- predicates as JSON
+
+
+def _value_json(v):
+    from spectrl_dsl.values import Ball, Box
+
+    if isinstance(v, Box):
+        return {"box": {"lo": list(v.lo), "hi": list(v.hi)}}
+    if isinstance(v, Ball):
+        return {"ball": {"center": list(v.center), "radius": v.radius}}
+    if isinstance(v, tuple):
+        return [_value_json(x) for x in v]
+    return v
+
+
+def pred_json(pred) -> dict | list | None:
+    """A predicate (``values.Pred``) of an instantiated IR as plain JSON:
+    ``{"atom": KIND, "args": {...}}``, ``{"and": [l, r]}``, ``{"or": [l, r]}``,
+    ``{"true": true}``; a constraint list (``c_1* ... c_m*``) as a list of them."""
+    from spectrl_dsl.values import AndP, Atom, OrP, TrueP
+
+    if pred is None:
+        return None
+    if isinstance(pred, tuple):
+        return [pred_json(p) for p in pred]
+    if isinstance(pred, TrueP):
+        return {"true": True}
+    if isinstance(pred, AndP):
+        return {"and": [pred_json(pred.left), pred_json(pred.right)]}
+    if isinstance(pred, OrP):
+        return {"or": [pred_json(pred.left), pred_json(pred.right)]}
+    if isinstance(pred, Atom):
+        return {"atom": pred.kind, "args": {k: _value_json(v) for k, v in pred.args}}
+    raise ExportError(f"cannot describe predicate {pred!r}")
+
+
+# --------------------------------------------------------------------------- the module
+
+
+class _Edge(nn.Module):
+    """One edge policy of one instance: observation -> input -> normalise -> MLP."""
+
+    def __init__(self, kind: str, family: str, layers, mean, std, goal=None, clip=None,
+                 boxes=None, constants=None, position=(0, 2)):
+        super().__init__()
+        self.kind = kind                  # "plain", "relative"
+        self.family = family
+        self.n_layers = len(layers)
+        for k, (w, b) in enumerate(layers):
+            self.register_buffer(f"w{k}", w.detach().clone().to(torch.float32))
+            self.register_buffer(f"b{k}", b.detach().clone().to(torch.float32))
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float64).clone())
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float64).clone())
+        self.register_buffer("goal", torch.as_tensor(goal if goal is not None else [0.0, 0.0],
+                                                     dtype=torch.float64))
+        self.clip = float("inf") if clip is None else float(clip)
+        # Obstacle slots (relative): (slots, 4) corners lo_x, lo_y, hi_x, hi_y; a row of an
+        # empty slot is used only through ``filled`` (it reads 0).
+        boxes = np.zeros((0, 4)) if boxes is None else np.asarray(boxes, dtype=np.float64)
+        self.register_buffer("boxes", torch.as_tensor(np.nan_to_num(boxes, nan=0.0)))
+        self.filled = [bool(not np.isnan(row).any()) for row in boxes]
+        self.register_buffer("constants", torch.as_tensor(
+            constants if constants is not None else np.zeros(0), dtype=torch.float64))
+        self.n_constants = int(self.constants.numel())
+        self.position = tuple(position)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.to(torch.float64)
+        n = x.shape[0]
+        parts = []
+        if self.kind == "relative":
+            pos = x[:, self.position[0]:self.position[1]]
+            vector = self.goal.unsqueeze(0) - pos
+            length = torch.linalg.vector_norm(vector, dim=-1, keepdim=True)
+            scale = torch.where(length > self.clip, self.clip / torch.clamp(length, min=1e-12),
+                                torch.ones_like(length))
+            parts.append(vector * scale)
+            for k in range(self.boxes.shape[0]):
+                if self.filled[k]:
+                    lo_hi = self.boxes[k].unsqueeze(0)
+                    parts.append(torch.stack([lo_hi[:, 0] - pos[:, 0], lo_hi[:, 1] - pos[:, 1],
+                                              lo_hi[:, 2] - pos[:, 0], lo_hi[:, 3] - pos[:, 1]],
+                                             dim=-1))
+                else:
+                    parts.append(torch.zeros(n, 4, dtype=torch.float64))
+        else:
+            parts.append(x)
+        if self.n_constants:
+            parts.append(self.constants.unsqueeze(0).expand(n, -1))
+        return torch.cat(parts, dim=-1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = ((self.features(obs) - self.mean) / self.std).to(torch.float32)
+        weights = [(getattr(self, f"w{k}"), getattr(self, f"b{k}")) for k in range(self.n_layers)]
+        if self.family == "odd_relu":
+            n = x.shape[0]
+            h = torch.cat([x, -x], dim=0)
+            for k, (w, b) in enumerate(weights):
+                h = torch.nn.functional.linear(h, w, b)
+                if k < self.n_layers - 1:
+                    h = torch.relu(h)
+            return torch.tanh(h[:n] - h[n:])
+        h = x
+        for k, (w, b) in enumerate(weights):
+            h = torch.nn.functional.linear(h, w, b)
+            if k == self.n_layers - 1:
+                h = torch.tanh(h)
+            elif self.family == "odd":
+                h = torch.tanh(h)
+            else:
+                h = torch.relu(h)
+        return h
+
+
+class PathModule(nn.Module):
+    """Every edge policy of one instance's path: ``forward(obs (B, obs_dim))`` returns
+    ``(L, B, action_dim)``, edge ``z``'s actions at ``[z]`` (path order)."""
+
+    def __init__(self, edges):
+        super().__init__()
+        self.edges = nn.ModuleList(edges)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.stack([edge(obs) for edge in self.edges])
+
+
+def _base_env(env):
+    from spectrl_dsl.generator.controller import _base_env as base
+
+    return base(env)
+
+
+def path_module(generator, i: int) -> PathModule:
+    """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced)."""
+    from spectrl_dsl.learn.observation import CLIP, GOAL, _box_names
+
+    policy = generator.policy(i)
+    shape = generator.shape
+    base = _base_env(generator.env)
+    layout = generator.layout
+    edges = []
+    for z, key in enumerate(policy.edges):
+        params = policy.params[z].to(torch.float32)
+        layers = shape.unflatten(params)
+        mean, std = policy.mean[z], policy.std[z]
+        constants: list[float] = []
+        seen = generator.policy_params(policy.index, key)
+        if layout is not None:
+            constants.extend(float(seen[name]) if name in seen else float(base.params[name])
+                             for name in layout.env_params)
+        if generator.index_scale is not None:
+            from spectrl_dsl.learn.baselines import INDEX_PARAM
+
+            constants.append(float(seen[INDEX_PARAM]))
+        if layout is not None and layout.kind == "relative":
+            boxes = [[seen[n] for n in _box_names(k)] for k in range(layout.obstacles)]
+            edges.append(_Edge("relative", shape.family, layers, mean, std,
+                               goal=[seen[GOAL[0]], seen[GOAL[1]]], clip=seen[CLIP],
+                               boxes=boxes if boxes else None, constants=constants))
+        else:
+            edges.append(_Edge("plain", shape.family, layers, mean, std, constants=constants))
+    module = PathModule(edges)
+    module.eval()
+    if layout is not None and layout.kind == "relative":
+        _check_position(base, policy)
+    return module
+
+
+def _check_position(base, policy) -> None:
+    """A relative layout reads the position from the observation's first two numbers
+    (car2d: the state; arm2link: the end effector): checked, not assumed."""
+    rng = np.random.default_rng(0)
+    states = base.reset(rng, policy.instance.init, n=16, params=policy.instance.params)
+    states = states + rng.normal(0.0, 1.0, states.shape)
+    pos = base.quantities(states, policy.instance.params)["position"]
+    obs = base.observe(states, policy.instance.params)
+    if not np.allclose(pos, obs[..., :2], rtol=0, atol=1e-9):
+        raise ExportError(f"environment {base.name}: its observation does not start with the "
+                          f"position the edge policies read; it cannot be exported")
+
+
+def sidecar(generator, i: int, model_file: str, fmt: str) -> dict:
+    """The JSON description of an export (see docs/api.md, "Export")."""
+    policy = generator.policy(i)
+    inst = policy.instance
+    base = _base_env(generator.env)
+    edges = []
+    for z, key in enumerate(policy.edges):
+        edge = inst.edge(*key)
+        edges.append({"position": z, "id": f"{key[0]}->{key[1]}", "source": key[0],
+                      "dest": key[1], "target": pred_json(edge.target),
+                      "safety": pred_json(edge.safety),
+                      "normalisation": {"mean": [float(x) for x in policy.mean[z]],
+                                        "std": [float(x) for x in policy.std[z]],
+                                        "applied": "inside the module, to the edge policy's "
+                                                   "input: (x - mean) / std"}})
+    final = inst.vertex(policy.path[-1]).final_safety
+    layout = generator.layout
+    return {
+        "format": SIDECAR_FORMAT, "version": SIDECAR_VERSION,
+        "model": {"file": model_file, "format": fmt,
+                  "input": {"name": "obs", "shape": ["B", int(base.obs_dim)],
+                            "dtype": "float64 (float32 accepted)",
+                            "what": "the environment's observation (the gymnasium env's)"},
+                  "output": {"name": "actions", "shape": [len(policy.edges), "B",
+                                                          int(base.action_dim)],
+                             "range": [-1.0, 1.0],
+                             "what": "row z: edge z's action; the acting edge is the caller's "
+                                     "(see switching)"}},
+        "spec": {"task": generator.ir.name,
+                 "filename": generator.manifest.get("spec", {}).get("filename")},
+        "method": generator.method,
+        "instance": int(i),
+        "environment": {"name": generator.ir.env.name, "gym_id": generator.ir.env.gym_id,
+                        "params": inst.params, "obs_dim": int(base.obs_dim),
+                        "action_dim": int(base.action_dim), "state_dim": int(base.state_dim),
+                        "actions": "in [-1, 1]^action_dim, mapped by the environment "
+                                   "(docs/environments.md)"},
+        "policy_input": (layout.to_dict() if layout is not None else
+                         {"kind": "observation", "description": "the environment observation"
+                          + (" + the instance index / scale" if generator.index_scale else "")}),
+        "path": list(policy.path),
+        "edges": edges,
+        "final_safety": pred_json(final),
+        "switching": ("Start on edge 0. At every state s_t (s_0 included), before acting: if "
+                      "the current edge z has not finished and its target holds at s_t, edge "
+                      "z is done and z + 1 becomes current (at most one switch per state). "
+                      "The acting edge is min(z, L - 1): after the last target the last edge "
+                      "keeps acting. Predicates read the state; the position of a relative "
+                      "layout is obs[0:2]."),
+        "success": ("every edge's target reached in turn, each edge's safety held from its "
+                    "switch state to the next, and final_safety from the last switch to the "
+                    "horizon"),
+        "horizon": int(generator.settings["test_horizon"]),
+    }
+
+
+def export_instance(generator, i: int, output: os.PathLike | str, fmt: str = "torchscript",
+                    sidecar_path: os.PathLike | str | None = None) -> tuple[Path, Path]:
+    """Write instance ``i``'s :class:`PathModule` to ``output`` as ``fmt`` (``torchscript``,
+    ``onnx``) and its sidecar (default: ``output`` with suffix ``.json``). Returns both
+    paths. ``ExportError`` for an unknown format, a missing ``onnx`` package, or an
+    instance whose policies cannot be exported."""
+    if fmt not in FORMATS:
+        raise ExportError(f"unknown export format {fmt!r} (formats: {', '.join(FORMATS)})")
+    output = Path(output)
+    sidecar_path = Path(sidecar_path) if sidecar_path is not None else output.with_suffix(".json")
+    if sidecar_path == output:
+        sidecar_path = output.with_name(output.name + ".json")
+    module = path_module(generator, i)
+    obs_dim = int(_base_env(generator.env).obs_dim)
+    example = torch.zeros(3, obs_dim, dtype=torch.float64)
+    with torch.no_grad():
+        if fmt == "torchscript":
+            traced = torch.jit.trace(module, example, check_trace=False)
+            output.parent.mkdir(parents=True, exist_ok=True)
+            traced.save(str(output))
+        else:
+            try:
+                import onnx  # noqa: F401
+            except ImportError:
+                raise ExportError("ONNX export needs the onnx package: "
+                                  "pip install 'spectrl_dsl[onnx]'") from None
+            output.parent.mkdir(parents=True, exist_ok=True)
+            torch.onnx.export(module, (example,), str(output), input_names=["obs"],
+                              output_names=["actions"], dynamic_axes={"obs": {0: "B"},
+                                                                      "actions": {1: "B"}},
+                              dynamo=False)
+    doc = sidecar(generator, i, output.name, fmt)
+    sidecar_path.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return output, sidecar_path
