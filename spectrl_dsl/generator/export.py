@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -294,7 +295,11 @@ def export_instance(generator, i: int, output: os.PathLike | str, fmt: str = "to
     module = path_module(generator, i)
     obs_dim = int(_base_env(generator.env).obs_dim)
     example = torch.zeros(3, obs_dim, dtype=torch.float64)
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        # torch >= 2.10 calls TorchScript deprecated; it still loads everywhere torch does,
+        # without spectrl_dsl, which is what an export is for.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         if fmt == "torchscript":
             traced = torch.jit.trace(module, example, check_trace=False)
             output.parent.mkdir(parents=True, exist_ok=True)

@@ -414,14 +414,15 @@ class PolicyGenerator:
 
         return PathController(self, i)
 
-    def make_env(self, i: int, horizon: int | None = None):
+    def make_env(self, i: int, horizon: int | None = None, stop_at_final: bool = False):
         """Instance ``i`` as a ``gymnasium.Env``
         (:class:`~spectrl_dsl.generator.instance_env.InstanceEnv`): its initial
         distribution and parameters, reward and termination from the spec, truncated
         at ``horizon`` steps (default: the ``test_horizon`` learn setting)."""
         from spectrl_dsl.generator.instance_env import InstanceEnv
 
-        return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]))
+        return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]),
+                           stop_at_final=stop_at_final)
 
     # -- instances and paths
 

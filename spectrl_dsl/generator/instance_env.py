@@ -23,11 +23,18 @@ horizon. Every path is tracked online, state by state. Then
 * ``truncated``: the horizon (the ``test_horizon`` learn setting, the same
   number of steps as a ``spectrl eval`` rollout) is reached.
 
+``stop_at_final=True`` ends a satisfied episode as soon as a path reaches its
+final vertex, whatever safety that vertex still asks for (the finite-trace
+reading of the paper: the trajectory ends there). It is not the evaluation's
+verdict: a run that then leaves the final vertex's safe set counts as a
+success here and as a failure in ``spectrl eval``.
+
 Reward: 1.0 on the step that ends a satisfied episode, else 0.0, so the
 return of an episode is its success and the mean return a success estimate.
 ``info`` carries ``is_success`` (on the last step: the verdict; before it
 False), ``progress`` (the most edges completed on a path still alive),
-``state`` (the simulator state) and ``t`` (steps taken).
+``final_reached_at`` (the step at which a path first reached its final
+vertex, None before), ``state`` (the simulator state) and ``t`` (steps taken).
 
 :func:`evaluate` runs a controller (``generator.controller(i)``) in this
 environment, episode after episode, the way a reinforcement-learning user
@@ -154,9 +161,11 @@ class SpecTracker:
         self.preds = tuple(preds)
         self.window = max(history_needed(p) for p in self.preds)
         self.t = -1
+        self.final_reached_at: int | None = None
 
     def reset(self) -> None:
         self.t = -1
+        self.final_reached_at = None
         for s in self._states:
             s.reset()
 
@@ -167,6 +176,8 @@ class SpecTracker:
         verdict = {p: bool(holds(p, quantities)[0, -1]) for p in self.preds}
         for s in self._states:
             s.advance(self.t, verdict)
+        if self.final_reached_at is None and self.satisfied:
+            self.final_reached_at = self.t
 
     @property
     def satisfied(self) -> bool:
@@ -193,13 +204,14 @@ class InstanceEnv(gym.Env):
 
     ``ir``: the task's IR (``compile_file``, or ``generator.ir``); ``horizon``:
     the steps of an episode (``generator.make_env`` passes the ``test_horizon``
-    learn setting). Spaces: actions ``Box(-1, 1, (action_dim,), float32)``,
+    learn setting); ``stop_at_final``: see the module doc. Spaces: actions ``Box(-1, 1, (action_dim,), float32)``,
     observations ``Box(-inf, inf, (obs_dim,), float64)``.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, ir, index: int, horizon: int, render_mode: str | None = None):
+    def __init__(self, ir, index: int, horizon: int, stop_at_final: bool = False,
+                 render_mode: str | None = None):
         from spectrl_dsl.envs import make_env
         from spectrl_dsl.generator.generator import check_instance_index
         from spectrl_dsl.ir.instantiate import instantiate
@@ -208,6 +220,7 @@ class InstanceEnv(gym.Env):
         self.index = check_instance_index(index)
         self.instance = instantiate(ir, self.index)
         self.horizon = int(horizon)
+        self.stop_at_final = bool(stop_at_final)
         if self.horizon < 1:
             raise ValueError(f"the horizon is a number of steps >= 1, got {horizon!r}")
         self.params = self.instance.params
@@ -225,7 +238,10 @@ class InstanceEnv(gym.Env):
     def __repr__(self) -> str:
         return (f"InstanceEnv({self.ir.name!r}, instance={self.index}, env={self.ir.env.name}"
                 f"{'(' + self.ir.env.gym_id + ')' if self.ir.env.gym_id else ''}, "
-                f"horizon={self.horizon}, paths={len(self.tracker.paths)})")
+                f"horizon={self.horizon}, paths={len(self.tracker.paths)}"
+                f"{', stop_at_final=True' if self.stop_at_final else ''})")
+
+    __str__ = __repr__
 
     @property
     def state(self) -> np.ndarray | None:
@@ -244,7 +260,9 @@ class InstanceEnv(gym.Env):
 
     def _info(self, final: bool) -> dict:
         return {"is_success": bool(final and self.tracker.satisfied),
-                "progress": self.tracker.progress, "state": self.state, "t": self._t}
+                "progress": self.tracker.progress,
+                "final_reached_at": self.tracker.final_reached_at, "state": self.state,
+                "t": self._t}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -267,7 +285,7 @@ class InstanceEnv(gym.Env):
                                  dtype=np.float64)
         self._t += 1
         self._judge()
-        terminated = self.tracker.decided
+        terminated = self.tracker.decided or (self.stop_at_final and self.tracker.satisfied)
         truncated = not terminated and self._t >= self.horizon
         self._over = terminated or truncated
         info = self._info(self._over)
