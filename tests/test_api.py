@@ -181,7 +181,7 @@ def test_issue12_log_dir_holds_every_edge_curve(choice):
         logged = [float(r["reward"]) for r in rows
                   if r["run"] == entry["id"] and r["phase"] == "base"]
         stored = [float("-inf") if x is None else x for x in entry["training"]["base_curve"]]
-        # (the artifact stores 6 significant digits)
+        # (the artifact rounds it to 6 decimals)
         assert logged == pytest.approx(stored, rel=1e-5, abs=1e-6) and len(logged) > 10
     times = [float(r["wall_time_s"]) for r in rows]
     assert times == sorted(times)

@@ -28,7 +28,7 @@ SMALL = {"iterations": 2, "kappa_iterations": 2, "edge_rollouts": 10, "train_rol
          "test_horizon": 25}
 
 
-def tiny(name, method):
+def tiny(name, method, **extra):
     """A quickly (and badly) trained generator: what is tested is the plumbing, not success."""
     if name == "one":
         from artifact_forgery import ONE_EDGE
@@ -38,16 +38,23 @@ def tiny(name, method):
         text = ARM
     else:
         text = (ROOT / "examples" / f"{name}.spec").read_text()
-    return spectrl_dsl.train(text, method=method, settings=SMALL, filename=f"{name}.spec")
+    return spectrl_dsl.train(text, method=method, settings={**SMALL, **extra},
+                             filename=f"{name}.spec")
 
 
-CASES = [("pendulum", "genrl-ir"), ("acrobot", "genrl"), ("arm", "genrl-ir"),
-         ("one", "base3"), ("cartpole_always", "genrl-ir")]
+CASES = [("pendulum", "genrl-ir", {}), ("acrobot", "genrl", {}), ("arm", "genrl-ir", {}),
+         ("one", "base3", {}), ("cartpole_always", "genrl-ir", {}),
+         ("pendulum", "genrl-ir", {"ir_env_inputs": "on"})]
 
 
-@pytest.fixture(scope="module", params=CASES, ids=[f"{a}-{b}" for a, b in CASES])
+@pytest.fixture(scope="module", params=CASES,
+                ids=[f"{a}-{b}{'-env-inputs' if c else ''}" for a, b, c in CASES])
 def generator(request):
-    return tiny(*request.param)
+    name, method, extra = request.param
+    gen = tiny(name, method, **extra)
+    if extra:
+        assert gen.layout.env_params == ("m",)      # the varying mass is an input
+    return gen
 
 
 def test_issue12_controller_replays_the_path_rollouts(generator):
