@@ -51,7 +51,8 @@ def export_command(artifact, index, output, fmt, as_json, quiet) -> int:
         model, side = export_instance(generator, index, output, fmt)
     except SpecError as err:
         message = err.diagnostics[0].message if err.diagnostics else str(err)
-        raise UserError(f"instance {index}: {message}") from None
+        prefix = "" if message.startswith(f"instance {index} ") else f"instance {index}: "
+        raise UserError(prefix + message) from None
     except ExportError as err:
         raise UserError(str(err)) from None
     path = generator.path(index)

@@ -6,6 +6,8 @@
     actions = policy(obs, edge=0)                   # one edge policy on a batch
     states = policy.rollout(100, seed=1)            # (100, T + 1, state_dim)
     policy.success_probability(1000, seed=1)        # judged by the path monitor
+    gen.controller(7), gen.make_env(7)              # step by step: generator/controller.py,
+                                                    # generator/instance_env.py (docs/api.md)
 
 Instance ``i``'s policy on edge ``e`` has parameters ``Omega_e^i([pi_0^e])``:
 the kappa template unrolled ``i`` times from the edge's base parameters, with

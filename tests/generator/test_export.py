@@ -123,7 +123,8 @@ learn { iterations = 2  kappa_iterations = 2  edge_rollouts = 10  train_rollouts
     capsys.readouterr()
     assert spectrl("export", str(artifact), "--instance", "4", "-o", str(tmp_path / "b4.pt")) == 1
     err = capsys.readouterr().err
-    assert "instance 4" in err and "max_speed" in err and "Traceback" not in err
+    assert "error: instance 4 is out of range" in err and "max_speed" in err
+    assert "Traceback" not in err
     assert not (tmp_path / "b4.pt").exists()
 
 
