@@ -327,7 +327,13 @@ class Evaluation:
 
 
 class PolicyGenerator:
-    """A trained policy generator, loaded from its artifact (no .spec file, no training)."""
+    """A trained policy generator, loaded from its artifact (no .spec file, no training).
+
+    ``path(i)``: the path the guards choose for instance ``i``; ``policy(i)``: its edge
+    policies (batched rollouts, ``spectrl eval``'s ``evaluate(i)``); ``controller(i)`` and
+    ``make_env(i)``: the whole path step by step in a gymnasium env of instance ``i``
+    (docs/api.md). ``ir``, ``settings``, ``guards``, ``method``, ``train_instances``.
+    """
 
     def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
         from spectrl_dsl.diagnostics import SpecError
