@@ -23,6 +23,15 @@ task arm {
 train 0..2
 test 3..
 """
+CLIMB = """env gym("MountainCarContinuous-v0", power = 0.0015)
+pred right = above(0, -0.4)
+task climb {
+    spec achieve right
+    update_env power += 0.0002
+}
+train 0..1
+test 2..
+"""
 SMALL = {"iterations": 2, "kappa_iterations": 2, "edge_rollouts": 10, "train_rollouts": 2,
          "directions": 4, "top_directions": 2, "hidden": (4,), "rollouts": 10, "horizon": 15,
          "test_horizon": 25}
@@ -36,6 +45,8 @@ def tiny(name, method, **extra):
         text = ONE_EDGE
     elif name == "arm":
         text = ARM
+    elif name == "climb":
+        text = CLIMB
     else:
         text = (ROOT / "examples" / f"{name}.spec").read_text()
     return spectrl_dsl.train(text, method=method, settings={**SMALL, **extra},
@@ -44,7 +55,7 @@ def tiny(name, method, **extra):
 
 CASES = [("pendulum", "genrl-ir", {}), ("acrobot", "genrl", {}), ("arm", "genrl-ir", {}),
          ("one", "base3", {}), ("cartpole_always", "genrl-ir", {}),
-         ("pendulum", "genrl-ir", {"ir_env_inputs": "on"})]
+         ("pendulum", "genrl-ir", {"ir_env_inputs": "on"}), ("climb", "genrl-ir", {})]
 
 
 @pytest.fixture(scope="module", params=CASES,

@@ -130,3 +130,18 @@ def test_issue12_tracker_agrees_with_the_path_monitor_on_windowed_predicates(nam
         got.append(tracker.satisfied)
     assert 5 < expected.sum() < n - 5
     assert np.array_equal(np.array(got), expected)
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_issue12_instance_env_of_a_gymnasium_id_passes_check_env():
+    from spectrl_dsl.pipeline import compile_source
+
+    ir = compile_source('env gym("MountainCarContinuous-v0", power = 0.0015)\n'
+                        "pred right = above(0, -0.4)\n"
+                        "task climb {\n    spec achieve right\n    update_env power += 0.0002\n}\n"
+                        "train 0..1\n", "climb.spec")
+    env = InstanceEnv(ir, 2, horizon=10)
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    assert env.batched._vec.envs[0].unwrapped.power == pytest.approx(0.0019)
+    env.close()
