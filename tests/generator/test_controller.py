@@ -1,6 +1,7 @@
 """PathController and export across environments (issue 12): the controller switches exactly as
 the evaluation's path rollouts, from observations alone; the export reproduces every edge."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -123,3 +124,24 @@ def test_issue12_evaluate_and_env_run_for_every_environment(generator):
     result = spectrl_dsl.evaluate(generator, 1, n_episodes=3, seed=0)
     assert result.episodes == 3 and 0 <= result.success <= 1
     assert f"instance=1" in repr(result) and result.to_dict()["episodes"] == 3
+
+
+@pytest.mark.skipif(importlib.util.find_spec("onnx") is None, reason="onnx not installed")
+def test_issue12_onnx_export_reproduces_every_edge(generator, tmp_path):
+    import onnx
+    from onnx.reference import ReferenceEvaluator
+
+    gen = generator
+    base = _base_env(gen.env)
+    policy = gen.policy(3)
+    model_file, _ = export_instance(gen, 3, tmp_path / "m.onnx", fmt="onnx")
+    proto = onnx.load(str(model_file))
+    onnx.checker.check_model(proto)
+    rng = np.random.default_rng(2)
+    states = base.reset(rng, policy.instance.init, n=50, params=policy.instance.params)
+    obs = base.observe(states + rng.normal(0, 1.0, states.shape), policy.instance.params)
+    got = ReferenceEvaluator(proto).run(None, {"obs": obs})[0]
+    back = state_from_observation(gen.env)(obs)
+    for z in range(len(policy.edges)):
+        want = policy(policy.observe(back, edge=z), edge=z)
+        assert np.abs(got[z] - want).max() <= 1e-5
