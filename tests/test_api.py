@@ -94,8 +94,8 @@ def test_issue12_controller_switches_exactly_as_the_evaluation(choice):
             actions = controller.act(out.states[:, t])          # a batch of 16 rows
             acting = np.minimum(controller.edge, len(policy.edges) - 1)
             assert np.array_equal(acting, out.edge_index[:, t]), (i, t)
-            want = np.stack([policy(policy.observe(out.states[b:b + 1, t], edge=int(z)),
-                                    edge=int(z))[0] for b, z in enumerate(acting)])
+            want = np.stack([policy.act(out.states[b:b + 1, t], edge=int(z))[0]
+                             for b, z in enumerate(acting)])
             assert np.allclose(actions, want, atol=1e-6)
         assert (out.edge_index[:, -1] == len(policy.edges) - 1).any()
 
@@ -159,7 +159,7 @@ def test_issue12_export_reproduces_choice_actions(choice, tmp_path):
         got = model(torch.from_numpy(obs)).numpy()
         policy = gen.policy(i)
         for z in range(len(policy.edges)):
-            want = policy(policy.observe(obs, edge=z), edge=z)
+            want = policy.act(obs, edge=z)
             assert np.abs(got[z] - want).max() <= 1e-6
         doc = json.loads(sidecar.read_text())
         assert doc["path"] == list(gen.path(i))

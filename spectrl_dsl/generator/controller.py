@@ -200,7 +200,7 @@ class PathController:
         actions = np.empty((x.shape[0], self.generator.env.action_dim), dtype=np.float64)
         for z in np.unique(acting):
             rows = acting == z
-            actions[rows] = self.policy(self.policy.observe(states[rows], edge=int(z)), edge=int(z))
+            actions[rows] = self.policy.act(states[rows], edge=int(z))
         return actions if np.asarray(obs).ndim == 2 else actions[0]
 
     __call__ = act

@@ -11,9 +11,11 @@ The exported module reads the environment's own observation ``obs (B, obs_dim)``
 return) and computes, for each of the path's ``L`` edges, exactly what the
 generator computes: the edge policy's input (for a ``genrl-ir`` generator the
 goal vector to the edge's target and the obstacle corners of instance ``i``,
+or the vector to the next waypoint around them, in the world or the goal frame,
 ``learn/observation.py``; for Base3 the normalised index), its frozen
-normalisation, and the MLP with instance ``i``'s parameters (the kappa unroll
-is done at export). Which edge acts is the caller's: the sidecar says how the
+normalisation, the MLP with instance ``i``'s parameters (the kappa unroll is
+done at export), and in the goal frame the displacement turned into the
+environment's own action. Which edge acts is the caller's: the sidecar says how the
 path switches (the rule of ``generator/controller.py``) and lists each edge's
 target and safety predicates of instance ``i``.
 
@@ -82,11 +84,27 @@ def pred_json(pred) -> dict | list | None:
 # --------------------------------------------------------------------------- the module
 
 
+def _hits(a, b, lo, hi):
+    """``learn/observation.py:_hits`` in torch: segments ``a -> b`` through open boxes."""
+    d = b - a
+    t1 = (lo - a) / d
+    t2 = (hi - a) / d
+    near = torch.amax(torch.minimum(t1, t2), dim=-1)
+    far = torch.amin(torch.maximum(t1, t2), dim=-1)
+    return (near < far) & (far > 0) & (near < 1)
+
+
+def _clear(a, b, box_lo, box_hi):
+    return ~torch.any(_hits(a.unsqueeze(-2), b.unsqueeze(-2), box_lo, box_hi), dim=-1)
+
+
 class _Edge(nn.Module):
-    """One edge policy of one instance: observation -> input -> normalise -> MLP."""
+    """One edge policy of one instance: observation -> input -> normalise -> MLP
+    (-> for the goal frame, the displacement as car2d's speed and heading)."""
 
     def __init__(self, kind: str, family: str, layers, mean, std, goal=None, clip=None,
-                 boxes=None, constants=None, position=(0, 2)):
+                 boxes=None, constants=None, position=(0, 2), frame: str = "world",
+                 detour: float = 0.0, graph=None):
         super().__init__()
         self.kind = kind                  # "plain", "relative"
         self.family = family
@@ -108,34 +126,94 @@ class _Edge(nn.Module):
             constants if constants is not None else np.zeros(0), dtype=torch.float64))
         self.n_constants = int(self.constants.numel())
         self.position = tuple(position)
+        self.goal_frame = frame == "goal"
+        # Waypoints (ir_detour): the raw boxes (NaN where a slot is empty) and the
+        # instance's detour graph, which does not depend on the position.
+        self.detour = float(detour) if graph is not None else 0.0
+        self.register_buffer("box_lo", torch.as_tensor(boxes[:, :2].copy(), dtype=torch.float64))
+        self.register_buffer("box_hi", torch.as_tensor(boxes[:, 2:].copy(), dtype=torch.float64))
+        corners, dist = graph if graph is not None else (np.zeros((0, 2)), np.zeros(0))
+        self.register_buffer("corners", torch.as_tensor(np.asarray(corners), dtype=torch.float64))
+        self.register_buffer("dist", torch.as_tensor(np.asarray(dist), dtype=torch.float64))
 
-    def features(self, obs: torch.Tensor) -> torch.Tensor:
+    def _test_boxes(self, point):
+        half_lo, half_hi = self.box_lo - self.detour / 2, self.box_hi + self.detour / 2
+        inside = torch.all((point.unsqueeze(-2) > half_lo) & (point.unsqueeze(-2) < half_hi),
+                           dim=-1).unsqueeze(-1)
+        return (torch.where(inside, self.box_lo, half_lo).unsqueeze(-3),
+                torch.where(inside, self.box_hi, half_hi).unsqueeze(-3))
+
+    def _waypoint(self, pos, goal):
+        """``learn/observation.py:waypoints`` with this instance's graph."""
+        p_lo, p_hi = self._test_boxes(pos)
+        direct = _clear(pos.unsqueeze(1), goal.unsqueeze(1), p_lo, p_hi)[:, 0]
+        corners = self.corners.unsqueeze(0).expand(pos.shape[0], -1, -1)
+        pos_m = pos.unsqueeze(1).expand_as(corners)
+        inf = torch.full_like(self.dist.unsqueeze(0).expand(pos.shape[0], -1), float("inf"))
+        via = torch.where(_clear(pos_m, corners, p_lo, p_hi),
+                          torch.linalg.vector_norm(corners - pos_m, dim=-1) + self.dist, inf)
+        via = torch.where(torch.isnan(via), inf, via)
+        best = torch.argmin(via, dim=-1)
+        corner = corners[torch.arange(pos.shape[0]), best]
+        usable = ~direct & torch.isfinite(torch.amin(via, dim=-1))
+        return torch.where(usable.unsqueeze(-1), corner, goal)
+
+    def features(self, obs: torch.Tensor):
+        """The edge policy's input, and the goal frame's axes (unused in the world frame)."""
         x = obs.to(torch.float64)
         n = x.shape[0]
         parts = []
+        u = torch.zeros(n, 2, dtype=torch.float64)
+        v = torch.zeros(n, 2, dtype=torch.float64)
         if self.kind == "relative":
             pos = x[:, self.position[0]:self.position[1]]
-            vector = self.goal.unsqueeze(0) - pos
+            target = self.goal.unsqueeze(0).expand(n, 2)
+            if self.detour > 0:
+                target = self._waypoint(pos, target)
+            vector = target - pos
             length = torch.linalg.vector_norm(vector, dim=-1, keepdim=True)
             scale = torch.where(length > self.clip, self.clip / torch.clamp(length, min=1e-12),
                                 torch.ones_like(length))
-            parts.append(vector * scale)
-            for k in range(self.boxes.shape[0]):
-                if self.filled[k]:
+            vector = vector * scale
+            if self.goal_frame:
+                length = torch.linalg.vector_norm(vector, dim=-1, keepdim=True)
+                unit = torch.tensor([1.0, 0.0], dtype=torch.float64).expand(n, 2)
+                u = torch.where(length > 1e-9, vector / torch.clamp(length, min=1e-12), unit)
+                v = torch.stack([-u[:, 1], u[:, 0]], dim=-1)
+                parts.append(torch.stack([(vector * u).sum(-1), (vector * v).sum(-1)], dim=-1))
+            else:
+                parts.append(vector)
+            for k in range(self.boxes.shape[0] if self.detour == 0 else 0):
+                if not self.filled[k]:
+                    parts.append(torch.zeros(n, 4, dtype=torch.float64))
+                elif self.goal_frame:
+                    lo, hi = self.box_lo[k].unsqueeze(0), self.box_hi[k].unsqueeze(0)
+                    ends = [torch.minimum(torch.maximum(pos, lo), hi) - pos, (lo + hi) / 2 - pos]
+                    parts.append(torch.cat([torch.stack([(e * u).sum(-1), (e * v).sum(-1)], dim=-1)
+                                            for e in ends], dim=-1))
+                else:
                     lo_hi = self.boxes[k].unsqueeze(0)
                     parts.append(torch.stack([lo_hi[:, 0] - pos[:, 0], lo_hi[:, 1] - pos[:, 1],
                                               lo_hi[:, 2] - pos[:, 0], lo_hi[:, 3] - pos[:, 1]],
                                              dim=-1))
-                else:
-                    parts.append(torch.zeros(n, 4, dtype=torch.float64))
         else:
             parts.append(x)
         if self.n_constants:
             parts.append(self.constants.unsqueeze(0).expand(n, -1))
-        return torch.cat(parts, dim=-1)
+        return torch.cat(parts, dim=-1), u, v
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = ((self.features(obs) - self.mean) / self.std).to(torch.float32)
+        features, u, v = self.features(obs)
+        act = self._policy(((features - self.mean) / self.std).to(torch.float32))
+        if not self.goal_frame:
+            return act
+        # car2d's position_action of the displacement, turned back to the world frame.
+        d = torch.clamp(act.to(torch.float64), -1.0, 1.0)
+        disp = d[:, :1] * u + d[:, 1:] * v
+        speed = torch.clamp(torch.linalg.vector_norm(disp, dim=-1), max=1.0)
+        return torch.stack([2.0 * speed - 1.0, torch.atan2(disp[:, 1], disp[:, 0]) / np.pi], dim=-1)
+
+    def _policy(self, x: torch.Tensor) -> torch.Tensor:
         weights = [(getattr(self, f"w{k}"), getattr(self, f"b{k}")) for k in range(self.n_layers)]
         if self.family == "odd_relu":
             n = x.shape[0]
@@ -177,7 +255,7 @@ def _base_env(env):
 
 def path_module(generator, i: int) -> PathModule:
     """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced)."""
-    from spectrl_dsl.learn.observation import CLIP, GOAL, _box_names
+    from spectrl_dsl.learn.observation import CLIP, GOAL, _box_names, detour_graph
 
     policy = generator.policy(i)
     shape = generator.shape
@@ -199,9 +277,20 @@ def path_module(generator, i: int) -> PathModule:
             constants.append(float(seen[INDEX_PARAM]))
         if layout is not None and layout.kind == "relative":
             boxes = [[seen[n] for n in _box_names(k)] for k in range(layout.obstacles)]
-            edges.append(_Edge("relative", shape.family, layers, mean, std,
-                               goal=[seen[GOAL[0]], seen[GOAL[1]]], clip=seen[CLIP],
-                               boxes=boxes if boxes else None, constants=constants))
+            goal = [seen[GOAL[0]], seen[GOAL[1]]]
+            graph = None
+            if layout.detour and boxes:
+                array = np.asarray(boxes, dtype=np.float64)
+                corners, dist = detour_graph(np.asarray(goal, dtype=np.float64)[None],
+                                             array[None, :, :2], array[None, :, 2:], layout.detour)
+                graph = (corners[0], dist[0])
+            if layout.frame == "goal" and base.name != "car2d":
+                raise ExportError(f"environment {base.name}: the goal frame's actions are "
+                                  f"exported for car2d only")
+            edges.append(_Edge("relative", shape.family, layers, mean, std, goal=goal,
+                               clip=seen[CLIP], boxes=boxes if boxes else None,
+                               constants=constants, frame=layout.frame, detour=layout.detour,
+                               graph=graph))
         else:
             edges.append(_Edge("plain", shape.family, layers, mean, std, constants=constants))
     module = PathModule(edges)
@@ -250,8 +339,10 @@ def sidecar(generator, i: int, model_file: str, fmt: str) -> dict:
                   "output": {"name": "actions", "shape": [len(policy.edges), "B",
                                                           int(base.action_dim)],
                              "range": [-1.0, 1.0],
-                             "what": "row z: edge z's action; the acting edge is the caller's "
-                                     "(see switching)"}},
+                             "what": "row z: edge z's action, the environment's own (a "
+                                     "genrl-ir policy in the goal frame acts by displacements, "
+                                     "turned into car2d's speed and heading inside the module); "
+                                     "the acting edge is the caller's (see switching)"}},
         "spec": {"task": generator.ir.name,
                  "filename": generator.manifest.get("spec", {}).get("filename")},
         "method": generator.method,

@@ -563,6 +563,19 @@ class InstancePolicy:
         key = self.edges[edge]
         return self.generator.policy_env().observe(x, self.generator.policy_params(self.index, key))
 
+    def act(self, states, edge: int = 0) -> np.ndarray:
+        """The environment's own actions ``(B, action_dim)`` of the path's ``edge``-th
+        policy in ``states (B, state_dim)``: :meth:`observe`, the policy, and (for a
+        ``genrl-ir`` policy in the goal frame) its displacement turned into the
+        environment's action."""
+        x = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        actions = self(self.observe(x, edge=edge), edge=edge)
+        env = self.generator.policy_env()
+        if getattr(env, "transforms_actions", False):
+            key = self.edges[edge]
+            actions = env.native_actions(x, actions, self.generator.policy_params(self.index, key))
+        return actions
+
     def __call__(self, obs, edge: int = 0) -> np.ndarray:
         """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on what it reads,
         ``(B, obs_dim)`` (:meth:`observe` builds that from states)."""

@@ -95,7 +95,7 @@ def test_issue12_controller_replays_the_path_rollouts(generator):
             action = controller.act(obs)
             z = min(controller.edge, len(policy.edges) - 1)
             assert z == out.edge_index[b, t], (b, t)
-            want = policy(policy.observe(out.states[b, t][None], edge=z), edge=z)[0]
+            want = policy.act(out.states[b, t][None], edge=z)[0]
             assert np.allclose(action, want, atol=1e-6)
 
 
@@ -114,10 +114,10 @@ def test_issue12_export_reproduces_every_edge(generator, tmp_path):
     assert got.shape == (len(policy.edges), 300, base.action_dim)
     back = state_from_observation(gen.env)(obs)
     for z in range(len(policy.edges)):
-        want = policy(policy.observe(states, edge=z), edge=z)
+        want = policy.act(states, edge=z)
         assert np.abs(got[z] - want).max() <= 1e-6
         # the controller's own route (state recovered from the observation) gives the same
-        assert np.abs(policy(policy.observe(back, edge=z), edge=z) - want).max() <= 1e-6
+        assert np.abs(policy.act(back, edge=z) - want).max() <= 1e-6
 
 
 def test_issue12_evaluate_and_env_run_for_every_environment(generator):
@@ -143,5 +143,5 @@ def test_issue12_onnx_export_reproduces_every_edge(generator, tmp_path):
     got = ReferenceEvaluator(proto).run(None, {"obs": obs})[0]
     back = state_from_observation(gen.env)(obs)
     for z in range(len(policy.edges)):
-        want = policy(policy.observe(back, edge=z), edge=z)
+        want = policy.act(back, edge=z)
         assert np.abs(got[z] - want).max() <= 1e-5

@@ -23,8 +23,7 @@ def generator_actions(gen, i, obs):
 
     policy = gen.policy(i)
     states = state_from_observation(gen.env)(obs)
-    return np.stack([policy(policy.observe(states, edge=z), edge=z)
-                     for z in range(len(policy.edges))])
+    return np.stack([policy.act(states, edge=z) for z in range(len(policy.edges))])
 
 
 def check_torchscript(gen, i, path, n=400, scale=5.0):

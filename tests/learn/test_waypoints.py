@@ -187,6 +187,12 @@ def test_goal_frame_is_rotation_equivariant():
 
 
 def test_artifact_records_the_frame_and_the_detour_and_refuses_forged_ones(tmp_path):
+    """And the controller and the TorchScript export act as the generator does: waypoints
+    around the box, displacement actions turned into car2d's speed and heading."""
+    import torch
+
+    from spectrl_dsl.generator.export import export_instance
+
     from spectrl_dsl.generator.artifact import ArtifactError, read_artifact
     from spectrl_dsl.generator.generator import PolicyGenerator, load_generator, train_to_artifact
 
@@ -200,6 +206,17 @@ def test_artifact_records_the_frame_and_the_detour_and_refuses_forged_ones(tmp_p
     manifest, tensors = read_artifact(written)
     again = PolicyGenerator(manifest, tensors)
     assert generator.evaluate(3, rollouts=20, seed=1) == again.evaluate(3, rollouts=20, seed=1)
+    policy = generator.policy(3)
+    states = np.random.default_rng(0).uniform([-2, -2], [9, 10], (500, 2))
+    want = policy.act(states)
+    raw = policy(policy.observe(states))       # displacements in the goal frame
+    assert not np.allclose(raw, want)          # the turn into car2d's actions matters
+    model_file, _ = export_instance(generator, 3, tmp_path / "t3.pt")
+    got = torch.jit.load(str(model_file))(torch.from_numpy(states)).numpy()
+    assert np.abs(got[0] - want).max() <= 1e-6
+    controller = generator.controller(3)
+    controller.reset(states[:1])
+    assert np.allclose(controller.act(states[:1]), want[:1])
     layout = manifest["observation"]
     for bad, message in (({**layout, "frame": "sideways"}, "frame"),
                          ({**layout, "detour": -1.0}, "detour"),
