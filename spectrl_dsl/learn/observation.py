@@ -258,13 +258,17 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
 
 def _hits(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Whether the segment ``a -> b`` passes through the open box ``(lo, hi)``
-    (slab test, broadcast over leading axes; a NaN box is never hit)."""
-    d = b - a
+    (slab test, broadcast over leading axes; a NaN box is never hit). Written on
+    the two components: reductions over an axis of length 2 cost more."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t1 = (lo - a) / d
-        t2 = (hi - a) / d
-        near = np.max(np.minimum(t1, t2), axis=-1)
-        far = np.min(np.maximum(t1, t2), axis=-1)
+        dx = b[..., 0] - a[..., 0]
+        dy = b[..., 1] - a[..., 1]
+        x1 = (lo[..., 0] - a[..., 0]) / dx
+        x2 = (hi[..., 0] - a[..., 0]) / dx
+        y1 = (lo[..., 1] - a[..., 1]) / dy
+        y2 = (hi[..., 1] - a[..., 1]) / dy
+        near = np.maximum(np.minimum(x1, x2), np.minimum(y1, y2))
+        far = np.minimum(np.maximum(x1, x2), np.maximum(y1, y2))
         return (near < far) & (far > 0) & (near < 1)
 
 
@@ -358,7 +362,7 @@ class ObservedEnv(InputEnv):
                              f"{getattr(env, 'name', 'this environment')} does not have")
         self.layout = layout
         self._graphs: dict = {}       # detour graphs per parameter mapping (see _vector)
-        self._last = None             # the last _vector call, reused by the next step
+        self._last: dict = {}         # per mapping, the last _vector call (for the step)
         self.name = env.name
         self.state_dim = env.state_dim
         self.action_dim = env.action_dim
@@ -396,10 +400,10 @@ class ObservedEnv(InputEnv):
         """The position, the (clipped) vector the policy reads, and the boxes.
 
         A rollout observes and then steps the same states with the same parameter
-        mapping, every step with the same mapping: the last result is reused for an
-        equal call, and the detour graph (which does not depend on the states) is
+        mapping, every step with the same mapping: per mapping (a path rollout has one
+        per edge), the last result is reused for an equal call, and the detour graph (which does not depend on the states) is
         kept per mapping (a few at a time)."""
-        last = self._last
+        last = self._last.get(id(params))
         if (last is not None and last[0] is params and last[1].shape == states.shape
                 and np.array_equal(last[1], states)):
             return last[2]
@@ -423,7 +427,9 @@ class ObservedEnv(InputEnv):
         length = np.linalg.norm(vector, axis=-1, keepdims=True)
         scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
         out = (pos, vector * scale, lo, hi)
-        self._last = (params, np.array(states, copy=True), out)
+        if len(self._last) >= 16:
+            self._last.pop(next(iter(self._last)))
+        self._last[id(params)] = (params, np.array(states, copy=True), out)
         return out
 
     @staticmethod
