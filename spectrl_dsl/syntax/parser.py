@@ -21,8 +21,10 @@ from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInpu
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from ..gc_pause import paused
 from . import ast
+from .descent import Fallback, parse_fast
 
-__all__ = ["parse", "grammar_text", "get_parser", "MAX_NESTING", "RESERVED_WORDS"]
+__all__ = ["parse", "parse_with_lark", "grammar_text", "get_parser", "MAX_NESTING",
+           "RESERVED_WORDS"]
 
 #: Deeper nesting of brackets than this is refused (E006) instead of
 #: exhausting Python's stack in later phases.
@@ -508,9 +510,23 @@ def parse(source: str, filename: str = "<input>") -> ast.Module:
     """Parse .spec text into an ``ast.Module``.
 
     Raises ``SpecError`` with one syntax diagnostic (the first error; LALR
-    parsing stops there).  The cyclic garbage collector is paused meanwhile
-    (``gc_pause``: the parse tree and the AST are many live objects, no cycles).
+    parsing stops there).  A valid text is parsed by the recursive-descent fast
+    path (``descent.py``: the same AST and spans, several times faster); any
+    text it does not accept is parsed again by Lark (:func:`parse_with_lark`),
+    which is the reference and gives every syntax diagnostic.  The cyclic
+    garbage collector is paused meanwhile (``gc_pause``: the AST is many live
+    objects, no cycles).
     """
+    with paused():
+        try:
+            return parse_fast(source, MAX_NESTING)
+        except Fallback:
+            return _parse(source, filename)
+
+
+def parse_with_lark(source: str, filename: str = "<input>") -> ast.Module:
+    """:func:`parse` by Lark's LALR parser only: the reference the fast path is tested
+    against (``tests/syntax/test_descent.py``)."""
     with paused():
         return _parse(source, filename)
 
