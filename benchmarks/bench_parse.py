@@ -4,7 +4,11 @@ issue 13's scale cases (long flat chains, many duplicate declarations).
     python benchmarks/bench_parse.py [--lines 10000] [--repeat 3]
                                      [--chain 10000] [--duplicates 70000] [--only scale]
 
-Reports figures (best of ``--repeat`` runs); it asserts nothing about time.
+Reports figures (best of ``--repeat`` runs, CPU seconds of this process, so a shared
+machine inflates them less than wall time would); it asserts nothing about time.
+``parse`` is ``syntax.parser.parse`` (the recursive-descent fast path, Lark on any
+error); the ``lark`` column is the same text through Lark's LALR parser alone
+(``parse_with_lark``, the reference), side by side; ``us/line`` shows linearity.
 Each generated line is one declaration or task item: constants, regions,
 predicate families, named predicates combining them, and one task whose spec
 sequences achieve-steps over the predicates.
@@ -30,7 +34,7 @@ from spectrl_dsl.check import check_module
 from spectrl_dsl.diagnostics import SpecError, render_all
 from spectrl_dsl.ir.build import build_ir
 from spectrl_dsl.pipeline import validate_instances
-from spectrl_dsl.syntax.parser import parse
+from spectrl_dsl.syntax.parser import parse, parse_with_lark
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,32 +57,37 @@ def generated_spec(lines: int) -> str:
     return "\n".join(out) + "\n"
 
 
+_clock = time.process_time
+
+
 def _best(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
         gc.collect()
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
+        start = _clock()
+        out = fn()
+        best = min(best, _clock() - start)
+        del out
     return best
 
 
-def measure(source: str, name: str, repeat: int) -> tuple[float, float]:
+def measure(source: str, name: str, repeat: int) -> tuple[float, float, float]:
     parse_s = _best(lambda: parse(source, name), repeat)
+    lark_s = _best(lambda: parse_with_lark(source, name), repeat)
     module = parse(source, name)
     diagnostics = check_module(module)
     errors = [d for d in diagnostics if d.severity == "error"]
     if errors:
         raise SystemExit(f"{name}: the benchmark spec has errors: {errors[0]}")
     check_s = _best(lambda: check_module(module), repeat)
-    return parse_s, check_s
+    return parse_s, lark_s, check_s
 
 
 def _timed(fn) -> tuple[float, object]:
     gc.collect()
-    start = time.perf_counter()
+    start = _clock()
     out = fn()
-    return time.perf_counter() - start, out
+    return _clock() - start, out
 
 
 def chain_spec(n: int, sep: str) -> str:
@@ -117,6 +126,7 @@ def scale(chain: int, duplicates: int, repeat: int) -> None:
         t_render, text = _timed(lambda: err.render())
         times.append((t_parse, t_check, t_render, text))
     t_parse, t_check, t_render, text = min(times, key=lambda t: sum(t[:3]))
+    t_lark, _ = _timed(lambda: parse_with_lark(source, "dup.spec"))
     t_all, full = _timed(lambda: render_all(err.diagnostics, source, "dup.spec",
                                             max_errors=None))
     tail = text.splitlines()[-2:]
@@ -124,7 +134,8 @@ def scale(chain: int, duplicates: int, repeat: int) -> None:
           f"{'':>8} {'':>8} {t_parse + t_check + t_render:>8.3f}")
     print(f"  {len(err.diagnostics):,} diagnostics, {len(source) / 1e6:.1f} MB source: render "
           f"the first 50 + count {t_render:.3f} s ({len(text):,} chars: {tail[0]!r}); "
-          f"render all {t_all:.3f} s ({len(full) / 1e6:.1f} MB)")
+          f"render all {t_all:.3f} s ({len(full) / 1e6:.1f} MB); Lark's parser alone "
+          f"{t_lark:.3f} s")
 
 
 def main() -> None:
@@ -140,17 +151,19 @@ def main() -> None:
         scale(args.chain, args.duplicates, args.repeat)
         return
 
-    print(f"{'input':<32} {'lines':>7} {'parse ms':>9} {'check ms':>9} {'total ms':>9}")
+    print(f"{'input':<28} {'lines':>7} {'parse ms':>9} {'lark ms':>9} {'check ms':>9} "
+          f"{'total ms':>9} {'us/line':>8}")
+
+    def row(label: str, text: str, name: str) -> None:
+        p, lark, c = measure(text, name, args.repeat)
+        lines = max(text.count(chr(10)), 1)
+        print(f"{label:<28} {lines:>7} {p*1e3:>9.1f} {lark*1e3:>9.1f} {c*1e3:>9.1f} "
+              f"{(p+c)*1e3:>9.1f} {(p+c)*1e6/lines:>8.1f}")
+
     for path in sorted((ROOT / "examples").glob("*.spec")):
-        text = path.read_text(encoding="utf-8")
-        p, c = measure(text, str(path), args.repeat)
-        print(f"{path.name:<32} {text.count(chr(10)):>7} {p*1e3:>9.1f} {c*1e3:>9.1f} "
-              f"{(p+c)*1e3:>9.1f}")
+        row(path.name, path.read_text(encoding="utf-8"), str(path))
     for lines in sorted({1_000, args.lines // 2, args.lines}):
-        text = generated_spec(lines)
-        p, c = measure(text, f"<generated {lines}>", args.repeat)
-        print(f"{'generated':<32} {text.count(chr(10)):>7} {p*1e3:>9.1f} {c*1e3:>9.1f} "
-              f"{(p+c)*1e3:>9.1f}")
+        row("generated", generated_spec(lines), f"<generated {lines}>")
     scale(args.chain, args.duplicates, args.repeat)
 
 

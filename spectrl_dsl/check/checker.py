@@ -100,6 +100,17 @@ def check_module(module: ast.Module) -> list[Diagnostic]:
 # --------------------------------------------------------------------------- helpers
 
 
+_PARAM_NAMES: dict[int, tuple] = {}
+
+
+def _param_names(sig: catalog.FunctionSignature) -> list[str]:
+    """``[p[0] for p in sig.params]``, computed once per signature object."""
+    cached = _PARAM_NAMES.get(id(sig))
+    if cached is None or cached[0] is not sig:
+        cached = _PARAM_NAMES[id(sig)] = (sig, [p[0] for p in sig.params])
+    return cached[1]
+
+
 def fmt(value: object) -> str:
     """A number or vector as a message shows it: 3, 0.5, (1, 2)."""
     if isinstance(value, tuple):
@@ -175,7 +186,7 @@ class EnvInfo:
 Scope = dict  # str -> Local
 
 
-@dataclass
+@dataclass(slots=True)
 class _Result:
     kind: Kind
     value: Value = None
@@ -245,13 +256,15 @@ class _Checker:
     # ---- 1. definitions
     def collect_defs(self) -> list[DefInfo]:
         duplicates = []
+        sorts, builtins, functions = SORTS, BUILTIN_NAMES, FUNCTIONS
         for decl in self.module.decls:
-            sort = SORTS.get(type(decl))
+            sort = sorts.get(type(decl))
             if sort is None:
                 continue
             info = DefInfo(decl, sort)
-            builtin = BUILTIN_NAMES.get(decl.name) or (
-                FUNCTIONS[decl.name][0] if decl.name in FUNCTIONS else None)
+            name = decl.name
+            builtin = builtins.get(name) or (
+                functions[name][0] if name in functions else None)
             if builtin:
                 self.error("E108", f"'{decl.name}' is {builtin}; it cannot be redefined",
                            decl.span, help="choose another name")
@@ -344,9 +357,14 @@ class _Checker:
 
     def check_def(self, info: DefInfo, store: bool = True) -> None:
         decl = info.decl
-        scope = self.bind_params(info.params, decl.span, {})
-        with self.instance_rule("a constant" if isinstance(decl, ast.ConstDef) else None):
+        scope = self.bind_params(info.params, decl.span, {}) if info.params else {}
+        # self.instance_rule(...), inlined: this runs once per definition
+        old, self.no_instance = (self.no_instance,
+                                 "a constant" if isinstance(decl, ast.ConstDef) else None)
+        try:
             self.check_def_body(info, decl, scope, store)
+        finally:
+            self.no_instance = old
 
     def check_def_body(self, info: DefInfo, decl, scope: Scope, store: bool) -> None:
         if isinstance(decl, ast.SpecDef):
@@ -513,10 +531,10 @@ class _Checker:
     # ---- expressions
     def expr(self, node: ast.Node, scope: Scope, role: str | None = None) -> _Result:
         """Kind and (when constant) value of an expression; reports its errors."""
-        method: Callable = _EXPR_METHODS.get(type(node), _Checker.expr_other)
-        if method in (_Checker.expr_name, _Checker.expr_index):
-            return method(self, node, scope, role)
-        return method(self, node, scope)
+        kind = type(node)
+        if kind in _ROLE_TYPES:  # Name and Index: the role picks the message for unknowns
+            return _EXPR_METHODS[kind](self, node, scope, role)
+        return _EXPR_METHODS.get(kind, _Checker.expr_other)(self, node, scope)
 
     def expr_other(self, node: ast.Node, scope: Scope) -> _Result:  # pragma: no cover
         return _ERR
@@ -738,7 +756,7 @@ class _Checker:
     def bind_args(self, node: ast.Call, sig: catalog.FunctionSignature,
                   results: list[_Result]) -> dict[str, tuple[ast.Arg, _Result]] | None:
         """Arguments by parameter name, kinds and ranges checked; None after an error."""
-        names = [p[0] for p in sig.params]
+        names = _param_names(sig)
         bound: dict[str, tuple[ast.Arg, _Result]] = {}
         ok = True
         position = 0
@@ -1478,6 +1496,7 @@ _EXPR_METHODS: dict[type, Callable] = {
     ast.And: _Checker.expr_logic,
     ast.Or: _Checker.expr_logic,
 }
+_ROLE_TYPES = frozenset({ast.Name, ast.Index})
 
 _CALL_RULES: dict[str, Callable] = {
     "pred": _Checker.call_pred,

@@ -62,8 +62,15 @@ SPEC = Kind("spec")
 ERROR = Kind("error")
 
 
+_VECTORS: dict = {}
+
+
 def vector(dim: int | None) -> Kind:
-    return Kind("vector", dim)
+    """``Kind("vector", dim)``, one shared (frozen) object per length."""
+    kind = _VECTORS.get(dim)
+    if kind is None:
+        kind = _VECTORS[dim] = Kind("vector", dim)
+    return kind
 
 
 def describe(kind: Kind) -> str:
