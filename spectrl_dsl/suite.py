@@ -328,7 +328,8 @@ def _evaluate(generator, ir, job: Job) -> list[InstanceOutcome]:
     # training instances (closed), then the spec's test ranges without the training ones
     requested = [(i, i) for i in train_ids] + [r for r in ir.test.ranges]
     unseen = 0
-    for ev in evaluate_instances(generator, requested, seed=seed):
+    # workers=1: the suite runs its jobs in parallel processes already
+    for ev in evaluate_instances(generator, requested, seed=seed, workers=1):
         is_train = ev.index in train_set
         if not is_train:
             if job.max_unseen is not None and unseen >= job.max_unseen:

@@ -171,6 +171,13 @@ class BuiltinEnv:
         p = self.resolve(params, samples.shape[0])
         return self._from_init(samples, p)
 
+    def step_noise(self, rng: np.random.Generator, n: int, steps: int,
+                   params: Params | None = None) -> np.ndarray | None:
+        """The random numbers ``steps`` calls of ``step`` on ``n`` rows use, drawn in one
+        call, ``(steps, n, ...)``; ``step`` takes row ``t`` wrapped in ``PreDrawnNoise``.
+        None: the dynamics draw nothing (the default)."""
+        return None
+
     def _default_init_sampler(self, params):
         def default(n: int, rng: np.random.Generator) -> np.ndarray:
             return self._default_init(n, rng)
@@ -190,6 +197,17 @@ class BuiltinEnv:
     def _actions(actions: np.ndarray, n: int, dim: int) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64).reshape(n, dim)
         return np.clip(a, -1.0, 1.0)
+
+
+class PreDrawnNoise:
+    """This step's random numbers, drawn beforehand by ``step_noise``: passed to ``step`` in
+    place of the generator (evaluation draws an instance's whole noise in one call, so
+    rollouts of many instances can be batched and still use each instance's own stream)."""
+
+    __slots__ = ("z",)
+
+    def __init__(self, z: np.ndarray):
+        self.z = z
 
 
 class InputEnv:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrl_dsl.envs.base import BuiltinEnv, Params
+from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
 from spectrl_dsl.envs.distributions import truncated_standard_normal
 
 __all__ = ["Car2D"]
@@ -47,9 +47,18 @@ class Car2D(BuiltinEnv):
         if np.any(noise != 0):
             if rng is None:
                 raise ValueError("car2d with noise > 0 needs a random generator")
-            z = truncated_standard_normal((n, 2), 1.0, rng)
+            z = rng.z if isinstance(rng, PreDrawnNoise) else \
+                truncated_standard_normal((n, 2), 1.0, rng)
             out += (noise[:, None] if np.ndim(noise) else noise) * z
         return out
+
+    def step_noise(self, rng, n, steps, params=None):
+        """``steps`` steps' truncated normals ``(steps, n, 2)`` in one call (None when the
+        noise is 0): the distribution ``step`` draws from, not the same numbers (the
+        rejection sampler's rounds run over all the draws at once)."""
+        if not np.any(np.asarray(self.resolve(params, n)["noise"]) != 0):
+            return None
+        return truncated_standard_normal((steps, n, 2), 1.0, rng)
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
         return np.asarray(states, dtype=np.float64)

@@ -540,13 +540,19 @@ class InstancePolicy:
 
     def rollout(self, n: int, seed: int | None = None, horizon: int | None = None) -> np.ndarray:
         """``n`` rollouts of the path policy from the instance's initial distribution:
-        states ``(n, horizon + 1, state_dim)``."""
+        states ``(n, horizon + 1, state_dim)``.
+
+        The random stream (``_eval_seed(seed, index)``): the start states, then every
+        step's noise in one call (``env.step_noise``), so ``batched.evaluate_batch`` can
+        roll many instances out together with the same numbers."""
         from spectrl_dsl.learn.rollout import rollout_path, torch_threads
 
         horizon = int(horizon or self.generator.settings["test_horizon"])
         rng = np.random.default_rng(_eval_seed(seed, self.index))
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
+        noise = env.step_noise(rng, int(n), horizon, inst.params) \
+            if hasattr(env, "step_noise") else None
         targets = [inst.edge(*k).target for k in self.edges]
         per_edge = None
         if self.generator.layout is not None:
@@ -554,7 +560,8 @@ class InstancePolicy:
         with torch_threads():
             return rollout_path(self.generator.policy_env(), self.generator.shape, self.params,
                                 targets, starts, self.generator.policy_params(self.index), horizon,
-                                rng, self.mean, self.std, edge_params=per_edge).states
+                                rng, self.mean, self.std, edge_params=per_edge,
+                                noise=noise).states
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""
@@ -583,7 +590,8 @@ def load_generator(path: os.PathLike | str) -> PolicyGenerator:
 
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
                        rollouts: int | None = None, seed: int | None = None,
-                       max_failures: int | None = None, progress=None) -> Iterator[Evaluation]:
+                       max_failures: int | None = None, progress=None,
+                       workers: int | None = None) -> Iterator[Evaluation]:
     """Evaluate instance ranges ``(start, stop)`` (inclusive; ``stop=None`` is open).
 
     Closed ranges evaluate every instance. An open range is tried in increasing
@@ -592,27 +600,47 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     or ``max_open_instances`` (200) instances of it were tried: a task whose
     every instance succeeds (cartpole's ever longer poles) would otherwise never
     end.  A count that reaches the cap means "at least that many".
+
+    Instances are rolled out in batches (``batched.evaluate_many``; ``workers``
+    processes, default one per usable CPU): the results are those of
+    ``generator.evaluate(i, rollouts, seed)`` one by one, in the same order.  An open
+    range is evaluated a block ahead; what lies past its end is computed and dropped.
     """
+    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+    from spectrl_dsl.generator.batched import BLOCK, can_batch, evaluate_batch, evaluate_many
+
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
     seen: set[int] = set()
     for start, stop in requested:
         if stop is not None:
+            todo = []
             for i in range(start, stop + 1):
                 if i not in seen:
                     seen.add(i)
-                    yield generator.evaluate(i, rollouts, seed)
+                    todo.append(i)
+            yield from evaluate_many(generator, todo, rollouts, seed, workers=workers)
             continue
         failures, i, tried = 0, start, 0
-        from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-
+        ahead = BLOCK if can_batch(generator) else 1  # one by one: nothing evaluated ahead
         while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
-            if i not in seen:
-                seen.add(i)
+            block, j = [], i
+            while len(block) < min(ahead, max_open - tried) and j <= MAX_INSTANCE_INDEX:
+                if j not in seen:
+                    block.append(j)
+                j += 1
+            ended = False
+            for result in evaluate_batch(generator, block, rollouts, seed):
+                seen.add(result.index)
                 tried += 1
-                result = generator.evaluate(i, rollouts, seed)
                 yield result
                 if result.error is not None:
+                    ended = True
                     break
                 failures = 0 if result.passed else failures + 1
-            i += 1
+                if failures >= max_failures or tried >= max_open:
+                    ended = True
+                    break
+            if ended:
+                break
+            i = j

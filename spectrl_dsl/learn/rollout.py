@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from spectrl_dsl.envs import predicates as P
-from spectrl_dsl.envs.base import BatchedEnv
+from spectrl_dsl.envs.base import BatchedEnv, PreDrawnNoise
 from spectrl_dsl.learn.policy import PolicyShape
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred, TrueP
 
@@ -414,7 +414,8 @@ class PathRollouts:
 def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence[Pred],
                  starts: np.ndarray, env_params: Mapping[str, float] | None, horizon: int,
                  rng: np.random.Generator, norm_mean: np.ndarray, norm_std: np.ndarray,
-                 edge_params: Sequence[Mapping[str, float]] | None = None) -> PathRollouts:
+                 edge_params: Sequence[Mapping[str, float]] | None = None,
+                 noise: np.ndarray | None = None) -> PathRollouts:
     """Rollouts of one instance's path policy: edge ``z`` runs until ``targets[z]`` holds.
 
     ``params (L, P)``: the policies of the path's ``L`` edges; ``targets``: the
@@ -427,7 +428,8 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     selected: a loop over time only. ``edge_params`` (one mapping per edge):
     the parameters edge ``z``'s policy observes with (an observation that
     depends on the edge, e.g. ``learn/observation.py``); the dynamics always
-    get ``env_params``.
+    get ``env_params``. ``noise``: the dynamics' random numbers drawn beforehand
+    (``env.step_noise``, ``(horizon, B, ...)``), used in place of ``rng`` by ``step``.
     """
     B, sd = starts.shape
     L = params.shape[0]
@@ -462,5 +464,6 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             x = np.stack([env.observe(states[:, t], edge_params[z]) for z in range(L)])
         all_actions = _policy_actions(shape, params, x, mean, std)   # (L, B, a)
         actions = all_actions[acting, rows]
-        states[:, t + 1] = env.step(states[:, t], actions, rng, env_params)
+        states[:, t + 1] = env.step(states[:, t], actions,
+                                    rng if noise is None else PreDrawnNoise(noise[t]), env_params)
     return PathRollouts(states=states, edge_index=edge_index)

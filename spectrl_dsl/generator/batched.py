@@ -1,0 +1,309 @@
+"""Batched evaluation: the path policies of many instances rolled out together.
+
+``PolicyGenerator.evaluate(i)`` rolls out one instance at a time: ``R`` rows (the
+evaluation's rollouts, 1000 by default) through ``T`` steps (``test_horizon``), so each
+step's numpy and torch calls see 1000 rows and their fixed costs dominate.
+:func:`evaluate_batch` groups the instances asked for by their path (the guards' choice:
+the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one group at once,
+``K = chunk_rows // R`` instances, ``B = K * R`` rows; row ``b`` belongs to instance
+``b // R`` of the chunk, which selects
+
+* its edge policies: one parameter vector per edge when every instance of the chunk has
+  the same (kappa off, or a genrl-ir generator on car2d), else per edge and instance;
+* its observation inputs and environment parameters (per-row arrays where they differ);
+* its switching targets (``learn.rollout.StackedPred``).
+
+Random streams: instance ``i`` keeps its own generator, seeded as in the one-by-one path
+(``_eval_seed(seed, i)``): its start states, then all its dynamics noise in one call
+(``env.step_noise``, ``(T, R, ...)``), which the chunk's steps read row by row. The one-by-one
+path draws the same way (``InstancePolicy.rollout``), so an instance's states, success and
+verdict do not depend on which other instances share its batch;
+``tests/generator/test_batched.py`` checks batched against one-by-one, bit for bit.  An
+environment without ``step_noise`` (a gymnasium adapter) is evaluated one by one.
+
+Success is judged per instance by the path monitor, as in the one-by-one path.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+__all__ = ["evaluate_batch", "evaluate_many", "can_batch", "CHUNK_ROWS", "BLOCK"]
+
+#: Rows (instances x rollouts) rolled out together: with car2d's 2-D states, 61 steps and
+#: a (30, 30) policy about 60 MB of arrays per chunk.
+CHUNK_ROWS = 32_000
+
+
+@dataclass
+class _Job:
+    """One instance, ready to roll out."""
+
+    index: int
+    path: tuple[str, ...]
+    keys: tuple[tuple[str, str], ...]
+    instance: object
+    train: bool
+    params: torch.Tensor          # (L, P)
+    mean: np.ndarray              # (L, obs_dim)
+    std: np.ndarray
+    dyn_params: dict              # what the dynamics (and observe, without a layout) get
+    edge_params: list | None      # per edge, what its policy observes with (genrl-ir)
+    starts: np.ndarray            # (R, state_dim)
+    noise: np.ndarray | None      # (T, R, ...)
+    rng: np.random.Generator
+
+
+def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = None,
+                   seed: int | None = None, horizon: int | None = None,
+                   threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
+                   states_out: dict | None = None) -> list:
+    """``[generator.evaluate(i, rollouts, seed, horizon, threshold) for i in indices]``,
+    computed in batches (see the module docstring); the same results.  ``states_out``
+    (tests): filled with each rolled-out instance's states ``(R, T + 1, state_dim)``."""
+    from spectrl_dsl.diagnostics import SpecError
+    from spectrl_dsl.generator.generator import Evaluation, UnrollDiverged, _eval_seed
+
+    if not can_batch(generator):  # not a built-in environment: one by one
+        extra = {k: v for k, v in (("horizon", horizon), ("threshold", threshold))
+                 if v is not None}
+        return [generator.evaluate(i, rollouts, seed, **extra) for i in indices]
+    rollouts = int(rollouts or generator.settings["rollouts"])
+    threshold = float(generator.settings["threshold"] if threshold is None else threshold)
+    horizon = int(horizon or generator.settings["test_horizon"])
+    env = generator.env
+
+    results: dict[int, Evaluation] = {}
+    groups: dict[tuple, list[_Job]] = {}
+    for i in indices:
+        i = int(i)
+        if i in results:
+            continue
+        train = i in generator.train_instances
+        try:
+            path = generator.path(i)
+            keys = tuple(zip(path[:-1], path[1:]))
+            inst = generator.instance(i)
+            params = torch.stack([generator.edge_params(k, i) for k in keys])
+        except SpecError as err:
+            message = err.diagnostics[0].message if getattr(err, "diagnostics", None) else str(err)
+            results[i] = Evaluation(i, (), 0.0, 0, False, train, error=message)
+            continue
+        except UnrollDiverged:
+            results[i] = Evaluation(i, path, 0.0, rollouts, False, train)
+            continue
+        rng = np.random.default_rng(_eval_seed(seed, i))
+        starts = env.reset(rng, inst.init, n=rollouts, params=inst.params)
+        noise = env.step_noise(rng, rollouts, horizon, inst.params)
+        job = _Job(
+            index=i, path=path, keys=keys, instance=inst, train=train, params=params,
+            mean=torch.stack([generator.edges[k].mean for k in keys]).numpy(),
+            std=torch.stack([generator.edges[k].std for k in keys]).numpy(),
+            dyn_params=generator.policy_params(i),
+            edge_params=([generator.policy_params(i, k) for k in keys]
+                         if generator.layout is not None else None),
+            starts=starts, noise=noise, rng=rng)
+        groups.setdefault(keys, []).append(job)
+        if len(groups[keys]) * rollouts >= chunk_rows:  # bound the jobs held in memory
+            _run_chunk(generator, groups.pop(keys), rollouts, horizon, threshold, results,
+                       states_out)
+    for jobs in groups.values():
+        for start in range(0, len(jobs), max(1, chunk_rows // rollouts)):
+            _run_chunk(generator, jobs[start:start + max(1, chunk_rows // rollouts)],
+                       rollouts, horizon, threshold, results, states_out)
+    return [results[int(i)] for i in indices]
+
+
+def can_batch(generator) -> bool:
+    """Whether :func:`evaluate_batch` batches ``generator``'s instances (its environment
+    draws its dynamics noise with ``step_noise``); else it evaluates them one by one."""
+    return hasattr(getattr(generator, "env", None), "step_noise") and \
+        hasattr(generator, "edge_params")
+
+
+def _merged(dicts: Sequence[dict], n: int) -> dict:
+    """Per-instance parameter mappings (same names) -> per-row values: a scalar where every
+    instance has the same, else ``(K * n,)`` with each instance's value repeated ``n`` times."""
+    out = {}
+    for name in dicts[0]:
+        values = [d[name] for d in dicts]
+        first = values[0]
+        if all(v == first for v in values):
+            out[name] = first
+        else:
+            out[name] = np.repeat(np.asarray(values, dtype=np.float64), n)
+    return out
+
+
+def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: float,
+               results: dict, states_out: dict | None = None) -> None:
+    from spectrl_dsl.envs.base import PreDrawnNoise
+    from spectrl_dsl.generator.generator import Evaluation
+    from spectrl_dsl.learn.rollout import StackedPred, _policy_actions, torch_threads
+
+    env = generator.policy_env()
+    shape = generator.shape
+    K, L = len(jobs), len(jobs[0].keys)
+    B = K * n
+    sd = jobs[0].starts.shape[-1]
+    row_instance = np.repeat(np.arange(K), n)
+    rows = np.arange(B)
+    dyn = _merged([j.dyn_params for j in jobs], n) or None
+    per_edge = None
+    if jobs[0].edge_params is not None:
+        per_edge = [_merged([j.edge_params[z] for j in jobs], n) for z in range(L)]
+    shared = all(torch.equal(j.params, jobs[0].params) and np.array_equal(j.mean, jobs[0].mean)
+                 and np.array_equal(j.std, jobs[0].std) for j in jobs)
+    if shared:
+        params, mean, std = jobs[0].params, jobs[0].mean, jobs[0].std
+    else:  # (L * K, P): edge z of instance k at z * K + k
+        params = torch.stack([j.params for j in jobs], dim=1).reshape(L * K, -1)
+        mean = np.stack([j.mean for j in jobs], axis=1).reshape(L * K, -1)
+        std = np.stack([j.std for j in jobs], axis=1).reshape(L * K, -1)
+    targets = [StackedPred([j.instance.edge(*j.keys[z]).target for j in jobs]) for z in range(L)]
+    noise = None
+    drawn = [j.noise for j in jobs if j.noise is not None]
+    if drawn:  # (T, B, ...); an instance without noise reads zeros
+        noise = np.concatenate([j.noise if j.noise is not None else np.zeros_like(drawn[0])
+                                for j in jobs], axis=1)
+    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
+    states[:, 0] = np.concatenate([j.starts for j in jobs])
+    current = np.zeros(B, dtype=np.int64)
+    forward = _prepared_forward(shape, params, mean, std) if shared else None
+    with torch_threads():
+        # As learn.rollout.rollout_path, over the chunk's rows.  Only the targets of edges
+        # 0..L-2 are checked: reaching the last edge's target changes no action (after the
+        # last edge its policy keeps running); the monitor judges success afterwards.
+        for t in range(horizon):
+            if L > 1:
+                q = env.quantities(states[:, t:t + 1], dyn)
+                hit = np.zeros(B, dtype=bool)
+                for z in range(L - 1):
+                    mask = current == z
+                    if mask.any():
+                        hit |= mask & (targets[z].robustness(q, row_instance)[:, 0] > 0)
+                current = current + hit
+            if per_edge is None:
+                obs = env.observe(states[:, t], dyn)
+                x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
+            else:
+                x = np.stack([env.observe(states[:, t], per_edge[z]) for z in range(L)])
+            if forward is not None:
+                all_actions = forward(x)
+            elif shared:
+                all_actions = _policy_actions(shape, params, x, mean, std)
+            else:
+                x = x.reshape(L * K, n, x.shape[-1])
+                all_actions = _policy_actions(shape, params, x, mean, std).reshape(L, B, -1)
+            if L == 1:
+                actions = all_actions[0]
+            else:
+                actions = all_actions[np.minimum(current, L - 1), rows]
+            step_rng = PreDrawnNoise(noise[t]) if noise is not None else jobs[0].rng
+            states[:, t + 1] = env.step(states[:, t], actions, step_rng, dyn)
+    for k, job in enumerate(jobs):
+        policy = _JobPolicy(generator, job)
+        mine = states[k * n:(k + 1) * n]
+        if states_out is not None:
+            states_out[job.index] = mine.copy()
+        p = float(policy.successes(mine).mean())
+        results[job.index] = Evaluation(job.index, job.path, p, n, p > threshold, job.train)
+
+
+def _prepared_forward(shape, params: torch.Tensor, mean: np.ndarray, std: np.ndarray):
+    """``_policy_actions(shape, params, x, mean, std)`` for ``params (L, P)`` shared by every
+    row, with each layer's weights transposed once into a contiguous matrix (a plain matmul
+    per layer instead of a batched one over strided views: about twice as fast, and the
+    same numbers, which ``tests/generator/test_batched.py`` checks).  Only for the bias-free
+    ``odd`` family (tanh layers); None for the others (they use ``_policy_actions``)."""
+    if shape.family != "odd":
+        return None
+    weights = [[w.t().contiguous() for w, _ in shape.unflatten(params[z])]
+               for z in range(params.shape[0])]
+
+    def forward(x: np.ndarray) -> np.ndarray:
+        out = []
+        with torch.no_grad():
+            for z, layers in enumerate(weights):
+                h = torch.from_numpy(((x[z] - mean[z]) / std[z]).astype(np.float32))
+                for w in layers:
+                    h = torch.tanh(h @ w)
+                out.append(h.numpy().astype(np.float64))
+        return np.stack(out)
+    return forward
+
+
+class _JobPolicy:
+    """Just enough of ``InstancePolicy`` to judge a job's states with its ``successes``."""
+
+    def __init__(self, generator, job: _Job):
+        self.generator = generator
+        self.instance = job.instance
+        self.edges = job.keys
+        self.path = job.path
+
+    def successes(self, states: np.ndarray) -> np.ndarray:
+        from spectrl_dsl.generator.generator import InstancePolicy
+
+        return InstancePolicy.successes(self, states)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- worker processes
+
+#: Instances per block handed to a worker process.
+BLOCK = 64
+
+_WORKER_GENERATOR = None  # the generator, inherited by forked workers
+
+
+def _worker_block(task):
+    indices, rollouts, seed, horizon, threshold, chunk_rows = task
+    return evaluate_batch(_WORKER_GENERATOR, indices, rollouts, seed, horizon, threshold,
+                          chunk_rows)
+
+
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None,
+                  seed: int | None = None, horizon: int | None = None,
+                  threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
+                  workers: int | None = None) -> Iterator:
+    """:func:`evaluate_batch` of ``indices``, yielded in order, spread over ``workers``
+    processes (default: one per usable CPU) when there are at least two blocks of
+    ``BLOCK`` instances; each worker evaluates whole blocks in increasing index order
+    (so kappa unrolls forward).  The results do not depend on the number of workers:
+    every instance has its own random stream."""
+    indices = [int(i) for i in indices]
+    blocks = [indices[k:k + BLOCK] for k in range(0, len(indices), BLOCK)]
+    if workers is None:
+        # not inside a daemonic pool worker (it may not fork), one process per CPU
+        workers = 1 if multiprocessing.current_process().daemon else usable_cpus()
+    if not can_batch(generator):
+        workers = 1
+    workers = max(1, min(int(workers), len(blocks)))
+    if workers == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        for block in blocks:
+            yield from evaluate_batch(generator, block, rollouts, seed, horizon, threshold,
+                                      chunk_rows)
+        return
+    global _WORKER_GENERATOR
+    _WORKER_GENERATOR = generator
+    try:
+        ctx = multiprocessing.get_context("fork")
+        tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows) for b in blocks]
+        with ctx.Pool(workers) as pool:
+            for results in pool.imap(_worker_block, tasks):
+                yield from results
+    finally:
+        _WORKER_GENERATOR = None

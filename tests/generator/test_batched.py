@@ -1,0 +1,88 @@
+"""Batched evaluation (``generator/batched.py``) against the one-by-one path (issue 11).
+
+An instance's rollouts use its own random stream, so batching it with others, in chunks of
+any size, over any number of worker processes, changes nothing: the states are equal bit
+for bit and so are the evaluations.  Checked on a one-edge car2d generator whose policies
+are shared by every instance (``genrl-ir``, kappa off) and on a two-edge one trained with
+``genrl`` (kappa on: per-instance parameters, a path with a switch).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spectrl_dsl.generator import evaluate_instances, load_generator, train_to_artifact
+from spectrl_dsl.generator.batched import evaluate_batch, evaluate_many
+from spectrl_dsl.pipeline import compile_source
+
+TWO_EDGES = """env car2d(noise = 0.05)
+pred a = reach((1.5, 1), 1)
+pred b = reach((2.5, 2.5), 1)
+task two {
+    init normal((0, 0), 0.3)
+    spec achieve a; achieve b
+    update_pred b shift (0.3, 0)
+}
+train 0..2
+test 3..
+learn { iterations = 8  kappa_iterations = 3  edge_rollouts = 20  train_rollouts = 2
+        directions = 4  top_directions = 2  hidden = 6  rollouts = 20 }
+"""
+
+
+@pytest.fixture(scope="module")
+def generators(trained_artifact, tmp_path_factory):
+    path = tmp_path_factory.mktemp("batched") / "two.genrl"
+    train_to_artifact(compile_source(TWO_EDGES, "two.spec"), path, seed=1, method="genrl")
+    return {"one edge, genrl-ir": load_generator(trained_artifact),
+            "two edges, genrl": load_generator(path)}
+
+
+INDICES = [0, 1, 2, 3, 4, 5, 6, 7, 9, 12, 2, 40]  # a repeat, a gap, a far one
+
+
+@pytest.mark.parametrize("which", ["one edge, genrl-ir", "two edges, genrl"])
+def test_batched_states_and_results_equal_one_by_one(generators, which):
+    gen = generators[which]
+    states: dict = {}
+    batched = evaluate_batch(gen, INDICES, rollouts=30, seed=7, chunk_rows=90,
+                             states_out=states)  # 3 instances per chunk
+    one_by_one = [gen.evaluate(i, rollouts=30, seed=7) for i in INDICES]
+    assert batched == one_by_one
+    for i in set(INDICES):
+        alone = gen.policy(i).rollout(30, seed=7)
+        assert np.array_equal(states[i], alone), f"instance {i}"
+    # the chunk size does not matter either
+    assert evaluate_batch(gen, INDICES, rollouts=30, seed=7, chunk_rows=10_000) == one_by_one
+
+
+def test_two_edge_policies_differ_per_instance(generators):
+    gen = generators["two edges, genrl"]
+    assert any(not np.array_equal(gen.edge_params(key, 0), gen.edge_params(key, 5))
+               for key in gen.edges)  # kappa on: the batches stack per-instance parameters
+
+
+def test_workers_change_nothing(generators):
+    gen = generators["one edge, genrl-ir"]
+    indices = list(range(0, 140))  # three blocks
+    serial = list(evaluate_many(gen, indices, rollouts=8, seed=2, workers=1))
+    assert list(evaluate_many(gen, indices, rollouts=8, seed=2, workers=2)) == serial
+    assert serial == [gen.evaluate(i, rollouts=8, seed=2) for i in indices]
+
+
+def test_evaluate_instances_is_the_one_by_one_protocol(generators):
+    gen = generators["two edges, genrl"]
+    got = list(evaluate_instances(gen, [(0, 2), (1, 4), (6, None)], rollouts=10, seed=3))
+    expected, seen = [], set()
+    for i in [0, 1, 2, 3, 4]:
+        if i not in seen:
+            seen.add(i)
+            expected.append(gen.evaluate(i, rollouts=10, seed=3))
+    failures, i = 0, 6
+    while failures < gen.settings["max_failures"]:
+        r = gen.evaluate(i, rollouts=10, seed=3)
+        expected.append(r)
+        failures = 0 if r.passed else failures + 1
+        i += 1
+    assert got == expected
