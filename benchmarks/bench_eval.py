@@ -1,22 +1,26 @@
 """``spectrl eval`` of instances 0..N-1 on a reach_goal artifact: evaluation time per instance.
 
     python benchmarks/bench_eval.py [--sizes 1000,10000] [--rollouts R] [--artifact A]
+                                    [--sample 16] [--workers W]
 
-Trains ``examples/reach_goal.spec`` with small settings (``iterations = 5``,
-``kappa_iterations = 5``: only evaluation is measured, and the policies' quality
-does not change its cost) into a temporary directory unless ``--artifact`` is
-given, then runs the real command ``spectrl eval ARTIFACT --instances 0..N-1
---json -q`` in a subprocess for each size and reports the wall time, the time
-per instance and how many instances passed. Evaluation unrolls kappa
-incrementally over increasing indices (``generator/unroll.py``), so the time
-per instance should stay flat as N grows; before issue 11 each instance
-unrolled from 0 (0..999 took 66 s, 0..1999 204 s).
+Trains ``examples/reach_goal.spec`` with the default method (genrl-ir: kappa off on car2d,
+so the policies are the same in every instance and the unroll never diverges) and small
+settings (``iterations = 5``: only evaluation is measured, and the policies' quality does
+not change its cost) into a temporary directory unless ``--artifact`` is given. Then:
 
-An instance whose kappa unroll has left the finite range (``max_abs``) has no
-policy: it fails without rollouts, so it costs almost nothing. The table says
-how many of the N instances were rolled out; with so little training the
-unroll of this artifact diverges after some hundred instances, and the time
-per *rolled-out* instance is the figure to compare across artifacts.
+* the one-by-one path, in this process: ``generator.evaluate(i)`` on ``--sample``
+  instances at the start of the range and as many at its end (CPU ms per instance);
+* batched evaluation in this process, one worker (``batched.evaluate_many``), on 256
+  instances (CPU ms per instance), and the ratio of the two;
+* the real command ``spectrl eval ARTIFACT --instances 0..N-1 --json -q`` in a subprocess
+  for each size (batched, one worker process per usable CPU): wall seconds, CPU seconds
+  of the process and its workers, per instance, and how many instances passed.
+
+Evaluation unrolls kappa incrementally over increasing indices (``generator/unroll.py``),
+so the time per instance stays flat as N grows; before issue 11 each instance unrolled
+from 0 (0..999 took 66 s, 0..1999 204 s). An instance whose kappa unroll has left the
+finite range has no policy: it fails without rollouts, so it costs almost nothing; the
+table says how many of the N instances were rolled out.
 
 It reports, it does not assert (benchmarks/ convention).
 """
@@ -26,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -35,8 +40,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def spectrl(*args: str) -> subprocess.CompletedProcess:
+def spectrl(*args: str, workers: int | None = None) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if workers is not None:
+        env["SPECTRL_EVAL_WORKERS"] = str(workers)
     return subprocess.run([sys.executable, "-m", "spectrl_dsl.cli.spectrl", *args],
                           capture_output=True, text=True, env=env)
 
@@ -47,24 +54,30 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=None,
                         help="rollouts per instance (default: the artifact's, 1000)")
     parser.add_argument("--artifact", type=Path, default=None)
+    parser.add_argument("--sample", type=int, default=16,
+                        help="instances evaluated one by one at each end of the range")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes of spectrl eval (default: one per usable CPU)")
     args = parser.parse_args()
+    sizes = [int(x) for x in args.sizes.split(",")]
+    args.sizes_max = max(sizes)
     with tempfile.TemporaryDirectory() as tmp:
         artifact = args.artifact
         if artifact is None:
             artifact = Path(tmp) / "reach_goal.genrl"
             start = time.perf_counter()
             done = spectrl("train", str(ROOT / "examples" / "reach_goal.spec"), "-o", str(artifact),
-                           "--set", "iterations=5", "--set", "kappa_iterations=5", "-q")
+                           "--set", "iterations=5", "-q")
             if done.returncode != 0:
                 sys.exit(f"training failed ({done.returncode}):\n{done.stderr}")
             print(f"trained {artifact.name} in {time.perf_counter() - start:.1f} s "
-                  f"(iterations = 5, kappa_iterations = 5)")
+                  f"(default method, iterations = 5)")
         from spectrl_dsl.generator import load_generator
         from spectrl_dsl.generator.generator import UnrollDiverged
 
         generator = load_generator(artifact)
         first_diverged = None
-        for i in range(max(int(x) for x in args.sizes.split(","))):
+        for i in range(args.sizes_max):
             try:
                 for key in generator.edges:
                     generator.edge_params(key, i)
@@ -73,22 +86,39 @@ def main() -> None:
                 break
         print("kappa unroll: " + ("finite for every instance asked for" if first_diverged is None
                                   else f"diverges from instance {first_diverged} on"))
-        print(f"{'instances':>10} {'rolled out':>10} {'rollouts':>8} {'seconds':>9} "
-              f"{'ms/instance':>12} {'ms/rolled out':>14} {'passed':>7}")
-        for n in (int(x) for x in args.sizes.split(",")):
+        sample = [*range(args.sample), *range(max(args.sizes_max - args.sample, args.sample),
+                                               args.sizes_max)]
+        start = time.process_time()
+        for i in sample:
+            generator.evaluate(i, args.rollouts)
+        one_ms = 1000 * (time.process_time() - start) / len(sample)
+        from spectrl_dsl.generator.batched import evaluate_many
+
+        start = time.process_time()
+        list(evaluate_many(generator, range(256), args.rollouts, workers=1))
+        batch_ms = 1000 * (time.process_time() - start) / 256
+        print(f"in this process, CPU ms per instance: one by one {one_ms:.2f} "
+              f"({len(sample)} instances), batched {batch_ms:.2f} (256 instances, one "
+              f"worker): {one_ms / batch_ms:.1f}x")
+        print(f"{'instances':>10} {'rolled out':>10} {'rollouts':>8} {'wall s':>8} "
+              f"{'CPU s':>8} {'ms/instance':>12} {'CPU ms/inst.':>13} {'passed':>7}")
+        for n in sizes:
             extra = ["--rollouts", str(args.rollouts)] if args.rollouts else []
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
-            done = spectrl("eval", str(artifact), "--instances", f"0..{n - 1}", "--json", "-q", *extra)
+            done = spectrl("eval", str(artifact), "--instances", f"0..{n - 1}", "--json", "-q",
+                           *extra, workers=args.workers)
             seconds = time.perf_counter() - start
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
             if done.returncode != 0:
                 sys.exit(f"eval failed ({done.returncode}):\n{done.stderr}")
             doc = json.loads(done.stdout)
             passed = sum(r["passed"] for r in doc["results"])
             rolled = n if first_diverged is None else min(n, first_diverged)
-            print(f"{n:>10} {rolled:>10} {doc['rollouts']:>8} {seconds:>9.1f} "
-                  f"{1000 * seconds / n:>12.2f} {1000 * seconds / rolled:>14.2f} {passed:>7}",
+            print(f"{n:>10} {rolled:>10} {doc['rollouts']:>8} {seconds:>8.1f} {cpu:>8.1f} "
+                  f"{1000 * seconds / n:>12.2f} {1000 * cpu / n:>13.2f} {passed:>7}",
                   flush=True)
-
 
 if __name__ == "__main__":
     main()

@@ -233,7 +233,7 @@ def _prepared_forward(shape, params: torch.Tensor, mean: np.ndarray, std: np.nda
             for z, layers in enumerate(weights):
                 h = torch.from_numpy(((x[z] - mean[z]) / std[z]).astype(np.float32))
                 for w in layers:
-                    h = torch.tanh(h @ w)
+                    h = torch.tanh_(h @ w)
                 out.append(h.numpy().astype(np.float64))
         return np.stack(out)
     return forward
@@ -280,15 +280,19 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
                   threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
                   workers: int | None = None) -> Iterator:
     """:func:`evaluate_batch` of ``indices``, yielded in order, spread over ``workers``
-    processes (default: one per usable CPU) when there are at least two blocks of
+    processes (default: ``$SPECTRL_EVAL_WORKERS``, else one per usable CPU) when there
+    are at least two blocks of
     ``BLOCK`` instances; each worker evaluates whole blocks in increasing index order
     (so kappa unrolls forward).  The results do not depend on the number of workers:
     every instance has its own random stream."""
     indices = [int(i) for i in indices]
     blocks = [indices[k:k + BLOCK] for k in range(0, len(indices), BLOCK)]
     if workers is None:
-        # not inside a daemonic pool worker (it may not fork), one process per CPU
-        workers = 1 if multiprocessing.current_process().daemon else usable_cpus()
+        # $SPECTRL_EVAL_WORKERS, else one process per usable CPU; one inside a daemonic
+        # pool worker (it may not fork)
+        workers = int(os.environ.get("SPECTRL_EVAL_WORKERS") or 0) or usable_cpus()
+        if multiprocessing.current_process().daemon:
+            workers = 1
     if not can_batch(generator):
         workers = 1
     workers = max(1, min(int(workers), len(blocks)))
