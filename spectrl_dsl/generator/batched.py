@@ -176,6 +176,7 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
     states[:, 0] = np.concatenate([j.starts for j in jobs])
     current = np.zeros(B, dtype=np.int64)
     forward = _prepared_forward(shape, params, mean, std) if shared else None
+    native_frame = per_edge is not None and getattr(env, "transforms_actions", False)
     with torch_threads():
         # As learn.rollout.rollout_path, over the chunk's rows.  Only the targets of edges
         # 0..L-2 are checked: reaching the last edge's target changes no action (after the
@@ -201,12 +202,18 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
             else:
                 x = x.reshape(L * K, n, x.shape[-1])
                 all_actions = _policy_actions(shape, params, x, mean, std).reshape(L, B, -1)
+            step_rng = PreDrawnNoise(noise[t]) if noise is not None else jobs[0].rng
+            if native_frame:  # each edge's actions are relative to its own observation
+                all_actions = np.stack([env.native_actions(states[:, t], all_actions[z],
+                                                           per_edge[z]) for z in range(L)])
             if L == 1:
                 actions = all_actions[0]
             else:
                 actions = all_actions[np.minimum(current, L - 1), rows]
-            step_rng = PreDrawnNoise(noise[t]) if noise is not None else jobs[0].rng
-            states[:, t + 1] = env.step(states[:, t], actions, step_rng, dyn)
+            if native_frame:
+                states[:, t + 1] = env.step_native(states[:, t], actions, step_rng, dyn)
+            else:
+                states[:, t + 1] = env.step(states[:, t], actions, step_rng, dyn)
     for k, job in enumerate(jobs):
         policy = _JobPolicy(generator, job)
         mine = states[k * n:(k + 1) * n]
