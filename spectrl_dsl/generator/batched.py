@@ -8,8 +8,8 @@ the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one grou
 ``K = chunk_rows // R`` instances, ``B = K * R`` rows; row ``b`` belongs to instance
 ``b // R`` of the chunk, which selects
 
-* its edge policies: one parameter vector per edge when every instance of the chunk has
-  the same (kappa off, or a genrl-ir generator on car2d), else per edge and instance;
+* its edge policies (per edge and instance: the same vector repeated where kappa is off,
+  each multiplied with its own instance's rows, as in the one-by-one path);
 * its observation inputs and environment parameters (per-row arrays where they differ);
 * its switching targets (``learn.rollout.StackedPred``).
 
@@ -158,11 +158,17 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
     per_edge = None
     if jobs[0].edge_params is not None:
         per_edge = [_merged([j.edge_params[z] for j in jobs], n) for z in range(L)]
+    # (L * K, P): edge z of instance k at z * K + k.  One policy per instance and edge even
+    # where every instance has the same (kappa off): each is evaluated on its instance's R
+    # rows, matrices of the shapes the one-by-one path multiplies (BLAS picks its kernels
+    # by size, so a product over all K * R rows at once can round differently).
     shared = all(torch.equal(j.params, jobs[0].params) and np.array_equal(j.mean, jobs[0].mean)
                  and np.array_equal(j.std, jobs[0].std) for j in jobs)
     if shared:
-        params, mean, std = jobs[0].params, jobs[0].mean, jobs[0].std
-    else:  # (L * K, P): edge z of instance k at z * K + k
+        params = jobs[0].params.unsqueeze(1).expand(L, K, -1).reshape(L * K, -1)
+        mean = np.repeat(jobs[0].mean, K, axis=0)
+        std = np.repeat(jobs[0].std, K, axis=0)
+    else:
         params = torch.stack([j.params for j in jobs], dim=1).reshape(L * K, -1)
         mean = np.stack([j.mean for j in jobs], axis=1).reshape(L * K, -1)
         std = np.stack([j.std for j in jobs], axis=1).reshape(L * K, -1)
@@ -175,7 +181,6 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
     states = np.empty((B, horizon + 1, sd), dtype=np.float64)
     states[:, 0] = np.concatenate([j.starts for j in jobs])
     current = np.zeros(B, dtype=np.int64)
-    forward = _prepared_forward(shape, params, mean, std) if shared else None
     native_frame = per_edge is not None and getattr(env, "transforms_actions", False)
     with torch_threads():
         # As learn.rollout.rollout_path, over the chunk's rows.  Only the targets of edges
@@ -195,13 +200,8 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
                 x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
             else:
                 x = np.stack([env.observe(states[:, t], per_edge[z]) for z in range(L)])
-            if forward is not None:
-                all_actions = forward(x)
-            elif shared:
-                all_actions = _policy_actions(shape, params, x, mean, std)
-            else:
-                x = x.reshape(L * K, n, x.shape[-1])
-                all_actions = _policy_actions(shape, params, x, mean, std).reshape(L, B, -1)
+            x = x.reshape(L * K, n, x.shape[-1])
+            all_actions = _policy_actions(shape, params, x, mean, std).reshape(L, B, -1)
             step_rng = PreDrawnNoise(noise[t]) if noise is not None else jobs[0].rng
             if native_frame:  # each edge's actions are relative to its own observation
                 all_actions = np.stack([env.native_actions(states[:, t], all_actions[z],
@@ -221,29 +221,6 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
             states_out[job.index] = mine.copy()
         p = float(policy.successes(mine).mean())
         results[job.index] = Evaluation(job.index, job.path, p, n, p > threshold, job.train)
-
-
-def _prepared_forward(shape, params: torch.Tensor, mean: np.ndarray, std: np.ndarray):
-    """``_policy_actions(shape, params, x, mean, std)`` for ``params (L, P)`` shared by every
-    row, with each layer's weights transposed once into a contiguous matrix (a plain matmul
-    per layer instead of a batched one over strided views: about twice as fast, and the
-    same numbers, which ``tests/generator/test_batched.py`` checks).  Only for the bias-free
-    ``odd`` family (tanh layers); None for the others (they use ``_policy_actions``)."""
-    if shape.family != "odd":
-        return None
-    weights = [[w.t().contiguous() for w, _ in shape.unflatten(params[z])]
-               for z in range(params.shape[0])]
-
-    def forward(x: np.ndarray) -> np.ndarray:
-        out = []
-        with torch.no_grad():
-            for z, layers in enumerate(weights):
-                h = torch.from_numpy(((x[z] - mean[z]) / std[z]).astype(np.float32))
-                for w in layers:
-                    h = torch.tanh_(h @ w)
-                out.append(h.numpy().astype(np.float64))
-        return np.stack(out)
-    return forward
 
 
 class _JobPolicy:

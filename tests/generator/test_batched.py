@@ -2,9 +2,10 @@
 
 An instance's rollouts use its own random stream, so batching it with others, in chunks of
 any size, over any number of worker processes, changes nothing: the states are equal bit
-for bit and so are the evaluations.  Checked on a one-edge car2d generator whose policies
-are shared by every instance (``genrl-ir``, kappa off) and on a two-edge one trained with
-``genrl`` (kappa on: per-instance parameters, a path with a switch).
+for bit and so are the evaluations.  Checked on one-edge car2d generators trained with
+``genrl`` and with ``genrl-ir`` (policies shared by every instance, actions in the goal
+frame) and on a two-edge one trained with ``genrl`` (kappa on: per-instance parameters, a
+path with a switch).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pytest
 from spectrl_dsl.generator import evaluate_instances, load_generator, train_to_artifact
 from spectrl_dsl.generator.batched import evaluate_batch, evaluate_many
 from spectrl_dsl.pipeline import compile_source
+from artifact_forgery import ONE_EDGE  # noqa: I001 - tests/ on sys.path (conftest)
 
 TWO_EDGES = """env car2d(noise = 0.05)
 pred a = reach((1.5, 1), 1)
@@ -33,16 +35,23 @@ learn { iterations = 8  kappa_iterations = 3  edge_rollouts = 20  train_rollouts
 
 @pytest.fixture(scope="module")
 def generators(trained_artifact, tmp_path_factory):
-    path = tmp_path_factory.mktemp("batched") / "two.genrl"
-    train_to_artifact(compile_source(TWO_EDGES, "two.spec"), path, seed=1, method="genrl")
-    return {"one edge, genrl-ir": load_generator(trained_artifact),
-            "two edges, genrl": load_generator(path)}
+    folder = tmp_path_factory.mktemp("batched")
+    train_to_artifact(compile_source(TWO_EDGES, "two.spec"), folder / "two.genrl", seed=1,
+                      method="genrl")
+    train_to_artifact(compile_source(ONE_EDGE, "one.spec"), folder / "ir.genrl", seed=0,
+                      method="genrl-ir")
+    found = {"one edge, genrl": load_generator(trained_artifact),
+             "one edge, genrl-ir": load_generator(folder / "ir.genrl"),
+             "two edges, genrl": load_generator(folder / "two.genrl")}
+    # genrl-ir on car2d: shared policies, actions in the goal frame (env.native_actions)
+    assert found["one edge, genrl-ir"].layout.frame == "goal"
+    return found
 
 
 INDICES = [0, 1, 2, 3, 4, 5, 6, 7, 9, 12, 2, 40]  # a repeat, a gap, a far one
 
 
-@pytest.mark.parametrize("which", ["one edge, genrl-ir", "two edges, genrl"])
+@pytest.mark.parametrize("which", ["one edge, genrl", "one edge, genrl-ir", "two edges, genrl"])
 def test_batched_states_and_results_equal_one_by_one(generators, which):
     gen = generators[which]
     states: dict = {}
