@@ -33,13 +33,14 @@ candidates of one iteration are evaluated.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
 
-__all__ = ["FAMILIES", "PolicyShape", "ObsNormalizer", "EdgePolicy"]
+__all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
 #: Policy families: ``mlp`` (ReLU hidden layers, biases), ``odd`` (tanh, no biases) and
 #: ``odd_relu`` (a ReLU MLP ``g`` with biases, made odd: ``tanh(g(o) - g(-o))``).
@@ -168,41 +169,23 @@ class PolicyShape:
         ``params``: ``(K, P)``; ``obs``: ``(K, B, obs_dim)`` (or ``(B, obs_dim)``,
         shared by all ``K``). Returns ``(K, B, action_dim)`` in ``[-1, 1]``.
         A single policy may be given as ``params (P,)`` with ``obs (B, obs_dim)``;
-        the result is then ``(B, action_dim)``.
+        the result is then ``(B, action_dim)``. The same as
+        ``self.prepare(params)(obs)``; a caller that evaluates the same parameters on
+        many batches (a rollout, step after step) prepares them once.
         """
+        return self.prepare(params)(obs)
+
+    def prepare(self, params: torch.Tensor) -> "PreparedPolicy":
+        """``params (K, P)`` (or ``(P,)``) cut into the layer tensors :meth:`forward` multiplies
+        by, once, for a caller that evaluates the same parameters on many batches (a
+        rollout, step after step); see :class:`PreparedPolicy`."""
         single = params.dim() == 1
         if single:
-            if obs.dim() != 2:
-                raise ValueError(f"one policy (P,) needs obs of shape (B, obs_dim), got {tuple(obs.shape)}")
-            params, obs = params.unsqueeze(0), obs.unsqueeze(0)
+            params = params.unsqueeze(0)
         if params.dim() != 2:
             raise ValueError(f"params must be (K, P) or (P,), got {tuple(params.shape)}")
-        k = params.shape[0]
-        if obs.dim() == 2:
-            obs = obs.unsqueeze(0).expand(k, -1, -1)
-        if obs.dim() != 3 or obs.shape[0] != k or obs.shape[2] != self.obs_dim:
-            raise ValueError(
-                f"obs must be (K={k}, B, obs_dim={self.obs_dim}), got {tuple(obs.shape)}")
-        h = obs.to(params.dtype)
-        layers = self.unflatten(params)
-        if self.family == "odd_relu":
-            n = h.shape[1]
-            h = torch.cat([h, -h], dim=1)
-            for index, (w, b) in enumerate(layers):
-                h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
-                if index < len(layers) - 1:
-                    h = torch.relu(h)
-            h = torch.tanh(h[:, :n] - h[:, n:])
-            return h[0] if single else h
-        hidden = torch.relu if self.has_biases else torch.tanh
-        for index, (w, b) in enumerate(layers):
-            # h (K, B, in) @ W^T (K, in, out) + b (K, 1, out)
-            if self.has_biases:
-                h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
-            else:
-                h = torch.bmm(h, w.transpose(1, 2))
-            h = torch.tanh(h) if index == len(layers) - 1 else hidden(h)
-        return h[0] if single else h
+        self._check_params(params)
+        return PreparedPolicy(self, params, single)
 
     # -- plain data ---------------------------------------------------------------------
 
@@ -238,6 +221,113 @@ class PolicyShape:
         if params.shape[-1] != self.num_params:
             raise ValueError(f"expected {self.num_params} parameters in the last dimension, "
                              f"got {params.shape[-1]}")
+
+
+#: torch's batched products (``bmm_out_or_baddbmm_`` in ATen) run their own scalar loop,
+#: not BLAS, when ``in * rows * out`` is below this.
+_SCALAR_LOOP_BELOW = 400
+#: Up to this fan-in, :class:`PreparedPolicy` replaces that scalar loop by elementwise
+#: products and sums in the loop's own order (the same bits, ~2x faster for car2d's 2 inputs).
+_ELEMENTWISE_FAN_IN = 2
+#: Where BLAS gives the same bits for a contiguous ``W^T`` as for the transposed view:
+#: fan-in <= 40, fan-out >= 12, >= 2 rows per policy (checked on every such shape up to
+#: fan-out 256 and 2,000 rows; outside it, e.g. one row, fan-out 2 or fan-in 48, MKL
+#: takes another path for one of the layouts and the last bits can differ).
+_CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
+
+
+@functools.lru_cache(maxsize=64)
+def _transpose_index(offset: int, fan_out: int, fan_in: int) -> torch.Tensor:
+    """Flat indices of ``W^T`` (``(in, out)``, row-major) for a layer at ``offset``."""
+    return offset + torch.arange(fan_out * fan_in).reshape(fan_out, fan_in).t().reshape(-1)
+
+
+class PreparedPolicy:
+    """``K`` edge policies with their layer tensors laid out for the batched products
+    (:meth:`PolicyShape.prepare`); calling it on observations is :meth:`PolicyShape.forward`,
+    bit for bit.
+
+    Every layer is ``h (K, B, in) @ W^T (K, in, out) + b (K, 1, out)`` by
+    ``torch.baddbmm`` (``torch.bmm`` without biases), as the flat layout reads, each
+    layer in the layout that is fastest for the kernel torch picks (by size) and gives
+    the same bits: for BLAS (``in * B * out >= 400``) a contiguous ``W^T`` (made once,
+    on first use; ~2.5x faster than the transposed view of the flat vector for the
+    30 x 30 layer) within the shapes where BLAS was checked to give the same bits for
+    both layouts (``_CONTIGUOUS_*``), the view elsewhere; for torch's scalar loop the
+    view (unit stride along ``in``), or, for fan-in <= 2, the loop's own arithmetic
+    done elementwise: ``acc = 0; acc += h_k * w_k`` in order, then ``b + acc``.
+    ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
+    """
+
+    __slots__ = ("shape", "k", "single", "params", "views", "biases", "_contiguous")
+
+    def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool):
+        self.shape, self.params, self.single = shape, params, single
+        k = self.k = params.shape[0]
+        views, biases = [], []
+        for offset, fan_out, fan_in in shape.layers:
+            w = params[:, offset:offset + fan_out * fan_in].reshape(k, fan_out, fan_in)
+            views.append(w.transpose(1, 2))
+            if shape.has_biases:
+                end = offset + fan_out * fan_in
+                biases.append(params[:, end:end + fan_out].unsqueeze(1))
+            else:
+                biases.append(None)
+        self.views, self.biases = tuple(views), tuple(biases)
+        self._contiguous: list[torch.Tensor | None] = [None] * len(views)
+
+    def _weight(self, index: int) -> torch.Tensor:
+        w = self._contiguous[index]
+        if w is None:
+            offset, fan_out, fan_in = self.shape.layers[index]
+            w = self.params.index_select(1, _transpose_index(offset, fan_out, fan_in))
+            w = self._contiguous[index] = w.view(self.k, fan_in, fan_out)
+        return w
+
+    def _layer(self, index: int, h: torch.Tensor) -> torch.Tensor:
+        view, b = self.views[index], self.biases[index]
+        fan_in, fan_out = view.shape[1], view.shape[2]
+        rows = h.shape[1]
+        if fan_in * rows * fan_out >= _SCALAR_LOOP_BELOW:
+            w = (self._weight(index) if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
+                                         and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
+                                         and rows >= _CONTIGUOUS_ROWS_MIN) else view)
+            return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
+        if fan_in > _ELEMENTWISE_FAN_IN:
+            return torch.bmm(h, view) if b is None else torch.baddbmm(b, h, view)
+        acc = h[..., 0:1] * view[:, 0:1, :]
+        for j in range(1, fan_in):
+            acc += h[..., j:j + 1] * view[:, j:j + 1, :]
+        acc += 0.0   # the loop starts from +0: a sum of -0s is +0 there
+        return acc if b is None else acc.add_(b)
+
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        shape, k = self.shape, self.k
+        if self.single:
+            if obs.dim() != 2:
+                raise ValueError(f"one policy (P,) needs obs of shape (B, obs_dim), got {tuple(obs.shape)}")
+            obs = obs.unsqueeze(0)
+        elif obs.dim() == 2:
+            obs = obs.unsqueeze(0).expand(k, -1, -1)
+        if obs.dim() != 3 or obs.shape[0] != k or obs.shape[2] != shape.obs_dim:
+            raise ValueError(
+                f"obs must be (K={k}, B, obs_dim={shape.obs_dim}), got {tuple(obs.shape)}")
+        h = obs.to(self.params.dtype)
+        last = len(self.views) - 1
+        if shape.family == "odd_relu":
+            n = h.shape[1]
+            h = torch.cat([h, -h], dim=1)
+            for index in range(last + 1):
+                h = self._layer(index, h)
+                if index < last:
+                    h = torch.relu(h)
+            h = torch.tanh(h[:, :n] - h[:, n:])
+            return h[0] if self.single else h
+        hidden = torch.relu if shape.has_biases else torch.tanh
+        for index in range(last + 1):
+            h = self._layer(index, h)
+            h = torch.tanh(h) if index == last else hidden(h)
+        return h[0] if self.single else h
 
 
 class ObsNormalizer:

@@ -40,7 +40,7 @@ import torch
 
 from spectrl_dsl.envs import predicates as P
 from spectrl_dsl.envs.base import BatchedEnv
-from spectrl_dsl.learn.policy import PolicyShape
+from spectrl_dsl.learn.policy import PolicyShape, PreparedPolicy
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred, TrueP
 
 __all__ = [
@@ -360,10 +360,15 @@ def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool,
 def _policy_actions(shape: PolicyShape, params: torch.Tensor, obs: np.ndarray,
                     mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """``params (C, P)``, ``obs (C, R, obs_dim)``, per-policy normalisation ``(C, obs_dim)``."""
-    x = (obs - mean[:, None, :]) / std[:, None, :]
     with torch.no_grad():
-        act = shape.forward(params, torch.from_numpy(x.astype(np.float32)))
-    return act.numpy().astype(np.float64)
+        return _act(shape.prepare(params), obs, mean[:, None, :], std[:, None, :])
+
+
+def _act(policy: PreparedPolicy, obs: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """Actions of prepared policies on ``obs (C, R, obs_dim)``, normalised by ``mean``,
+    ``std`` ``(C, 1, obs_dim)`` (in float64, then float32 for the network)."""
+    x = ((obs - mean) / std).astype(np.float32)
+    return policy(torch.from_numpy(x)).numpy().astype(np.float64)
 
 
 def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, starts: np.ndarray,
@@ -387,11 +392,14 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     states = np.empty((B, horizon + 1, sd), dtype=np.float64)
     states[:, 0] = starts.reshape(B, sd)
     obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
-    for t in range(horizon):  # the only loop: over time
-        obs = env.observe(states[:, t], env_params)
-        obs_all[:, t] = obs
-        actions = _policy_actions(shape, params, obs.reshape(C, R, -1), mean, std)
-        states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
+    mean, std = mean[:, None, :], std[:, None, :]
+    with torch.no_grad():
+        policy = shape.prepare(params)  # the layer tensors, once for every step
+        for t in range(horizon):  # the only loop: over time
+            obs = env.observe(states[:, t], env_params)
+            obs_all[:, t] = obs
+            actions = _act(policy, obs.reshape(C, R, -1), mean, std)
+            states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
     obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
     q = env.quantities(states, env_params)
     r = target.robustness(q, row_instance)
@@ -440,6 +448,9 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     std = np.asarray(norm_std, dtype=np.float64)
     stacked = [StackedPred([t]) for t in targets]
     zero_rows = np.zeros(B, dtype=np.int64)
+    with torch.no_grad():
+        policy = shape.prepare(params)  # the layer tensors, once for every step
+    mean, std = mean[:, None, :], std[:, None, :]
     for t in range(horizon + 1):
         q = env.quantities(states[:, t:t + 1], env_params)
         # At most one switch per state (k_{z+1} > k_z): the next edge's target is
@@ -460,7 +471,8 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
         else:
             x = np.stack([env.observe(states[:, t], edge_params[z]) for z in range(L)])
-        all_actions = _policy_actions(shape, params, x, mean, std)   # (L, B, a)
+        with torch.no_grad():
+            all_actions = _act(policy, x, mean, std)   # (L, B, a)
         actions = all_actions[acting, rows]
         states[:, t + 1] = env.step(states[:, t], actions, rng, env_params)
     return PathRollouts(states=states, edge_index=edge_index)

@@ -113,3 +113,51 @@ def test_edge_policy_applies_frozen_normalisation():
     expected = shape.forward(params, torch.tensor([[1.0, 1.0], [0.0, 0.0]]))
     torch.testing.assert_close(policy(obs), expected)
     torch.testing.assert_close(policy(obs[0]), expected[0])
+
+
+def plain_products(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+    """The forward pass as written before issue 14: ``torch.baddbmm`` / ``torch.bmm`` on
+    the transposed views of the flat vector, every layer, every call."""
+    h = obs
+    layers = shape.unflatten(params)
+    if shape.family == "odd_relu":
+        n = h.shape[1]
+        h = torch.cat([h, -h], dim=1)
+        for index, (w, b) in enumerate(layers):
+            h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+            if index < len(layers) - 1:
+                h = torch.relu(h)
+        return torch.tanh(h[:, :n] - h[:, n:])
+    hidden = torch.relu if shape.has_biases else torch.tanh
+    for index, (w, b) in enumerate(layers):
+        if shape.has_biases:
+            h = torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+        else:
+            h = torch.bmm(h, w.transpose(1, 2))
+        h = torch.tanh(h) if index == len(layers) - 1 else hidden(h)
+    return h
+
+
+@pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
+@pytest.mark.parametrize("obs_dim", [1, 2, 4, 6])
+@pytest.mark.parametrize("rows", [1, 2, 5, 7, 100, 1000])
+def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family, obs_dim, rows):
+    """Issue 14: the prepared layer tensors (contiguous W^T for BLAS, the elementwise form
+    of torch's scalar loop for fan-in <= 2) change no bit of the actions, so artifacts
+    trained before and after are byte-identical. Zeros (and -0) in the inputs and the
+    parameters exercise the sign of zero of the elementwise sum."""
+    g = torch.Generator().manual_seed(obs_dim * 1000 + rows)
+    for hidden, action_dim, k in (((30, 30), 2, 7), ((16, 64), 1, 3), ((30, 30), 3, 2)):
+        shape = PolicyShape(obs_dim, action_dim, hidden, family=family)
+        params = torch.randn(k, shape.num_params, generator=g)
+        params[params.abs() < 0.05] = 0.0
+        obs = torch.randn(k, rows, obs_dim, generator=g)
+        obs[obs.abs() < 0.3] = 0.0
+        obs[(obs > 0.3) & (obs < 0.4)] = -0.0
+        expected = plain_products(shape, params, obs)
+        prepared = shape.prepare(params)
+        for _ in range(2):  # the contiguous copies are made on first use, then reused
+            got = prepared(obs)
+            assert torch.equal(got.view(torch.int32), expected.view(torch.int32))
+        assert torch.equal(shape.forward(params, obs).view(torch.int32),
+                           expected.view(torch.int32))
