@@ -87,23 +87,53 @@ def _wrap(x):
 # ----------------------------------------------------------------- regions
 
 
+# The region formulas work on the components of ``pos`` (``pos[..., d]``, two of them for
+# every built-in environment) rather than reducing over a last axis of length 2: numpy's
+# reductions over a short last axis cost ~3x the elementwise operations they replace.
+# The arithmetic is the reductions' own, bit for bit: ``min`` over the axis is
+# ``minimum(minimum(a0, a1), a2)...``, and ``sum`` (``add.reduce``, pairwise only from 8
+# terms on) is ``(a0 + a1) + a2 ...``; so is ``np.linalg.norm``, ``sqrt(sum(x * x))``.
+
+
+def _sum(terms):
+    total = terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
+
+
+def _norm(diffs):
+    """``sqrt(d0^2 + d1^2 + ...)``: ``np.linalg.norm(..., axis=-1)`` of the components."""
+    if len(diffs) > 8:  # numpy sums pairwise from 8 terms on
+        return np.linalg.norm(np.stack(diffs, axis=-1), axis=-1)
+    return np.sqrt(_sum([d * d for d in diffs]))
+
+
 def _inside_box(pos, box: Box):
     lo = np.asarray(box.lo, dtype=np.float64)
     hi = np.asarray(box.hi, dtype=np.float64)
-    return np.minimum(pos - lo, hi - pos).min(axis=-1)
+    out = None
+    for d in range(pos.shape[-1]):
+        p = pos[..., d]
+        margin = np.minimum(p - lo[..., d], hi[..., d] - p)
+        out = margin if out is None else np.minimum(out, margin)
+    return out
 
 
 def _outside_box(pos, box: Box):
     lo = np.asarray(box.lo, dtype=np.float64)
     hi = np.asarray(box.hi, dtype=np.float64)
-    gap = np.maximum(np.maximum(lo - pos, pos - hi), 0.0)
-    outside = np.sqrt((gap * gap).sum(axis=-1))
+    gaps = []
+    for d in range(pos.shape[-1]):
+        p = pos[..., d]
+        gaps.append(np.maximum(np.maximum(lo[..., d] - p, p - hi[..., d]), 0.0))
+    outside = _norm(gaps)
     return np.where(outside > 0, outside, -_inside_box(pos, box))
 
 
 def _ball_margin(pos, ball: Ball):
     center = np.asarray(ball.center, dtype=np.float64)
-    return ball.radius - np.linalg.norm(pos - center, axis=-1)
+    return ball.radius - _norm([pos[..., d] - center[..., d] for d in range(pos.shape[-1])])
 
 
 _INSIDE = {Box: _inside_box, Ball: _ball_margin}
@@ -132,7 +162,8 @@ def _reach(atom: Atom, q: Quantities) -> np.ndarray:
         return _INSIDE[type(target)](pos, target)
     if eps is None:
         raise PredicateError("reach(point) needs eps")
-    return float(eps) - np.linalg.norm(pos - np.asarray(target, dtype=np.float64), axis=-1)
+    target = np.asarray(target, dtype=np.float64)
+    return float(eps) - _norm([pos[..., d] - target[..., d] for d in range(pos.shape[-1])])
 
 
 @register_atom("inside", needs="position")

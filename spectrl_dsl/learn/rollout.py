@@ -41,7 +41,7 @@ import torch
 from spectrl_dsl.envs import predicates as P
 from spectrl_dsl.envs.base import BatchedEnv
 from spectrl_dsl.learn.policy import PolicyShape, PreparedPolicy
-from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred, TrueP
+from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = [
     "StackedPred",
@@ -94,6 +94,10 @@ class StackedPred:
     stacked formula (one registered by a plugin), the rows are evaluated per
     distinct predicate with ``envs.predicates.robustness`` (the reference the
     stacked formulas are tested against).
+
+    ``cache``: a dict shared by the calls on the same quantities and rows (an edge's
+    target and its safety, which usually repeats the target's ``avoid``): each atom
+    (stacked over the instances) is then computed once.
     """
 
     def __init__(self, preds: Sequence[Pred]):
@@ -102,12 +106,43 @@ class StackedPred:
             raise ValueError("StackedPred needs at least one predicate")
         self._fn = _stack(self.preds)
 
-    def robustness(self, q: Quantities, row_instance: np.ndarray) -> np.ndarray:
+    def robustness(self, q: Quantities, row_instance: np.ndarray,
+                   cache: dict | None = None) -> np.ndarray:
         row_instance = np.asarray(row_instance, dtype=np.int64)
-        return np.asarray(self._fn(q, row_instance), dtype=np.float64)
+        return np.asarray(self._fn(q, row_instance, cache), dtype=np.float64)
 
-    def holds(self, q: Quantities, row_instance: np.ndarray) -> np.ndarray:
-        return self.robustness(q, row_instance) > 0
+    def holds(self, q: Quantities, row_instance: np.ndarray, cache: dict | None = None) -> np.ndarray:
+        return self.robustness(q, row_instance, cache) > 0
+
+
+class _Key:
+    """A cache key for stacked predicates: the predicates, hashed once."""
+
+    __slots__ = ("value", "_hash")
+
+    def __init__(self, value):
+        self.value, self._hash = value, hash(value)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other) -> bool:
+        return self is other or (isinstance(other, _Key) and self._hash == other._hash
+                                 and self.value == other.value)
+
+
+def _memo(key, fn):
+    """``fn(q, rows)`` as a node ``(q, rows, cache)``, computed once per cache."""
+    key = _Key(key)
+
+    def node(q, rows, cache):
+        if cache is None:
+            return fn(q, rows)
+        value = cache.get(key)
+        if value is None:
+            value = cache[key] = fn(q, rows)
+        return value
+    return node
 
 
 def _shape_bt(q: Quantities) -> tuple[int, ...]:
@@ -180,7 +215,7 @@ def _stacked_reach(atoms, q, rows):
         return _inside_rows(targets, rows, pos)
     eps = np.asarray(_arg_list(atoms, "eps"), dtype=np.float64)[rows][:, None]
     target = _per_row(targets, rows)
-    return eps - np.linalg.norm(pos - target, axis=-1)
+    return eps - P._norm([pos[..., d] - target[..., d] for d in range(pos.shape[-1])])
 
 
 def _stacked_inside(atoms, q, rows):
@@ -244,24 +279,27 @@ _STACKED = {
 
 
 def _stack(preds: tuple[Pred, ...]):
+    """The node ``(q, rows, cache) -> (B, T)`` of ``preds`` (see :class:`StackedPred`);
+    connectives are split down to the atoms, so every atom can be cached."""
     first = preds[0]
-    if all(p == first for p in preds):
-        return lambda q, rows: np.broadcast_to(P.robustness(first, q), _shape_bt(q))
     kind = type(first)
-    if any(type(p) is not kind for p in preds):
-        return _fallback(preds)
-    if kind is TrueP:
-        return lambda q, rows: np.full(_shape_bt(q), P.TRUE_ROBUSTNESS)
-    if kind in (AndP, OrP):
+    same_kind = all(type(p) is kind for p in preds)
+    if kind in (AndP, OrP) and same_kind:
         left = _stack(tuple(p.left for p in preds))
         right = _stack(tuple(p.right for p in preds))
         op = np.minimum if kind is AndP else np.maximum
-        return lambda q, rows: op(left(q, rows), right(q, rows))
+        return lambda q, rows, cache: op(left(q, rows, cache), right(q, rows, cache))
+    if all(p == first for p in preds):
+        return _memo(("same", first),
+                     lambda q, rows: np.broadcast_to(P.robustness(first, q), _shape_bt(q)))
+    if not same_kind:
+        return _memo(("rows", preds), _fallback(preds))
     if kind is Atom and _same_args(preds) and first.kind in _STACKED:
         formula, fixed = _STACKED[first.kind]
         if all(p.arg(name) == first.arg(name) for name in fixed for p in preds):
-            return lambda q, rows: np.broadcast_to(formula(preds, q, rows), _shape_bt(q))
-    return _fallback(preds)
+            return _memo(("stacked", preds),
+                         lambda q, rows: np.broadcast_to(formula(preds, q, rows), _shape_bt(q)))
+    return _memo(("rows", preds), _fallback(preds))
 
 
 # --------------------------------------------------------------------------- start states and params
@@ -402,8 +440,9 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
             states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
     obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
     q = env.quantities(states, env_params)
-    r = target.robustness(q, row_instance)
-    safe = safety.holds(q, row_instance)
+    cache: dict = {}   # the safety's atoms are usually among the target's
+    r = target.robustness(q, row_instance, cache)
+    safe = safety.holds(q, row_instance, cache)
     reward, success, first = edge_reward(r, safe, allow_start, safety_penalty)
     reached = states[np.arange(B), np.maximum(first, 0)]
     return EdgeRollouts(reward=reward, success=success, reached=reached, hit_time=first,
