@@ -189,7 +189,8 @@ class BuiltinEnv:
     @staticmethod
     def _actions(actions: np.ndarray, n: int, dim: int) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64).reshape(n, dim)
-        return np.clip(a, -1.0, 1.0)
+        # = np.clip(a, -1, 1), NaN and -0 included, without its Python wrapper
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
 
 class InputEnv:

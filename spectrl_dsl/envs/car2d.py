@@ -44,7 +44,7 @@ class Car2D(BuiltinEnv):
         out[:, 0] = states[:, 0] + speed * np.cos(heading)
         out[:, 1] = states[:, 1] + speed * np.sin(heading)
         noise = p["noise"]
-        if np.any(noise != 0):
+        if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
             if rng is None:
                 raise ValueError("car2d with noise > 0 needs a random generator")
             z = truncated_standard_normal((n, 2), 1.0, rng)

@@ -63,19 +63,29 @@ def truncated_standard_normal(shape: tuple[int, ...], trunc: float,
         return np.zeros(shape)
     if np.isinf(trunc):
         return rng.standard_normal(shape)
+    uniform = trunc < _UNIFORM_PROPOSAL_BELOW
+    span = trunc - (-trunc)
     out = np.empty(n)
-    todo = np.arange(n)
+    todo = None   # the entries still to draw (None: all of them, in the first round)
+    m = n
     for _ in range(_MAX_ROUNDS):
-        m = todo.size
-        if trunc < _UNIFORM_PROPOSAL_BELOW:
-            x = rng.uniform(-trunc, trunc, m)
-            ok = rng.random(m) < np.exp(-0.5 * x * x)
+        if uniform:
+            # rng.uniform(-trunc, trunc, m) then rng.random(m), as one draw: uniform is
+            # low + (high - low) * random, on the same stream (the same bits).
+            u = rng.random(2 * m)
+            x = -trunc + span * u[:m]
+            ok = u[m:] < np.exp(-0.5 * x * x)
         else:
             x = rng.standard_normal(m)
             ok = np.abs(x) <= trunc
-        out[todo[ok]] = x[ok]
-        todo = todo[~ok]
-        if todo.size == 0:
+        if todo is None:
+            np.copyto(out, x, where=ok)
+            todo = np.flatnonzero(~ok)
+        else:
+            out[todo[ok]] = x[ok]
+            todo = todo[~ok]
+        m = todo.size
+        if m == 0:
             return out.reshape(shape)
     raise RuntimeError("truncated normal rejection sampling did not terminate")  # pragma: no cover
 

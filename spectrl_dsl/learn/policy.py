@@ -259,7 +259,7 @@ class PreparedPolicy:
     ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
     """
 
-    __slots__ = ("shape", "k", "single", "params", "views", "biases", "_contiguous")
+    __slots__ = ("shape", "k", "single", "params", "views", "biases", "_plans", "_tensors")
 
     def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool):
         self.shape, self.params, self.single = shape, params, single
@@ -274,32 +274,50 @@ class PreparedPolicy:
             else:
                 biases.append(None)
         self.views, self.biases = tuple(views), tuple(biases)
-        self._contiguous: list[torch.Tensor | None] = [None] * len(views)
+        self._plans: dict[int, tuple] = {}      # rows per policy -> one product per layer
+        self._tensors: dict[tuple, object] = {}  # the layouts made so far, by layer
 
-    def _weight(self, index: int) -> torch.Tensor:
-        w = self._contiguous[index]
-        if w is None:
+    def _layout(self, index: int, kind: str):
+        key = (index, kind)
+        if key not in self._tensors:
             offset, fan_out, fan_in = self.shape.layers[index]
-            w = self.params.index_select(1, _transpose_index(offset, fan_out, fan_in))
-            w = self._contiguous[index] = w.view(self.k, fan_in, fan_out)
-        return w
+            if kind == "contiguous":
+                w = self.params.index_select(1, _transpose_index(offset, fan_out, fan_in))
+                self._tensors[key] = w.view(self.k, fan_in, fan_out)
+            else:  # "rows": W^T's rows (K, 1, out), one per input
+                view = self.views[index]
+                self._tensors[key] = tuple(view[:, j:j + 1, :].contiguous() for j in range(fan_in))
+        return self._tensors[key]
 
-    def _layer(self, index: int, h: torch.Tensor) -> torch.Tensor:
+    def _product(self, index: int, rows: int):
+        """Layer ``index``'s ``h -> h @ W^T + b`` for ``rows`` rows per policy."""
         view, b = self.views[index], self.biases[index]
         fan_in, fan_out = view.shape[1], view.shape[2]
-        rows = h.shape[1]
         if fan_in * rows * fan_out >= _SCALAR_LOOP_BELOW:
-            w = (self._weight(index) if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
-                                         and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
-                                         and rows >= _CONTIGUOUS_ROWS_MIN) else view)
-            return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
-        if fan_in > _ELEMENTWISE_FAN_IN:
-            return torch.bmm(h, view) if b is None else torch.baddbmm(b, h, view)
-        acc = h[..., 0:1] * view[:, 0:1, :]
-        for j in range(1, fan_in):
-            acc += h[..., j:j + 1] * view[:, j:j + 1, :]
-        acc += 0.0   # the loop starts from +0: a sum of -0s is +0 there
-        return acc if b is None else acc.add_(b)
+            w = (self._layout(index, "contiguous") if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
+                                                       and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
+                                                       and rows >= _CONTIGUOUS_ROWS_MIN) else view)
+        elif fan_in > _ELEMENTWISE_FAN_IN:
+            w = view
+        else:
+            w_rows = self._layout(index, "rows")
+
+            def elementwise(h):
+                acc = h[..., 0:1] * w_rows[0]
+                for j in range(1, fan_in):
+                    acc += h[..., j:j + 1] * w_rows[j]
+                acc += 0.0   # the loop starts from +0: a sum of -0s is +0 there
+                return acc if b is None else acc.add_(b)
+            return elementwise
+        if b is None:
+            return lambda h: torch.bmm(h, w)
+        return lambda h: torch.baddbmm(b, h, w)
+
+    def _plan(self, rows: int) -> tuple:
+        plan = self._plans.get(rows)
+        if plan is None:
+            plan = self._plans[rows] = tuple(self._product(i, rows) for i in range(len(self.views)))
+        return plan
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         shape, k = self.shape, self.k
@@ -313,20 +331,20 @@ class PreparedPolicy:
             raise ValueError(
                 f"obs must be (K={k}, B, obs_dim={shape.obs_dim}), got {tuple(obs.shape)}")
         h = obs.to(self.params.dtype)
-        last = len(self.views) - 1
         if shape.family == "odd_relu":
             n = h.shape[1]
             h = torch.cat([h, -h], dim=1)
-            for index in range(last + 1):
-                h = self._layer(index, h)
-                if index < last:
-                    h = torch.relu(h)
+            *hidden_layers, last = self._plan(2 * n)
+            for product in hidden_layers:
+                h = torch.relu(product(h))
+            h = last(h)
             h = torch.tanh(h[:, :n] - h[:, n:])
             return h[0] if self.single else h
+        *hidden_layers, last = self._plan(h.shape[1])
         hidden = torch.relu if shape.has_biases else torch.tanh
-        for index in range(last + 1):
-            h = self._layer(index, h)
-            h = torch.tanh(h) if index == last else hidden(h)
+        for product in hidden_layers:
+            h = hidden(product(h))
+        h = torch.tanh(last(h))
         return h[0] if self.single else h
 
 
@@ -364,7 +382,10 @@ class ObsNormalizer:
     def update(self, batch: torch.Tensor) -> None:
         """Merge the observations ``(..., dim)`` of a batch (non-finite rows are ignored)."""
         x = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.dim)
-        x = x[torch.isfinite(x).all(dim=1)]
+        # A finite sum means every entry is finite (a NaN or an inf makes it NaN or inf):
+        # the usual batch is then used as it is, without the row mask and its copy.
+        if not math.isfinite(float(x.sum())):
+            x = x[torch.isfinite(x).all(dim=1)]
         n_b = x.shape[0]
         if n_b == 0:
             return
