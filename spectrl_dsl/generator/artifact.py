@@ -40,6 +40,7 @@ the reader would refuse (sizes, depth, non-finite tensors).
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import io
 import json
 import os
@@ -47,6 +48,7 @@ import platform
 import re
 import stat
 import struct
+import sys
 import tempfile
 import zipfile
 from collections.abc import Mapping
@@ -119,14 +121,28 @@ def library_versions() -> dict[str, str]:
     """Versions of the libraries that produced an artifact (for ``created_by``)."""
     import networkx
     import safetensors
-    import sklearn
 
     from spectrl_dsl import __version__
 
     return {"spectrl_dsl": __version__, "python": platform.python_version(),
             "torch": torch.__version__, "numpy": np.__version__,
-            "safetensors": safetensors.__version__, "scikit-learn": sklearn.__version__,
+            "safetensors": safetensors.__version__, "scikit-learn": _sklearn_version(),
             "networkx": networkx.__version__}
+
+
+def _sklearn_version() -> str:
+    """scikit-learn's version without importing it (1.5-4.6 s for a spec without a guard,
+    which never needs it; issue 14): the installed distribution's metadata, which is
+    what ``sklearn.__version__`` reads too."""
+    module = sys.modules.get("sklearn")
+    if module is not None:
+        return module.__version__
+    try:
+        return importlib.metadata.version("scikit-learn")
+    except importlib.metadata.PackageNotFoundError:
+        import sklearn  # not installed as a distribution: as before, from the module
+
+        return sklearn.__version__
 
 
 # -- writing ------------------------------------------------------------------------

@@ -43,6 +43,7 @@ replaced by zeros so that nothing downstream sees NaN/inf);
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -171,16 +172,25 @@ class KappaTemplate:
             return Unrolled(out, diverged_out)
         params = base.to(kappa.dtype).unsqueeze(0).expand(k, -1).clone()
         diverged = torch.zeros(k, dtype=torch.bool)
-        for i in range(int(index.max()) + 1):
+        columns: dict[int, list[int]] = {}
+        for column, i in enumerate(index.tolist()):
+            columns.setdefault(i, []).append(column)
+        for i in range(max(columns) + 1):
             if i > 0:
                 params = self.step(kappa, params)
-                bad = ~torch.isfinite(params).all(dim=1) | (params.abs() > self.max_abs).any(dim=1)
-                diverged = diverged | bad
-                params = torch.where(diverged.unsqueeze(1), torch.zeros_like(params), params)
-            columns = (index == i).nonzero().flatten()
-            if columns.numel():
-                out[:, columns] = params.unsqueeze(1)
-                diverged_out[:, columns] = diverged.unsqueeze(1)
+                # not finite, or out of range: |x| <= max_abs fails for NaN and inf too
+                bad = ~(params.abs() <= self.max_abs).all(dim=1)
+                if bool(bad.any()) or bool(diverged.any()):
+                    diverged = diverged | bad
+                    params = torch.where(diverged.unsqueeze(1), torch.zeros_like(params), params)
+            if i in columns:
+                cols = columns[i]
+                if len(cols) == 1:
+                    out[:, cols[0]] = params
+                    diverged_out[:, cols[0]] = diverged
+                else:
+                    out[:, cols] = params.unsqueeze(1)
+                    diverged_out[:, cols] = diverged.unsqueeze(1)
         return Unrolled(out, diverged_out)
 
 
@@ -264,8 +274,13 @@ def kappa_penalty(template: KappaTemplate, candidates: torch.Tensor, weight: flo
     flat = torch.as_tensor(candidates).to(torch.float64)
     if flat.dim() == 1:
         flat = flat.unsqueeze(0)
-    identity = template.flatten(template.identity(dtype=torch.float64))
-    return weight * ((flat - identity) ** 2).sum(dim=1)
+    return weight * ((flat - _flat_identity(template)) ** 2).sum(dim=1)
+
+
+@functools.lru_cache(maxsize=32)
+def _flat_identity(template: KappaTemplate) -> torch.Tensor:
+    """The identity template's free coefficients, flat, in float64 (read-only use)."""
+    return template.flatten(template.identity(dtype=torch.float64))
 
 
 #: ``learn { kappa_template = ... }``: which coordinates a template's coefficients change.

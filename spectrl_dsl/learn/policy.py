@@ -336,15 +336,15 @@ class PreparedPolicy:
             h = torch.cat([h, -h], dim=1)
             *hidden_layers, last = self._plan(2 * n)
             for product in hidden_layers:
-                h = torch.relu(product(h))
+                h = torch.relu_(product(h))
             h = last(h)
             h = torch.tanh(h[:, :n] - h[:, n:])
             return h[0] if self.single else h
         *hidden_layers, last = self._plan(h.shape[1])
-        hidden = torch.relu if shape.has_biases else torch.tanh
+        hidden = torch.relu_ if shape.has_biases else torch.tanh_   # on the products' own outputs
         for product in hidden_layers:
             h = hidden(product(h))
-        h = torch.tanh(last(h))
+        h = torch.tanh_(last(h))
         return h[0] if self.single else h
 
 
