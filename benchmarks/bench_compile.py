@@ -5,16 +5,29 @@ c[k]` (4 edges per level, the last level's choice merges at c[k]), sequenced `le
 times with `repeat k in 1..levels`; every predicate depends on the instance through a
 shift rule.  Reports, per size, the best of a few runs of parse + build_ir (the checker
 is left out: it is measured with the front end), the time per edge and the growth ratio
-between sizes (linear growth: ratio ~ 1 per edge).  Run: python benchmarks/bench_compile.py
+between sizes (linear growth: ratio ~ 1 per edge).
+
+Then ``spectrlc compile`` itself, as a user runs it, for 100, 1,000 and 4,000 edges: with
+the default outputs (IR JSON, DOT, SVG and PNG; Graphviz's ``dot`` lays the graph out once
+for both images) and with ``--emit ir``; wall seconds and CPU seconds (the process and its
+``dot`` child, ``getrusage``), the best of ``--repeat`` runs.
+
+    python benchmarks/bench_compile.py [--repeat 1] [--no-cli]
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+if not os.environ.get("PYTHONPATH"):  # run from a checkout; PYTHONPATH picks another one
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from spectrl_dsl.ir.build import build_ir  # noqa: E402
 from spectrl_dsl.ir.instantiate import instantiate  # noqa: E402
@@ -59,7 +72,34 @@ def measure(levels: int, repeats: int = 3) -> dict:
             "total": best_total, "instantiate": t4 - t3, "json": t5 - t4}
 
 
+def measure_cli(levels: int, emit: str | None, repeat: int) -> dict:
+    """``spectrlc compile`` of the ``levels`` spec in a fresh process: best wall and CPU s."""
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ)
+    env.setdefault("PYTHONPATH", str(root))
+    best_wall = best_cpu = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "grow.spec"
+        spec.write_text(spec_text(levels), encoding="utf-8")
+        command = [sys.executable, "-m", "spectrl_dsl.cli.spectrlc", "compile", str(spec),
+                   "-o", str(Path(tmp) / "out")] + (["--emit", emit] if emit else [])
+        for _ in range(repeat):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            start = time.perf_counter()
+            subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+            wall = time.perf_counter() - start
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
+    return {"wall": best_wall, "cpu": best_cpu}
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--no-cli", action="store_true", help="skip the spectrlc compile runs")
+    args = parser.parse_args()
     rows = [measure(n) for n in (3, 25, 250, 1000)]
     print(f"{'edges':>6} {'vertices':>8} {'parse+build s':>13} {'build s':>8} "
           f"{'us/edge':>8} {'growth/edge':>11} {'inst(10k) s':>11} {'json s':>7}")
@@ -73,6 +113,16 @@ def main() -> None:
     big = next(r for r in rows if r["edges"] >= 1000)
     print(f"\n1,000-edge spec: parse + build {big['total']:.3f} s "
           f"({'under' if big['total'] < 2 else 'OVER'} the 2 s target)")
+    if args.no_cli:
+        return
+    print(f"\nspectrlc compile (a fresh process; best of {args.repeat})")
+    print(f"{'edges':>6} {'default wall s':>14} {'default CPU s':>13} {'--emit ir wall s':>16} "
+          f"{'--emit ir CPU s':>15}")
+    for levels in (25, 250, 1000):
+        full = measure_cli(levels, None, args.repeat)
+        ir_only = measure_cli(levels, "ir", args.repeat)
+        print(f"{4 * levels:>6} {full['wall']:>14.2f} {full['cpu']:>13.2f} {ir_only['wall']:>16.2f} "
+              f"{ir_only['cpu']:>15.2f}")
 
 
 if __name__ == "__main__":

@@ -238,12 +238,17 @@ def write_outputs(dot: pydot.Dot, out_dir: str | os.PathLike, stem: str,
         return written, (f"Graphviz is not installed, so no {'/'.join(images)} was written: "
                          f"`apt-get install graphviz`, then `dot -T{images[0]} {dot_path} "
                          f"-o {out / (stem + '.' + images[0])}`")
-    for fmt in images:
-        target = out / f"{stem}.{fmt}"
-        proc = subprocess.run([exe, f"-T{fmt}", str(dot_path), "-o", str(target)],
-                              capture_output=True, text=True, timeout=120)
-        if proc.returncode != 0:
-            msg = (proc.stderr.strip().splitlines() or ["unknown error"])[0]
-            return written, f"Graphviz failed on {dot_path} ({msg}); the .dot file is written"
-        written.append(target)
+    # One dot process lays the graph out once and renders every format from that layout
+    # (``dot -Tsvg -o a.svg -Tpng -o a.png``: the same files as one process per format, at
+    # the cost of one layout, which is nearly all of it for a large graph).
+    targets = [out / f"{stem}.{fmt}" for fmt in images]
+    command = [exe]
+    for fmt, target in zip(images, targets):
+        command += [f"-T{fmt}", "-o", str(target)]
+    proc = subprocess.run(command + [str(dot_path)], capture_output=True, text=True,
+                          timeout=120 * len(images))
+    if proc.returncode != 0:
+        msg = (proc.stderr.strip().splitlines() or ["unknown error"])[0]
+        return written, f"Graphviz failed on {dot_path} ({msg}); the .dot file is written"
+    written.extend(targets)
     return written, None

@@ -15,6 +15,7 @@ value is a usage error (exit 2).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 
@@ -75,6 +76,13 @@ def _is_tree(value) -> bool:
     return isinstance(value, tuple) and any(is_dataclass(v) for v in value)
 
 
+def _write_ir(ir, path: Path) -> Path:
+    from ..ir.serialize import dump_json
+
+    write_text_atomic(path, dump_json(ir))
+    return path
+
+
 def _count(n: int, one: str, many: str | None = None) -> str:
     return f"{n} {one if n == 1 else (many or one + 's')}"
 
@@ -95,7 +103,7 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
     """Compile FILE to its abstract-graph IR (JSON) and a Graphviz drawing."""
     from ..ir.build import build_ir
     from ..ir.instantiate import instantiate
-    from ..ir.serialize import dump_json, dump_text
+    from ..ir.serialize import dump_text
     from ..render import to_pydot, write_outputs
 
     name = str(file)
@@ -119,14 +127,16 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
     try:
         if emit:
             out_dir.mkdir(parents=True, exist_ok=True)
-        if "ir" in emit:
-            path = out_dir / f"{stem}.ir.json"
-            write_text_atomic(path, dump_json(ir))
-            written.append(path)
         drawing = [f for f in emit if f in ("dot", "svg", "png")]
-        if drawing:
-            paths, note = write_outputs(to_pydot(ir, instance=instance), out_dir, stem, drawing)
-            written.extend(paths)
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            # the IR JSON is written while Graphviz lays the drawing out (in its own process)
+            ir_written = pool.submit(_write_ir, ir, out_dir / f"{stem}.ir.json") if "ir" in emit else None
+            if drawing:
+                paths, note = write_outputs(to_pydot(ir, instance=instance), out_dir, stem, drawing)
+            if ir_written is not None:
+                written.append(ir_written.result())
+            if drawing:
+                written.extend(paths)
     except OSError as err:
         raise UserError(f"cannot write to {out_dir}: {err.strerror or err}") from None
 
