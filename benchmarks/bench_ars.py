@@ -16,8 +16,14 @@ each for ``--iterations`` ARS iterations, and reports transitions per CPU-second
 (``time.process_time`` of this process: the figure does not depend on what else the
 machine runs; one transition = one policy forward and one environment step of one
 rollout), the best of ``--repeat`` runs. The same figure as a fraction of a float32
-matmul peak measured in the same run (``torch.mm`` of 1024 x 1024 matrices on one
-thread, FLOP/CPU-s): a transition costs ``2 * sum(in * out)`` FLOP of the MLP's layers.
+matmul peak measured in the same run, right before each row (``torch.mm`` of 1024 x 1024
+matrices on one thread, FLOP/CPU-s; on a shared machine both figures drop together, so
+the fraction is the steadier one): a transition costs ``2 * sum(in * out)`` FLOP of the
+MLP's layers.
+
+``--compare PATH`` runs the same measurements for the checkout at PATH (its
+``spectrl_dsl``, through ``PYTHONPATH``) in a second process *at the same time*, so that
+both see the same load, and prints the ratios this checkout / PATH.
 
 ``--loop`` adds the straightforward implementation (one rollout at a time, one state at
 a time) for comparison. The script uses the library's public learning API only, so it
@@ -30,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -55,7 +62,7 @@ HORIZON, ROLLOUTS, INSTANCES = 15, 5, 6
 KAPPA_REGULARIZATION = 0.1   # learn/genrl.py's
 
 
-def matmul_peak(n: int = 1024, min_cpu: float = 0.5) -> float:
+def matmul_peak(n: int = 1024, min_cpu: float = 0.3) -> float:
     """float32 FLOP per CPU-second of ``torch.mm`` (n x n) on one thread."""
     a, b = torch.randn(n, n), torch.randn(n, n)
     torch.mm(a, b)
@@ -161,30 +168,51 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--loop", action="store_true", help="also time the per-rollout loop")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--compare", metavar="PATH", help="another checkout, measured alongside")
     args = parser.parse_args()
+    other = None
+    if args.compare:
+        command = [sys.executable, str(Path(__file__).resolve()), "--json",
+                   "--iterations", str(args.iterations), "--repeat", str(args.repeat)]
+        env = dict(os.environ, PYTHONPATH=str(Path(args.compare).resolve()))
+        other = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True)
     torch.set_num_threads(1)  # as training does (learn/rollout.py, torch_threads)
-    peak = matmul_peak()
-    rows = []
+    rows, peaks = [], []
     for env_name, spec in SPECS.items():
         problem, instances = build(spec)
         fpt = flops_per_transition(problem.shape)
-        for kind, fn in (("base", bench_base), ("kappa", bench_kappa)):
-            r = fn(problem, args.iterations, args.repeat)
-            rows.append({"env": env_name, "ars": kind, **r, "peak_fraction": r["per_cpu_s"] * fpt / peak})
+        kinds = [("base", bench_base), ("kappa", bench_kappa)]
         if args.loop:
-            r = bench_loop(problem, instances)
-            rows.append({"env": env_name, "ars": "loop", **r,
+            kinds.append(("loop", lambda p, _i, _r: bench_loop(p, instances)))
+        for kind, fn in kinds:
+            peak = matmul_peak()
+            peaks.append(peak)
+            r = fn(problem, args.iterations, args.repeat)
+            rows.append({"env": env_name, "ars": kind, **r, "matmul_peak_flops": peak,
                          "peak_fraction": r["per_cpu_s"] * fpt / peak})
     if args.json:
-        print(json.dumps({"matmul_peak_flops": peak, "rows": rows}, indent=1))
+        print(json.dumps({"rows": rows}, indent=1))
         return
     import spectrl_dsl
     print(f"spectrl_dsl from {Path(spectrl_dsl.__file__).parent}; torch threads "
-          f"{torch.get_num_threads()}; float32 matmul peak {peak / 1e9:.1f} GFLOP/CPU-s")
+          f"{torch.get_num_threads()}; float32 matmul peak {min(peaks) / 1e9:.0f}-"
+          f"{max(peaks) / 1e9:.0f} GFLOP/CPU-s (measured before each row)")
+    _table(rows, args.iterations)
+    if other is not None:
+        theirs = json.loads(other.communicate()[0])["rows"]
+        print(f"\n{args.compare}, measured at the same time:")
+        _table(theirs, args.iterations)
+        print("\nratio (this checkout / the other): transitions per CPU-s, and of peak")
+        for mine, base in zip(rows, theirs):
+            print(f"{mine['env']:<6} {mine['ars']:<6} {mine['per_cpu_s'] / base['per_cpu_s']:>6.2f}x "
+                  f"{mine['peak_fraction'] / base['peak_fraction']:>6.2f}x")
+
+
+def _table(rows: list, iterations: int) -> None:
     print(f"{'env':<6} {'ARS':<6} {'iterations':>10} {'transitions':>12} {'CPU s':>8} "
           f"{'transitions/CPU-s':>18} {'of peak':>8}")
     for r in rows:
-        iters = args.iterations if r["ars"] != "loop" else "-"
+        iters = iterations if r["ars"] != "loop" else "-"
         print(f"{r['env']:<6} {r['ars']:<6} {iters:>10} {r['transitions']:>12,} {r['cpu_s']:>8.3f} "
               f"{r['per_cpu_s']:>18,.0f} {100 * r['peak_fraction']:>7.2f}%")
 

@@ -86,7 +86,8 @@ def measure_cli(levels: int, emit: str | None, repeat: int) -> dict:
         for _ in range(repeat):
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
-            subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL,
+            # cwd: not a checkout, whose spectrl_dsl `python -m` would import first
+            subprocess.run(command, check=True, env=env, cwd=tmp, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL)
             wall = time.perf_counter() - start
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
