@@ -73,8 +73,10 @@ def test_issue12_spectrl_train_log_dir(tmp_path, capsys):
     it = rows(log / "iterations.csv")
     edges = {r["edge"] for r in it}
     assert edges == {"v0->v1", "v1->v2"}
-    base = [r for r in it if r["phase"] == "base" and r["edge"] == "v0->v1"]
+    base = [r for r in it if r["phase"] == "base" and r["run"] == "v0->v1"]
     assert [int(r["iteration"]) for r in base] == list(range(len(base))) and len(base) >= 1
+    for again in {r["run"] for r in it if r["phase"] == "base"} - {"v0->v1", "v1->v2"}:
+        assert again.endswith(("(again)", "(DiRL reward)"))   # a retrain counts from 0 again
     assert all(r["reward"] and r["best_reward"] and r["step_size"] for r in it)
     assert {r["edge"] for r in rows(log / "success.csv")} == edges
     # run reuses the artifact: nothing is trained, and it says so
