@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrl_dsl.envs.base import BuiltinEnv, Params
+from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
 from spectrl_dsl.envs.distributions import truncated_standard_normal
 
 __all__ = ["Car2D"]
@@ -44,12 +44,29 @@ class Car2D(BuiltinEnv):
         out[:, 0] = states[:, 0] + speed * np.cos(heading)
         out[:, 1] = states[:, 1] + speed * np.sin(heading)
         noise = p["noise"]
-        if np.any(noise != 0):
+        if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
             if rng is None:
                 raise ValueError("car2d with noise > 0 needs a random generator")
-            z = truncated_standard_normal((n, 2), 1.0, rng)
+            z = rng.z if isinstance(rng, PreDrawnNoise) else \
+                truncated_standard_normal((n, 2), 1.0, rng)
             out += (noise[:, None] if np.ndim(noise) else noise) * z
         return out
+
+    def step_noise(self, rng, n, steps, params=None):
+        """``steps`` steps' truncated normals ``(steps, n, 2)`` in one call (None when the
+        noise is 0): the distribution ``step`` draws from, not the same numbers (the
+        rejection sampler's rounds run over all the draws at once)."""
+        if not np.any(np.asarray(self.resolve(params, n)["noise"]) != 0):
+            return None
+        return truncated_standard_normal((steps, n, 2), 1.0, rng)
+
+    @staticmethod
+    def position_action(displacement: np.ndarray) -> np.ndarray:
+        """The action that moves by ``displacement`` (in units of ``max_speed``; longer
+        than 1 moves at full speed): speed ``|d|``, heading ``atan2(d_y, d_x)``."""
+        d = np.asarray(displacement, dtype=np.float64)
+        speed = np.minimum(np.linalg.norm(d, axis=-1), 1.0)
+        return np.stack([2.0 * speed - 1.0, np.arctan2(d[..., 1], d[..., 0]) / np.pi], axis=-1)
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
         return np.asarray(states, dtype=np.float64)

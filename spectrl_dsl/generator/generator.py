@@ -6,6 +6,8 @@
     actions = policy(obs, edge=0)                   # one edge policy on a batch
     states = policy.rollout(100, seed=1)            # (100, T + 1, state_dim)
     policy.success_probability(1000, seed=1)        # judged by the path monitor
+    gen.controller(7), gen.make_env(7)              # step by step: generator/controller.py,
+                                                    # generator/instance_env.py (docs/api.md)
 
 Instance ``i``'s policy on edge ``e`` has parameters ``Omega_e^i([pi_0^e])``:
 the kappa template unrolled ``i`` times from the edge's base parameters, with
@@ -325,7 +327,13 @@ class Evaluation:
 
 
 class PolicyGenerator:
-    """A trained policy generator, loaded from its artifact (no .spec file, no training)."""
+    """A trained policy generator, loaded from its artifact (no .spec file, no training).
+
+    ``path(i)``: the path the guards choose for instance ``i``; ``policy(i)``: its edge
+    policies (batched rollouts, ``spectrl eval``'s ``evaluate(i)``); ``controller(i)`` and
+    ``make_env(i)``: the whole path step by step in a gymnasium env of instance ``i``
+    (docs/api.md). ``ir``, ``settings``, ``guards``, ``method``, ``train_instances``.
+    """
 
     def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
         from spectrl_dsl.diagnostics import SpecError
@@ -398,14 +406,42 @@ class PolicyGenerator:
             raise ArtifactError(where, f"the manifest is not a complete policy generator ({exc})") from None
         self.train_instances = tuple(manifest["metrics"]["train_instances"])
 
+    def __repr__(self) -> str:
+        where = f", artifact={str(self.artifact_path)!r}" if self.artifact_path else ""
+        return (f"PolicyGenerator({self.ir.name!r}, method={self.method!r}, "
+                f"env={self.ir.env.name}, edges={len(self.edges)}, "
+                f"train={list(self.train_instances)}{where})")
+
+    # -- the whole path of one instance, for reinforcement-learning users (api.md)
+
+    def controller(self, i: int):
+        """Instance ``i``'s whole path policy as a stateful controller
+        (:class:`~spectrl_dsl.generator.controller.PathController`: ``reset``/``act``,
+        stable-baselines3's ``predict``), switching edges as the evaluation does."""
+        from spectrl_dsl.generator.controller import PathController
+
+        return PathController(self, i)
+
+    def make_env(self, i: int, horizon: int | None = None, stop_at_final: bool = False):
+        """Instance ``i`` as a ``gymnasium.Env``
+        (:class:`~spectrl_dsl.generator.instance_env.InstanceEnv`): its initial
+        distribution and parameters, reward and termination from the spec, truncated
+        at ``horizon`` steps (default: the ``test_horizon`` learn setting)."""
+        from spectrl_dsl.generator.instance_env import InstanceEnv
+
+        return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]),
+                           stop_at_final=stop_at_final)
+
     # -- instances and paths
 
     def instance(self, i: int):
+        """Instance ``i`` of the task (``ir.instantiate``): its regions, parameters, init."""
         from spectrl_dsl.ir.instantiate import instantiate
 
         return instantiate(self.ir, check_instance_index(i))
 
     def features(self, i: int) -> tuple[float, ...]:
+        """What the guards read for instance ``i``: its index, or its environment inputs."""
         from spectrl_dsl.learn.features import instance_features
 
         return instance_features(self.ir, self.instance(i), self.feature_mode)
@@ -467,6 +503,8 @@ class PolicyGenerator:
 
     def evaluate(self, i: int, rollouts: int | None = None, seed: int | None = None,
                  horizon: int | None = None, threshold: float | None = None) -> Evaluation:
+        """Instance ``i``'s success probability over ``rollouts`` batched path rollouts
+        (``spectrl eval``'s number; passed iff above ``threshold``)."""
         from spectrl_dsl.diagnostics import SpecError
 
         rollouts = int(rollouts or self.settings["rollouts"])
@@ -525,6 +563,19 @@ class InstancePolicy:
         key = self.edges[edge]
         return self.generator.policy_env().observe(x, self.generator.policy_params(self.index, key))
 
+    def act(self, states, edge: int = 0) -> np.ndarray:
+        """The environment's own actions ``(B, action_dim)`` of the path's ``edge``-th
+        policy in ``states (B, state_dim)``: :meth:`observe`, the policy, and (for a
+        ``genrl-ir`` policy in the goal frame) its displacement turned into the
+        environment's action."""
+        x = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        actions = self(self.observe(x, edge=edge), edge=edge)
+        env = self.generator.policy_env()
+        if getattr(env, "transforms_actions", False):
+            key = self.edges[edge]
+            actions = env.native_actions(x, actions, self.generator.policy_params(self.index, key))
+        return actions
+
     def __call__(self, obs, edge: int = 0) -> np.ndarray:
         """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on what it reads,
         ``(B, obs_dim)`` (:meth:`observe` builds that from states)."""
@@ -540,13 +591,19 @@ class InstancePolicy:
 
     def rollout(self, n: int, seed: int | None = None, horizon: int | None = None) -> np.ndarray:
         """``n`` rollouts of the path policy from the instance's initial distribution:
-        states ``(n, horizon + 1, state_dim)``."""
+        states ``(n, horizon + 1, state_dim)``.
+
+        The random stream (``_eval_seed(seed, index)``): the start states, then every
+        step's noise in one call (``env.step_noise``), so ``batched.evaluate_batch`` can
+        roll many instances out together with the same numbers."""
         from spectrl_dsl.learn.rollout import rollout_path, torch_threads
 
         horizon = int(horizon or self.generator.settings["test_horizon"])
         rng = np.random.default_rng(_eval_seed(seed, self.index))
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
+        noise = env.step_noise(rng, int(n), horizon, inst.params) \
+            if hasattr(env, "step_noise") else None
         targets = [inst.edge(*k).target for k in self.edges]
         per_edge = None
         if self.generator.layout is not None:
@@ -554,7 +611,8 @@ class InstancePolicy:
         with torch_threads():
             return rollout_path(self.generator.policy_env(), self.generator.shape, self.params,
                                 targets, starts, self.generator.policy_params(self.index), horizon,
-                                rng, self.mean, self.std, edge_params=per_edge).states
+                                rng, self.mean, self.std, edge_params=per_edge,
+                                noise=noise).states
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""
@@ -568,6 +626,7 @@ class InstancePolicy:
 
     def success_probability(self, rollouts: int | None = None, seed: int | None = None,
                             horizon: int | None = None) -> float:
+        """The fraction of ``rollouts`` path rollouts the path monitor accepts."""
         rollouts = int(rollouts or self.generator.settings["rollouts"])
         return float(self.successes(self.rollout(rollouts, seed, horizon)).mean())
 
@@ -583,7 +642,8 @@ def load_generator(path: os.PathLike | str) -> PolicyGenerator:
 
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
                        rollouts: int | None = None, seed: int | None = None,
-                       max_failures: int | None = None, progress=None) -> Iterator[Evaluation]:
+                       max_failures: int | None = None, progress=None,
+                       workers: int | None = None) -> Iterator[Evaluation]:
     """Evaluate instance ranges ``(start, stop)`` (inclusive; ``stop=None`` is open).
 
     Closed ranges evaluate every instance. An open range is tried in increasing
@@ -592,27 +652,47 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     or ``max_open_instances`` (200) instances of it were tried: a task whose
     every instance succeeds (cartpole's ever longer poles) would otherwise never
     end.  A count that reaches the cap means "at least that many".
+
+    Instances are rolled out in batches (``batched.evaluate_many``; ``workers``
+    processes, default one per usable CPU): the results are those of
+    ``generator.evaluate(i, rollouts, seed)`` one by one, in the same order.  An open
+    range is evaluated a block ahead; what lies past its end is computed and dropped.
     """
+    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+    from spectrl_dsl.generator.batched import BLOCK, can_batch, evaluate_batch, evaluate_many
+
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
     seen: set[int] = set()
     for start, stop in requested:
         if stop is not None:
+            todo = []
             for i in range(start, stop + 1):
                 if i not in seen:
                     seen.add(i)
-                    yield generator.evaluate(i, rollouts, seed)
+                    todo.append(i)
+            yield from evaluate_many(generator, todo, rollouts, seed, workers=workers)
             continue
         failures, i, tried = 0, start, 0
-        from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-
+        ahead = BLOCK if can_batch(generator) else 1  # one by one: nothing evaluated ahead
         while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
-            if i not in seen:
-                seen.add(i)
+            block, j = [], i
+            while len(block) < min(ahead, max_open - tried) and j <= MAX_INSTANCE_INDEX:
+                if j not in seen:
+                    block.append(j)
+                j += 1
+            ended = False
+            for result in evaluate_batch(generator, block, rollouts, seed):
+                seen.add(result.index)
                 tried += 1
-                result = generator.evaluate(i, rollouts, seed)
                 yield result
                 if result.error is not None:
+                    ended = True
                     break
                 failures = 0 if result.passed else failures + 1
-            i += 1
+                if failures >= max_failures or tried >= max_open:
+                    ended = True
+                    break
+            if ended:
+                break
+            i = j

@@ -33,7 +33,8 @@ train 0..1
 test 2..2
 """ + _LEARN
 
-#: Two paths: a guard at v0.
+#: Two paths: a guard at v0 (trained with --method genrl: at these tiny settings genrl-ir's
+#: goal frame does not reach v1).
 CHOICE = """env car2d
 pred a = reach((2, 1), 1)
 pred b = reach((2, -1), 1)
@@ -115,7 +116,8 @@ def test_issue12_run_on_an_artifact_points_to_eval(finite, capsys):
 
 def test_issue12_run_prints_the_guard_once(choice, capsys):
     spec, artifact = choice
-    assert spectrl("run", str(spec), "-o", str(artifact), "--instances", "0..2") == 0
+    assert spectrl("run", str(spec), "-o", str(artifact), "--instances", "0..2",
+                   "--method", "genrl") == 0
     captured = capsys.readouterr()
     assert (captured.out + captured.err).count("guard at v0") == 1, captured
     assert "guards guards" not in captured.err
@@ -125,7 +127,8 @@ def test_issue12_plain_progress_lines_off_a_terminal(choice, capsys, monkeypatch
     spec, _ = choice
     monkeypatch.setenv("SPECTRL_PROGRESS_INTERVAL", "0")
     out = spec.parent / "plain.genrl"
-    assert spectrl("run", str(spec), "-o", str(out), "--instances", "0..2") == 0
+    assert spectrl("run", str(spec), "-o", str(out), "--instances", "0..2",
+                   "--method", "genrl") == 0
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.startswith("progress [")]
     assert any("kappa v0->v1" in line for line in lines), err
@@ -167,7 +170,7 @@ def test_issue12_render_keeps_compile_outputs_and_colours_like_plot(choice, tmp_
 
     spec, artifact = choice
     if not artifact.exists():
-        assert spectrl("train", str(spec), "-o", str(artifact), "-q") == 0
+        assert spectrl("train", str(spec), "-o", str(artifact), "-q", "--method", "genrl") == 0
     result = CliRunner().invoke(compile_command, [str(spec), "-o", str(tmp_path),
                                                   "--emit", "dot"])
     assert result.exit_code == 0, result.output
