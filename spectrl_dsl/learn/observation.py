@@ -329,23 +329,48 @@ def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     itself). Returns ``goal`` where the straight segment is clear or no detour
     exists, else the first corner of the shortest detour. ``graph``:
     :func:`detour_graph` of the same goal and boxes, when the caller keeps it.
+    The part that depends on ``pos`` runs once per step of a rollout, so it is
+    written on the two components, a box at a time.
     """
     pos = np.asarray(pos, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
-    if lo.shape[-2] == 0:
+    k = lo.shape[-2]
+    if k == 0:
         return np.broadcast_to(goal, pos.shape)
     corners, dist = detour_graph(goal, lo, hi, margin) if graph is None else graph
-    half_lo, half_hi = lo - margin / 2, hi + margin / 2
-    p_lo, p_hi = _test_boxes(pos, lo, hi, half_lo, half_hi)
-    direct = _clear(pos[..., None, :], goal[..., None, :], p_lo, p_hi)[..., 0]
-    pos_m = np.broadcast_to(pos[..., None, :], corners.shape)
-    via = np.where(_clear(pos_m, corners, p_lo, p_hi),
-                   np.linalg.norm(corners - pos_m, axis=-1) + dist, np.inf)
+    px, py = pos[..., 0], pos[..., 1]
+    cx, cy = corners[..., 0], corners[..., 1]            # (..., M)
+    direct = np.ones(px.shape, dtype=bool)
+    seen = np.ones(cx.shape, dtype=bool)
+    for j in range(k):
+        lx, ly, hx, hy = lo[..., j, 0], lo[..., j, 1], hi[..., j, 0], hi[..., j, 1]
+        hlx, hly, hhx, hhy = lx - margin / 2, ly - margin / 2, hx + margin / 2, hy + margin / 2
+        inside = (px > hlx) & (px < hhx) & (py > hly) & (py < hhy)
+        blx, bly = np.where(inside, lx, hlx), np.where(inside, ly, hly)
+        bhx, bhy = np.where(inside, hx, hhx), np.where(inside, hy, hhy)
+        direct &= ~_segment_hits(px, py, goal[..., 0], goal[..., 1], blx, bly, bhx, bhy)
+        seen &= ~_segment_hits(px[..., None], py[..., None], cx, cy, blx[..., None],
+                               bly[..., None], bhx[..., None], bhy[..., None])
+    with np.errstate(invalid="ignore"):
+        ex, ey = cx - px[..., None], cy - py[..., None]
+        via = np.where(seen, np.sqrt(ex * ex + ey * ey) + dist, np.inf)
     via = np.where(np.isnan(via), np.inf, via)
-    best = np.argmin(via, axis=-1)
-    corner = np.take_along_axis(corners, best[..., None, None], axis=-2)[..., 0, :]
-    usable = ~direct & np.isfinite(np.min(via, axis=-1))
+    best = np.argmin(via, axis=-1)[..., None]
+    corner = np.stack([np.take_along_axis(cx, best, axis=-1)[..., 0],
+                       np.take_along_axis(cy, best, axis=-1)[..., 0]], axis=-1)
+    usable = ~direct & np.isfinite(np.take_along_axis(via, best, axis=-1)[..., 0])
     return np.where(usable[..., None], corner, goal)
+
+
+def _segment_hits(ax, ay, bx, by, lx, ly, hx, hy) -> np.ndarray:
+    """:func:`_hits` on components (each argument broadcast against the others)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dx, dy = bx - ax, by - ay
+        x1, x2 = (lx - ax) / dx, (hx - ax) / dx
+        y1, y2 = (ly - ay) / dy, (hy - ay) / dy
+        near = np.maximum(np.minimum(x1, x2), np.minimum(y1, y2))
+        far = np.minimum(np.maximum(x1, x2), np.maximum(y1, y2))
+        return (near < far) & (far > 0) & (near < 1)
 
 
 # --------------------------------------------------------------------------- the wrapper
@@ -361,7 +386,7 @@ class ObservedEnv(InputEnv):
             raise ValueError(f"the goal frame needs displacement actions, which "
                              f"{getattr(env, 'name', 'this environment')} does not have")
         self.layout = layout
-        self._graphs: dict = {}       # detour graphs per parameter mapping (see _vector)
+        self._graphs: dict = {}       # per parameter mapping: its constants (see _constants)
         self._last: dict = {}         # per mapping, the last _vector call (for the step)
         self.name = env.name
         self.state_dim = env.state_dim
@@ -396,35 +421,42 @@ class ObservedEnv(InputEnv):
         return ((np.stack(lo, axis=-2), np.stack(hi, axis=-2)) if lo
                 else (np.zeros(shape), np.zeros(shape)))
 
-    def _vector(self, states: np.ndarray, params):
-        """The position, the (clipped) vector the policy reads, and the boxes.
+    def _constants(self, params, states: np.ndarray):
+        """The goal ``(..., 2)``, the boxes ``(..., K, 2)``, the clip ``(..., 1)`` and the
+        detour graph of ``params`` against ``states``: none of them depends on the
+        states' values, so they are kept per mapping and shape (a few at a time; a
+        rollout passes the same mapping at every step, a path rollout one per edge)."""
+        key = (id(params), states.shape[:-1])
+        kept = self._graphs.get(key)
+        if (kept is not None and kept[0] is params
+                and all(a is b for a, b in zip(kept[1], params.values()))):
+            return kept[2]
+        goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
+        lo, hi = self._boxes(params, states)
+        clip = self._value(params, CLIP, states)
+        graph = (detour_graph(goal, lo, hi, self.layout.detour)
+                 if self.layout.detour and lo.shape[-2] else None)
+        if len(self._graphs) >= 16:
+            self._graphs.pop(next(iter(self._graphs)))
+        values = (goal, lo, hi, clip, graph)
+        self._graphs[key] = (params, tuple(params.values()), values)
+        return values
 
-        A rollout observes and then steps the same states with the same parameter
-        mapping, every step with the same mapping: per mapping (a path rollout has one
-        per edge), the last result is reused for an equal call, and the detour graph (which does not depend on the states) is
-        kept per mapping (a few at a time)."""
+    def _vector(self, states: np.ndarray, params):
+        """The position, the (clipped) vector the policy reads, and the boxes; the last
+        result per mapping is reused for an equal call (a step after its observation)."""
         last = self._last.get(id(params))
         if (last is not None and last[0] is params and last[1].shape == states.shape
                 and np.array_equal(last[1], states)):
             return last[2]
-        inner = self._strip(params)
-        pos = np.asarray(self.env.quantities(states, inner)["position"], dtype=np.float64)
-        goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
-        lo, hi = self._boxes(params, states)
-        if self.layout.detour and lo.shape[-2]:
-            key = (id(params), states.shape[:-1])
-            kept = self._graphs.get(key)
-            if (kept is None or kept[0] is not params
-                    or any(a is not b for a, b in zip(kept[1], params.values()))):
-                if len(self._graphs) >= 16:
-                    self._graphs.pop(next(iter(self._graphs)))
-                kept = (params, tuple(params.values()),
-                        detour_graph(goal, lo, hi, self.layout.detour))
-                self._graphs[key] = kept
-            goal = waypoints(pos, goal, lo, hi, self.layout.detour, kept[2])
+        pos = np.asarray(self.env.quantities(states, self._strip(params))["position"],
+                         dtype=np.float64)
+        goal, lo, hi, clip, graph = self._constants(params, states)
+        if graph is not None:
+            goal = waypoints(pos, goal, lo, hi, self.layout.detour, graph)
         vector = goal - pos
-        clip = self._value(params, CLIP, states)
-        length = np.linalg.norm(vector, axis=-1, keepdims=True)
+        vx, vy = vector[..., 0], vector[..., 1]
+        length = np.sqrt(vx * vx + vy * vy)[..., None]
         scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
         out = (pos, vector * scale, lo, hi)
         if len(self._last) >= 16:
@@ -435,7 +467,8 @@ class ObservedEnv(InputEnv):
     @staticmethod
     def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The goal frame's unit axes (along ``vector``, and a quarter turn from it)."""
-        length = np.linalg.norm(vector, axis=-1, keepdims=True)
+        vx, vy = vector[..., 0], vector[..., 1]
+        length = np.sqrt(vx * vx + vy * vy)[..., None]
         u = np.where(length > 1e-9, vector / np.maximum(length, 1e-12), np.array([1.0, 0.0]))
         return u, np.stack([-u[..., 1], u[..., 0]], axis=-1)
 
