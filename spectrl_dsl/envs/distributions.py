@@ -13,6 +13,7 @@ distributions (e.g. several task instances in one batch).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Union
 
@@ -58,7 +59,7 @@ def truncated_standard_normal(shape: tuple[int, ...], trunc: float,
     """
     if not trunc >= 0:
         raise DistributionError(f"truncation must be >= 0, got {trunc}")
-    n = int(np.prod(shape))
+    n = int(shape) if isinstance(shape, (int, np.integer)) else math.prod(int(k) for k in shape)
     if trunc == 0 or n == 0:
         return np.zeros(shape)
     if np.isinf(trunc):
