@@ -15,7 +15,9 @@ other keys are kept as given) and sections the writer fills in: ``format``,
 ``format_version``, ``created_by`` (library versions, unless the caller gave
 them), ``tensors`` (name -> dtype and shape), ``members`` (sha256 and size of
 ``tensors.safetensors``) and ``manifest_sha256`` (sha256 of the manifest's
-canonical JSON without that key).
+canonical JSON without that key); with ``$SPECTRL_ARTIFACT_KEY`` set, also
+``manifest_hmac`` (HMAC-SHA256 under that key of the canonical JSON without
+``manifest_hmac``), which :func:`read_artifact` then requires and verifies.
 
 :func:`write_artifact` is atomic (temporary file in the target directory,
 fsync, ``os.replace``; the file gets the mode ``open()`` would give a new
@@ -78,7 +80,11 @@ FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 TENSORS = "tensors.safetensors"
 REQUIRED_SECTIONS = ("spec", "ir", "hyperparameters", "seeds", "edges", "guards", "metrics")
-WRITER_SECTIONS = ("format", "format_version", "tensors", "members", "manifest_sha256")
+WRITER_SECTIONS = ("format", "format_version", "tensors", "members", "manifest_sha256",
+                   "manifest_hmac")
+
+#: The environment variable holding the key that signs and verifies artifacts (optional).
+KEY_VARIABLE = "SPECTRL_ARTIFACT_KEY"
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 _TENSORS_TAG = f"{FORMAT_NAME}/{FORMAT_VERSION}"
 
@@ -182,6 +188,9 @@ def _encode(manifest: Mapping, tensors: Mapping[str, object], path) -> bytes:
     full["members"] = {TENSORS: {"sha256": _sha256(blob), "size": len(blob)}}
     try:
         full["manifest_sha256"] = sha256_text(canonical_json(full))
+        key = artifact_key()
+        if key is not None:
+            full["manifest_hmac"] = _hmac(key, canonical_json(full))
         text = canonical_json(full)
     except (TypeError, ValueError, RecursionError) as exc:
         raise ArtifactError(path, f"the manifest is not plain JSON data: {exc}") from None
@@ -280,6 +289,39 @@ def _fsync_directory(directory: Path) -> None:
 # -- reading ------------------------------------------------------------------------
 
 
+def artifact_key() -> bytes | None:
+    """The signing key, ``$SPECTRL_ARTIFACT_KEY`` as UTF-8 bytes; None when unset or empty."""
+    value = os.environ.get(KEY_VARIABLE)
+    return value.encode("utf-8") if value else None
+
+
+def _hmac(key: bytes, text: str) -> str:
+    import hmac
+
+    return hmac.new(key, text.encode("utf-8"), "sha256").hexdigest()
+
+
+def _verify_signature(manifest: dict, path) -> None:
+    """With ``$SPECTRL_ARTIFACT_KEY`` set: the manifest must carry ``manifest_hmac``, the
+    HMAC-SHA256 under that key of the manifest without it (``manifest_sha256`` included,
+    which covers the tensors' sha256 in ``members``).  Without a key nothing is checked."""
+    import hmac
+
+    key = artifact_key()
+    if key is None:
+        return
+    signature = manifest.get("manifest_hmac")
+    if signature is None:
+        raise ArtifactError(path, f"the artifact is not signed, and {KEY_VARIABLE} is set: "
+                                  f"refusing an unsigned artifact (unset {KEY_VARIABLE} to "
+                                  f"load it anyway)")
+    body = {k: v for k, v in manifest.items() if k != "manifest_hmac"}
+    expected = _hmac(key, canonical_json(body))
+    if not isinstance(signature, str) or not hmac.compare_digest(signature, expected):
+        raise ArtifactError(path, f"the artifact's signature does not match {KEY_VARIABLE}: "
+                                  f"it was modified, or signed with another key")
+
+
 def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor]]:
     """``(manifest, tensors)`` of a verified artifact, or :class:`ArtifactError`.
 
@@ -319,7 +361,7 @@ def _read_members(archive: zipfile.ZipFile, path) -> tuple[dict, bytes]:
         if version != FORMAT_VERSION:
             raise ArtifactError(path, f"unsupported format version {version} (this spectrl_dsl "
                                       f"reads version {FORMAT_VERSION}); retrain to rewrite it")
-        body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+        body = {k: v for k, v in manifest.items() if k not in ("manifest_sha256", "manifest_hmac")}
         try:
             expected_manifest = sha256_text(canonical_json(body))
         except (ValueError, RecursionError) as exc:
@@ -327,6 +369,7 @@ def _read_members(archive: zipfile.ZipFile, path) -> tuple[dict, bytes]:
         if manifest.get("manifest_sha256") != expected_manifest:
             raise ArtifactError(path, f"{MANIFEST} was modified: its sha256 does not match "
                                       f"manifest_sha256")
+        _verify_signature(manifest, path)
         blob = _member(archive, TENSORS, path)
     return manifest, blob
 
