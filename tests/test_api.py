@@ -121,31 +121,36 @@ def test_issue12_predict_has_the_sb3_signature(choice):
         controller.act(np.zeros(3))
 
 
-def _scan_for_an_uncertain_instance(gen):
-    for i in range(30, 70):
-        p = gen.evaluate(i, rollouts=200, seed=9).success
+def _uncertain_horizon(gen, i):
+    """A horizon at which instance ``i`` succeeds about half the time (the car reaches
+    the goal near the end of it): a probability that sampling error can tell apart."""
+    full = int(gen.settings["test_horizon"])
+    for horizon in range(full // 4, full + 1):
+        p = gen.evaluate(i, rollouts=200, seed=9, horizon=horizon).success
         if 0.3 <= p <= 0.7:
-            return i
-    pytest.fail("no instance of choice with a success near one half (training changed?)")
+            return horizon
+    pytest.fail(f"instance {i} of choice never succeeds about half the time (training changed?)")
 
 
 def test_issue12_evaluate_agrees_with_spectrl_eval_within_sampling_error(choice, capsys):
     gen, artifact, _ = choice
-    i = _scan_for_an_uncertain_instance(gen)
-    episodes = spectrl_dsl.evaluate(gen, i, n_episodes=300, seed=0)
-    assert run(cli, ["eval", str(artifact), "--instances", str(i), "--json", "-q"],
-               prog_name="spectrl") == 0
-    doc = json.loads(capsys.readouterr().out)
-    p_eval, n_eval = doc["results"][0]["success"], doc["results"][0]["rollouts"]
+    i = 7
+    horizon = _uncertain_horizon(gen, i)
+    episodes = spectrl_dsl.evaluate(gen, i, n_episodes=300, seed=0, horizon=horizon)
+    batched = gen.evaluate(i, rollouts=1000, seed=0, horizon=horizon)   # spectrl eval's estimator
+    p_eval, n_eval = batched.success, batched.rollouts
     p_ep, n_ep = episodes.success, episodes.episodes
     se = math.sqrt(p_eval * (1 - p_eval) / n_eval + p_ep * (1 - p_ep) / n_ep)
-    print(f"instance {i}: spectrl eval {p_eval:.3f} ({n_eval} rollouts), evaluate {p_ep:.3f} "
-          f"({n_ep} episodes), 3 se = {3 * se:.3f}")
+    print(f"instance {i}, horizon {horizon}: batched {p_eval:.3f} ({n_eval} rollouts), "
+          f"evaluate {p_ep:.3f} ({n_ep} episodes), 3 se = {3 * se:.3f}")
     assert 0.1 < p_eval < 0.9 and se > 0
     assert abs(p_eval - p_ep) <= 3 * se
     assert episodes.mean_return == pytest.approx(p_ep)
-    # and on instance 7 both say it always succeeds
-    assert spectrl_dsl.evaluate(gen, 7, n_episodes=40).success == 1.0 == gen.evaluate(7).success
+    # and at the spec's own horizon, evaluate and spectrl eval both say it always succeeds
+    assert run(cli, ["eval", str(artifact), "--instances", str(i), "--json", "-q"],
+               prog_name="spectrl") == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["results"][0]["success"] == 1.0 == spectrl_dsl.evaluate(gen, i, n_episodes=40).success
 
 
 def test_issue12_export_reproduces_choice_actions(choice, tmp_path):

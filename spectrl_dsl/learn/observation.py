@@ -443,8 +443,9 @@ class ObservedEnv(InputEnv):
         return values
 
     def _vector(self, states: np.ndarray, params):
-        """The position, the (clipped) vector the policy reads, and the boxes; the last
-        result per mapping is reused for an equal call (a step after its observation)."""
+        """The position, the (clipped) vector the policy reads, the boxes and (in the goal
+        frame) the frame's axes; the last result per mapping is reused for an equal call
+        (a step after its observation)."""
         last = self._last.get(id(params))
         if (last is not None and last[0] is params and last[1].shape == states.shape
                 and np.array_equal(last[1], states)):
@@ -458,7 +459,9 @@ class ObservedEnv(InputEnv):
         vx, vy = vector[..., 0], vector[..., 1]
         length = np.sqrt(vx * vx + vy * vy)[..., None]
         scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
-        out = (pos, vector * scale, lo, hi)
+        vector = vector * scale
+        axes = self._axes(vector) if self.layout.frame == "goal" else None
+        out = (pos, vector, lo, hi, axes)
         if len(self._last) >= 16:
             self._last.pop(next(iter(self._last)))
         self._last[id(params)] = (params, np.array(states, copy=True), out)
@@ -478,10 +481,10 @@ class ObservedEnv(InputEnv):
         if self.layout.kind == "env":
             parts.append(self.env.observe(states, self._strip(params)))
         else:
-            pos, vector, lo, hi = self._vector(states, params)
-            goal_frame = self.layout.frame == "goal"
+            pos, vector, lo, hi, axes = self._vector(states, params)
+            goal_frame = axes is not None
             if goal_frame:
-                u, v = self._axes(vector)
+                u, v = axes
 
                 def rotate(x):
                     return np.stack([np.sum(x * u, axis=-1), np.sum(x * v, axis=-1)], axis=-1)
@@ -512,8 +515,7 @@ class ObservedEnv(InputEnv):
         if not self.transforms_actions:
             return actions
         states = np.asarray(states, dtype=np.float64)
-        _, vector, _, _ = self._vector(states, params)
-        u, v = self._axes(vector)
+        _, vector, _, _, (u, v) = self._vector(states, params)
         d = np.clip(np.asarray(actions, dtype=np.float64).reshape(vector.shape), -1.0, 1.0)
         return self.env.position_action(d[..., :1] * u + d[..., 1:] * v)
 
