@@ -29,8 +29,9 @@
 # path 23.4-28.3); the whole path stays under 54 (0.9 x 60 steps) through instance 21.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 3 (5, 4, 2, 3, 3); genrl,
-# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
+# counts in parentheses): genrl-ir, the default method, All / 18 (18, 18, 18, 18, 18);
+# genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 3; genrl, the
+# paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
 # kappa_template = io_biases and kappa_noise = 0.2 All / 1 (1, 2, 1, 1, 0).
 
 env car2d
