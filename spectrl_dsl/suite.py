@@ -482,6 +482,11 @@ class Summary:
                 "paper": self.paper.to_dict() if self.paper else None}
 
 
+#: The paper's method a method of ours is measured against where the paper has no column
+#: of its own: the IR-informed generator is GenRL's generator with other edge policies.
+PAPER_COUNTERPART = {"genrl-ir": "genrl"}
+
+
 def aggregate(results: Sequence[JobResult]) -> list[Summary]:
     """Per benchmark and method (in the order they first appear): medians over the seeds
     that ran without error; failed seeds are listed in ``errors``."""
@@ -498,7 +503,7 @@ def aggregate(results: Sequence[JobResult]) -> list[Summary]:
             unseen_success=tuple(r.unseen_success for r in good),
             seconds=tuple(r.seconds for r in good),
             errors=tuple(f"seed {r.job.seed}: {r.error}" for r in rs if r.error is not None),
-            paper=paper_result(bench, method, total or None)))
+            paper=paper_result(bench, PAPER_COUNTERPART.get(method, method), total or None)))
     return out
 
 

@@ -89,6 +89,15 @@ def test_aggregate_takes_medians_and_puts_the_paper_beside():
     assert "Table 2, Fig. 2" in table  # choice's source
 
 
+def test_genrl_ir_is_measured_against_the_papers_genrl():
+    from dataclasses import replace
+
+    results = [replace(r, job=replace(r.job, method="genrl-ir")) for r in run_suite(_jobs(), dummy_job)]
+    summaries = aggregate(results)
+    assert summaries[0].method == "genrl-ir" and summaries[0].paper.unseen == 116
+    assert summaries[0].paper.method == "genrl"
+
+
 def test_failed_seeds_are_listed_not_counted():
     jobs = _jobs(3)
     results = run_suite(jobs, dummy_job)
