@@ -74,53 +74,74 @@ def _node(cls, span, **fields):
     return n
 
 
+def _tokenize_line(text: str):
+    """One line's tokens (no newline in ``text``): kinds, texts, columns, end columns, and
+    the bracket events (+1 opening, -1 closing) in order."""
+    kinds: list = []
+    texts: list = []
+    cols: list = []
+    ends: list = []
+    events: list = []
+    pos = 0
+    keywords = _KEYWORDS
+    for m in _TOKEN.finditer(text):
+        k = m.lastindex
+        pos = m.end()
+        if k == 6:
+            continue
+        if k == 7 or k == 5:
+            raise Fallback("character")
+        tok = m.group(k)
+        if k == 1:
+            kinds.append(tok if tok in keywords else "NAME")
+        elif k == 4:
+            kinds.append(tok)
+            if tok in _OPEN:
+                events.append(1)
+            elif tok in _CLOSE:
+                events.append(-1)
+        elif k == 2:
+            kinds.append("NUMBER")
+        else:
+            kinds.append("STRING")
+        texts.append(tok)
+        col = pos - len(tok) + 1
+        cols.append(col)
+        ends.append(col + len(tok))
+    if pos != len(text) and not _BLANK.match(text, pos):
+        raise Fallback("character")
+    return kinds, texts, cols, ends, events
+
+
 def _tokenize(source: str, max_nesting: int):
-    """Parallel lists: kind, text, line, column, end column (tokens never span lines)."""
+    """Parallel lists: kind, text, line, column, end column (tokens never span lines).
+
+    Line by line, each distinct line tokenised once: a file that repeats lines (generated
+    specs, a block pasted many times) costs a list extension per repeat."""
     kinds: list = []
     texts: list = []
     lines: list = []
     cols: list = []
     ends: list = []
-    add_kind, add_text, add_line = kinds.append, texts.append, lines.append
-    add_col, add_end = cols.append, ends.append
-    line = 1
-    line_start = 0  # offset of the current line's first character
+    seen: dict = {}
     depth = 0
-    pos = 0
-    keywords = _KEYWORDS
-    for m in _TOKEN.finditer(source):
-        k = m.lastindex
-        if k == 5:
-            line += 1
-            pos = line_start = m.end()
-            continue
-        pos = m.end()
-        if k == 6:
-            continue
-        if k == 7:
-            raise Fallback("character")
-        text = m.group(k)
-        if k == 1:
-            add_kind(text if text in keywords else "NAME")
-        elif k == 4:
-            add_kind(text)
-            if text in _OPEN:
+    for number, text in enumerate(source.split("\n"), 1):
+        entry = seen.get(text)
+        if entry is None:
+            entry = seen[text] = _tokenize_line(text)
+        line_kinds, line_texts, line_cols, line_ends, events = entry
+        for event in events:
+            if event > 0:
                 depth += 1
                 if depth > max_nesting:
                     raise Fallback("nesting")
-            elif text in _CLOSE and depth:
+            elif depth:
                 depth -= 1
-        elif k == 2:
-            add_kind("NUMBER")
-        else:
-            add_kind("STRING")
-        add_text(text)
-        add_line(line)
-        col = pos - len(text) - line_start + 1
-        add_col(col)
-        add_end(col + len(text))
-    if pos != len(source) and not _BLANK.match(source, pos):
-        raise Fallback("character")
+        kinds.extend(line_kinds)
+        texts.extend(line_texts)
+        lines.extend([number] * len(line_kinds))
+        cols.extend(line_cols)
+        ends.extend(line_ends)
     kinds.append("$END")
     return kinds, texts, lines, cols, ends
 
