@@ -428,8 +428,9 @@ class ObservedEnv(InputEnv):
         rollout passes the same mapping at every step, a path rollout one per edge)."""
         key = (id(params), states.shape[:-1])
         kept = self._graphs.get(key)
-        if (kept is not None and kept[0] is params
-                and all(a is b for a, b in zip(kept[1], params.values()))):
+        current = tuple(params.values()) if params else ()
+        if (kept is not None and kept[0] is params and len(kept[1]) == len(current)
+                and all(a is b for a, b in zip(kept[1], current))):
             return kept[2]
         goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
         lo, hi = self._boxes(params, states)
@@ -439,7 +440,7 @@ class ObservedEnv(InputEnv):
         if len(self._graphs) >= 16:
             self._graphs.pop(next(iter(self._graphs)))
         values = (goal, lo, hi, clip, graph)
-        self._graphs[key] = (params, tuple(params.values()), values)
+        self._graphs[key] = (params, current, values)
         return values
 
     def _vector(self, states: np.ndarray, params):

@@ -223,3 +223,16 @@ def test_artifact_records_the_frame_and_the_detour_and_refuses_forged_ones(tmp_p
                          ({**layout, "detour": float("nan")}, "detour")):
         with pytest.raises(ArtifactError, match=message):
             PolicyGenerator({**manifest, "observation": bad}, tensors)
+
+
+def test_kept_constants_follow_a_mapping_changed_in_place():
+    """The per-mapping cache (goal, boxes, detour graph) is keyed by the mapping and its
+    values: a value replaced in the same dict is read afresh."""
+    ir, env, layout, observed = _observed()
+    params = dict(edge_features(layout, instantiate(ir, 0).edge("v0", "v1"), clip=float("inf")))
+    state = np.array([[0.0, 0.0]])
+    first = observed.observe(state, params)
+    params["__goal_x"] = 14.0                       # same dict, the goal moved right
+    second = observed.observe(state, params)
+    assert np.allclose(first[0], [np.hypot(0.5, 5.5), 0.0])   # round the box on the left
+    assert np.allclose(second[0], [np.hypot(5.5, 2.5), 0.0])  # now on the right
