@@ -376,6 +376,12 @@ def _segment_hits(ax, ay, bx, by, lx, ly, hx, hy) -> np.ndarray:
 # --------------------------------------------------------------------------- the wrapper
 
 
+def _same_values(kept: tuple, params) -> bool:
+    """Whether ``params`` still holds exactly the value objects ``kept`` (in order)."""
+    current = tuple(params.values()) if params else ()
+    return len(kept) == len(current) and all(a is b for a, b in zip(kept, current))
+
+
 class ObservedEnv(InputEnv):
     """``env`` observed through ``layout``; the layout's per-row parameters are stripped
     before the environment sees its parameters (dynamics, reset, quantities)."""
@@ -428,10 +434,9 @@ class ObservedEnv(InputEnv):
         rollout passes the same mapping at every step, a path rollout one per edge)."""
         key = (id(params), states.shape[:-1])
         kept = self._graphs.get(key)
-        current = tuple(params.values()) if params else ()
-        if (kept is not None and kept[0] is params and len(kept[1]) == len(current)
-                and all(a is b for a, b in zip(kept[1], current))):
+        if kept is not None and kept[0] is params and _same_values(kept[1], params):
             return kept[2]
+        current = tuple(params.values()) if params else ()
         goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
         lo, hi = self._boxes(params, states)
         clip = self._value(params, CLIP, states)
@@ -449,7 +454,7 @@ class ObservedEnv(InputEnv):
         (a step after its observation)."""
         last = self._last.get(id(params))
         if (last is not None and last[0] is params and last[1].shape == states.shape
-                and np.array_equal(last[1], states)):
+                and _same_values(last[3], params) and np.array_equal(last[1], states)):
             return last[2]
         pos = np.asarray(self.env.quantities(states, self._strip(params))["position"],
                          dtype=np.float64)
@@ -465,7 +470,8 @@ class ObservedEnv(InputEnv):
         out = (pos, vector, lo, hi, axes)
         if len(self._last) >= 16:
             self._last.pop(next(iter(self._last)))
-        self._last[id(params)] = (params, np.array(states, copy=True), out)
+        self._last[id(params)] = (params, np.array(states, copy=True), out,
+                                  tuple(params.values()) if params else ())
         return out
 
     @staticmethod
