@@ -19,9 +19,9 @@ import pytest
 
 from artifact_forgery import forge
 from spectrl_dsl.cli.common import run
-from spectrl_dsl.cli.spectrl import cli
 from spectrl_dsl.cli.spectrlc import cli as spectrlc_cli
-from spectrl_dsl.generator.artifact import ArtifactError, read_artifact
+from spectrl_dsl.generator.artifact import read_artifact
+from cli_helpers import spectrl
 
 ROOT = Path(__file__).resolve().parents[2]
 BOMB = ROOT / "tests" / "data" / "artifacts" / "bzip2_bomb.genrl"
@@ -40,10 +40,6 @@ learn { iterations = 2  kappa_iterations = 2  edge_rollouts = 10  train_rollouts
 
 #: Long enough (tens of seconds) that a signal sent once torch is loaded lands in training.
 SLOW = TINY.replace("iterations = 2  kappa_iterations = 2", "iterations = 5000  kappa_iterations = 2")
-
-
-def spectrl(*args):
-    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
 
 
 def spectrl_process(*args, cwd=None, env=None, timeout=120):

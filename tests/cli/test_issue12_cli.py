@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from spectrl_dsl.cli.common import run
 from spectrl_dsl.cli.progress import ProgressUI, progress_mode
 from spectrl_dsl.cli.spectrl import cli
+from cli_helpers import spectrl
 
 ROOT = Path(__file__).parents[2]
 
@@ -47,12 +47,6 @@ task two {
 train 0..1
 test 2..3
 """ + _LEARN
-
-
-def spectrl(*args):
-    from spectrl_dsl.generator.artifact import ArtifactError
-
-    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
 
 
 @pytest.fixture(scope="module")

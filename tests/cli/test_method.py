@@ -4,9 +4,8 @@ import json
 
 import pytest
 
-from spectrl_dsl.cli.common import run
-from spectrl_dsl.cli.spectrl import cli
 from spectrl_dsl.generator.artifact import read_artifact
+from cli_helpers import spectrl
 
 SPEC = """env car2d
 pred a = reach((2, 0), 1)
@@ -20,12 +19,6 @@ test 2..3
 learn { iterations = 3  kappa_iterations = 2  edge_rollouts = 20  train_rollouts = 2
         directions = 4  top_directions = 2  hidden = 6  rollouts = 30 }
 """
-
-
-def spectrl(*args):
-    from spectrl_dsl.generator.artifact import ArtifactError
-
-    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
 
 
 @pytest.fixture()

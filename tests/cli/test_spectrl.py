@@ -5,28 +5,10 @@ import zipfile
 
 import pytest
 
-from spectrl_dsl.cli.common import run
-from spectrl_dsl.cli.spectrl import cli, parse_instances
+from spectrl_dsl.cli.spectrl import parse_instances
+from cli_helpers import TINY_SPEC, spectrl
 
-SPEC = """env car2d
-pred a = reach((2, 0), 1)
-pred b = reach((2, 2), 1)
-task tiny {
-    init normal((0, 0), 0.3)
-    spec achieve a; achieve b
-    update_init shift (0.2, 0)
-}
-train 0..1
-test 2..3
-learn { iterations = 4  kappa_iterations = 3  edge_rollouts = 20  train_rollouts = 2
-        directions = 4  top_directions = 2  hidden = 6  rollouts = 30 }
-"""
-
-
-def spectrl(*args):
-    from spectrl_dsl.generator.artifact import ArtifactError
-
-    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
+SPEC = TINY_SPEC
 
 
 @pytest.fixture(scope="module")

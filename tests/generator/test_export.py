@@ -6,15 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from spectrl_dsl.cli.common import run
-from spectrl_dsl.cli.spectrl import cli
 from spectrl_dsl.generator import load_generator
-from spectrl_dsl.generator.artifact import ArtifactError
 from spectrl_dsl.generator.export import export_instance, pred_json
-
-
-def spectrl(*args):
-    return run(cli, list(args), prog_name="spectrl", user_errors=(ArtifactError,))
+from cli_helpers import spectrl
 
 
 def generator_actions(gen, i, obs):
