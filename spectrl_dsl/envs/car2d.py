@@ -65,8 +65,12 @@ class Car2D(BuiltinEnv):
         """The action that moves by ``displacement`` (in units of ``max_speed``; longer
         than 1 moves at full speed): speed ``|d|``, heading ``atan2(d_y, d_x)``."""
         d = np.asarray(displacement, dtype=np.float64)
-        speed = np.minimum(np.linalg.norm(d, axis=-1), 1.0)
-        return np.stack([2.0 * speed - 1.0, np.arctan2(d[..., 1], d[..., 0]) / np.pi], axis=-1)
+        dx, dy = d[..., 0], d[..., 1]
+        out = np.empty(d.shape[:-1] + (2,), dtype=np.float64)
+        speed = np.minimum(np.sqrt(dx * dx + dy * dy), 1.0)   # = the norm, bit for bit
+        np.subtract(2.0 * speed, 1.0, out=out[..., 0])
+        np.divide(np.arctan2(dy, dx), np.pi, out=out[..., 1])
+        return out
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
         return np.asarray(states, dtype=np.float64)

@@ -13,6 +13,9 @@ the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one grou
 * its observation inputs and environment parameters (per-row arrays where they differ);
 * its switching targets (``learn.rollout.StackedPred``).
 
+A chunk is one call of ``learn.rollout.rollout_path`` with ``instances = K`` (the one-by-one
+path is the same function with ``K = 1``).
+
 Random streams: instance ``i`` keeps its own generator, seeded as in the one-by-one path
 (``_eval_seed(seed, i)``): its start states, then all its dynamics noise in one call
 (``env.step_noise``, ``(T, R, ...)``), which the chunk's steps read row by row. The one-by-one
@@ -143,17 +146,12 @@ def _merged(dicts: Sequence[dict], n: int) -> dict:
 
 def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: float,
                results: dict, states_out: dict | None = None) -> None:
-    from spectrl_dsl.envs.base import PreDrawnNoise
     from spectrl_dsl.generator.generator import Evaluation
-    from spectrl_dsl.learn.rollout import StackedPred, _policy_actions, torch_threads
+    from spectrl_dsl.learn.rollout import rollout_path, torch_threads
 
     env = generator.policy_env()
     shape = generator.shape
     K, L = len(jobs), len(jobs[0].keys)
-    B = K * n
-    sd = jobs[0].starts.shape[-1]
-    row_instance = np.repeat(np.arange(K), n)
-    rows = np.arange(B)
     dyn = _merged([j.dyn_params for j in jobs], n) or None
     per_edge = None
     if jobs[0].edge_params is not None:
@@ -172,48 +170,16 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
         params = torch.stack([j.params for j in jobs], dim=1).reshape(L * K, -1)
         mean = np.stack([j.mean for j in jobs], axis=1).reshape(L * K, -1)
         std = np.stack([j.std for j in jobs], axis=1).reshape(L * K, -1)
-    targets = [StackedPred([j.instance.edge(*j.keys[z]).target for j in jobs]) for z in range(L)]
+    targets = [[j.instance.edge(*j.keys[z]).target for j in jobs] for z in range(L)]
     noise = None
     drawn = [j.noise for j in jobs if j.noise is not None]
     if drawn:  # (T, B, ...); an instance without noise reads zeros
         noise = np.concatenate([j.noise if j.noise is not None else np.zeros_like(drawn[0])
                                 for j in jobs], axis=1)
-    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
-    states[:, 0] = np.concatenate([j.starts for j in jobs])
-    current = np.zeros(B, dtype=np.int64)
-    native_frame = per_edge is not None and getattr(env, "transforms_actions", False)
+    starts = np.concatenate([j.starts for j in jobs])
     with torch_threads():
-        # As learn.rollout.rollout_path, over the chunk's rows.  Only the targets of edges
-        # 0..L-2 are checked: reaching the last edge's target changes no action (after the
-        # last edge its policy keeps running); the monitor judges success afterwards.
-        for t in range(horizon):
-            if L > 1:
-                q = env.quantities(states[:, t:t + 1], dyn)
-                hit = np.zeros(B, dtype=bool)
-                for z in range(L - 1):
-                    mask = current == z
-                    if mask.any():
-                        hit |= mask & (targets[z].robustness(q, row_instance)[:, 0] > 0)
-                current = current + hit
-            if per_edge is None:
-                obs = env.observe(states[:, t], dyn)
-                x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
-            else:
-                x = np.stack([env.observe(states[:, t], per_edge[z]) for z in range(L)])
-            x = x.reshape(L * K, n, x.shape[-1])
-            all_actions = _policy_actions(shape, params, x, mean, std).reshape(L, B, -1)
-            step_rng = PreDrawnNoise(noise[t]) if noise is not None else jobs[0].rng
-            if native_frame:  # each edge's actions are relative to its own observation
-                all_actions = np.stack([env.native_actions(states[:, t], all_actions[z],
-                                                           per_edge[z]) for z in range(L)])
-            if L == 1:
-                actions = all_actions[0]
-            else:
-                actions = all_actions[np.minimum(current, L - 1), rows]
-            if native_frame:
-                states[:, t + 1] = env.step_native(states[:, t], actions, step_rng, dyn)
-            else:
-                states[:, t + 1] = env.step(states[:, t], actions, step_rng, dyn)
+        states = rollout_path(env, shape, params.reshape(L, K, -1), targets, starts, dyn, horizon,
+                              jobs[0].rng, mean.reshape(L, K, -1), std.reshape(L, K, -1), edge_params=per_edge, noise=noise, instances=K).states
     for k, job in enumerate(jobs):
         policy = _JobPolicy(generator, job)
         mine = states[k * n:(k + 1) * n]

@@ -448,14 +448,15 @@ class ObservedEnv(InputEnv):
         self._graphs[key] = (params, current, values)
         return values
 
-    def _vector(self, states: np.ndarray, params):
+    def _vector(self, states: np.ndarray, params, keep: bool = True):
         """The position, the (clipped) vector the policy reads, the boxes and (in the goal
-        frame) the frame's axes; the last result per mapping is reused for an equal call
-        (a step after its observation)."""
-        last = self._last.get(id(params))
-        if (last is not None and last[0] is params and last[1].shape == states.shape
-                and _same_values(last[3], params) and np.array_equal(last[1], states)):
-            return last[2]
+        frame) the frame's axes.  ``keep``: the last result per mapping is kept and reused
+        for an equal call (a step after its observation, as ``step`` calls it)."""
+        if keep:
+            last = self._last.get(id(params))
+            if (last is not None and last[0] is params and last[1].shape == states.shape
+                    and _same_values(last[3], params) and np.array_equal(last[1], states)):
+                return last[2]
         pos = np.asarray(self.env.quantities(states, self._strip(params))["position"],
                          dtype=np.float64)
         goal, lo, hi, clip, graph = self._constants(params, states)
@@ -468,33 +469,53 @@ class ObservedEnv(InputEnv):
         vector = vector * scale
         axes = self._axes(vector) if self.layout.frame == "goal" else None
         out = (pos, vector, lo, hi, axes)
-        if len(self._last) >= 16:
-            self._last.pop(next(iter(self._last)))
-        self._last[id(params)] = (params, np.array(states, copy=True), out,
-                                  tuple(params.values()) if params else ())
+        if keep:
+            if len(self._last) >= 16:
+                self._last.pop(next(iter(self._last)))
+            self._last[id(params)] = (params, np.array(states, copy=True), out,
+                                      tuple(params.values()) if params else ())
         return out
 
     @staticmethod
     def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The goal frame's unit axes (along ``vector``, and a quarter turn from it)."""
+        """The goal frame's unit axes (along ``vector``, and a quarter turn from it); ``(1, 0)``
+        along a vector shorter than 1e-9.  Component by component (the same bits as the
+        2-vector formulas, without their temporaries)."""
         vx, vy = vector[..., 0], vector[..., 1]
-        length = np.sqrt(vx * vx + vy * vy)[..., None]
-        u = np.where(length > 1e-9, vector / np.maximum(length, 1e-12), np.array([1.0, 0.0]))
-        return u, np.stack([-u[..., 1], u[..., 0]], axis=-1)
+        length = np.sqrt(vx * vx + vy * vy)
+        divisor = np.maximum(length, 1e-12)
+        long = length > 1e-9
+        u = np.empty_like(vector)
+        u[..., 0] = np.where(long, vx / divisor, 1.0)
+        u[..., 1] = np.where(long, vy / divisor, 0.0)
+        v = np.empty_like(vector)
+        np.negative(u[..., 1], out=v[..., 0])
+        v[..., 1] = u[..., 0]
+        return u, v
 
     def observe(self, states: np.ndarray, params=None) -> np.ndarray:
-        states = np.asarray(states, dtype=np.float64)
+        return self._observe(np.asarray(states, dtype=np.float64), params, True)[0]
+
+    def observe_frame(self, states: np.ndarray, params=None):
+        """``(observe(states, params), axes)``: ``axes`` is what :meth:`native_actions` needs
+        for the same states and parameters (the goal frame's; None in the world frame), so a
+        rollout step computes the observation's vector once and keeps nothing."""
+        return self._observe(np.asarray(states, dtype=np.float64), params, False)
+
+    def _observe(self, states: np.ndarray, params, keep: bool):
         parts: list[np.ndarray] = []
+        axes = None
         if self.layout.kind == "env":
             parts.append(self.env.observe(states, self._strip(params)))
         else:
-            pos, vector, lo, hi, axes = self._vector(states, params)
+            pos, vector, lo, hi, axes = self._vector(states, params, keep)
             goal_frame = axes is not None
             if goal_frame:
                 u, v = axes
 
-                def rotate(x):
-                    return np.stack([np.sum(x * u, axis=-1), np.sum(x * v, axis=-1)], axis=-1)
+                def rotate(x):  # (x . u, x . v), the sums over the two components in order
+                    return np.stack([x[..., 0] * u[..., 0] + x[..., 1] * u[..., 1],
+                                     x[..., 0] * v[..., 0] + x[..., 1] * v[..., 1]], axis=-1)
             else:
                 def rotate(x):
                     return x
@@ -509,22 +530,28 @@ class ObservedEnv(InputEnv):
                 parts.append(np.nan_to_num(np.concatenate(corners, axis=-1), nan=0.0))
         for name in self.layout.env_params:
             parts.append(self._value(params, name, states))
-        return np.concatenate(parts, axis=-1)
+        # one part and nothing kept: the part itself (a kept result is never handed out)
+        return (parts[0] if len(parts) == 1 and not keep else np.concatenate(parts, axis=-1)), axes
 
     @property
     def transforms_actions(self) -> bool:
         """Whether policy actions are displacements in the goal frame (see ``native_actions``)."""
         return self.layout.frame == "goal"
 
-    def native_actions(self, states, actions, params=None) -> np.ndarray:
+    def native_actions(self, states, actions, params=None, axes=None) -> np.ndarray:
         """The environment's own actions for policy ``actions`` read with ``params``
-        (in the goal frame: a displacement along the frame's axes, rotated back)."""
+        (in the goal frame: a displacement along the frame's axes, rotated back);
+        ``axes``: the frame's, from :meth:`observe_frame` (else computed from ``states``
+        and ``params``)."""
         if not self.transforms_actions:
             return actions
-        states = np.asarray(states, dtype=np.float64)
-        _, vector, _, _, (u, v) = self._vector(states, params)
-        d = np.clip(np.asarray(actions, dtype=np.float64).reshape(vector.shape), -1.0, 1.0)
-        return self.env.position_action(d[..., :1] * u + d[..., 1:] * v)
+        if axes is None:
+            _, _, _, _, axes = self._vector(np.asarray(states, dtype=np.float64), params)
+        u, v = axes
+        d = np.asarray(actions, dtype=np.float64).reshape(u.shape)
+        d = np.minimum(np.maximum(d, -1.0), 1.0)   # = np.clip, without its wrapper
+        d0, d1 = d[..., :1], d[..., 1:]
+        return self.env.position_action(d0 * u + d1 * v)
 
     def step(self, states, actions, rng=None, params=None):
         """One step of policy ``actions``, each row read with its own ``params``."""

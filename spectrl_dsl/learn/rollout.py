@@ -41,7 +41,7 @@ import torch
 from spectrl_dsl.envs import predicates as P
 from spectrl_dsl.envs.base import BatchedEnv, PreDrawnNoise
 from spectrl_dsl.learn.policy import PolicyShape, PreparedPolicy
-from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred, TrueP
+from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = [
     "StackedPred",
@@ -458,71 +458,101 @@ class PathRollouts:
     edge_index: np.ndarray    # (B, T): the edge whose policy chose the action at step t
 
 
-def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence[Pred],
-                 starts: np.ndarray, env_params: Mapping[str, float] | None, horizon: int,
-                 rng: np.random.Generator, norm_mean: np.ndarray, norm_std: np.ndarray,
-                 edge_params: Sequence[Mapping[str, float]] | None = None,
-                 noise: np.ndarray | None = None) -> PathRollouts:
-    """Rollouts of one instance's path policy: edge ``z`` runs until ``targets[z]`` holds.
+def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence,
+                 starts: np.ndarray, env_params: Mapping | None, horizon: int,
+                 rng: np.random.Generator | None, norm_mean: np.ndarray, norm_std: np.ndarray,
+                 edge_params: Sequence[Mapping] | None = None,
+                 noise: np.ndarray | None = None, instances: int = 1) -> PathRollouts:
+    """Rollouts of path policies: edge ``z`` runs until ``targets[z]`` holds.
 
-    ``params (L, P)``: the policies of the path's ``L`` edges; ``targets``: the
-    regions of the vertices they lead to; ``norm_mean``/``norm_std`` ``(L, obs_dim)``.
-    Switching follows the path monitor (``envs.monitor.monitor_path``): edge 0
-    is done at the first state (from ``s_0`` on) in its target, edge ``z + 1`` at
-    the first *later* state in its own; after the last edge its policy keeps
-    running (the final vertex's safety must still hold to the horizon). All
-    ``L`` policies are evaluated on every row and the row's current one is
-    selected: a loop over time only. ``edge_params`` (one mapping per edge):
-    the parameters edge ``z``'s policy observes with (an observation that
-    depends on the edge, e.g. ``learn/observation.py``); the dynamics always
-    get ``env_params``. ``noise``: the dynamics' random numbers drawn beforehand
-    (``env.step_noise``, ``(horizon, B, ...)``), used in place of ``rng`` by ``step``.
+    The rows are ``K = instances`` blocks of ``R = B / K`` rows, block ``k`` one
+    instance's (``generator/batched.py`` rolls many instances out at once; one instance
+    is ``K = 1``).  ``params (L, K, P)`` (or ``(L, P)`` for ``K = 1``): the policies of
+    the path's ``L`` edges, per instance; ``norm_mean``/``norm_std`` ``(L, K, obs_dim)``
+    (or ``(L, obs_dim)``); ``targets``: per edge, the region of the vertex it leads to,
+    one predicate (every instance) or ``K`` (one per instance).  ``env_params``: what
+    the dynamics get, ``edge_params`` (one mapping per edge): what edge ``z``'s policy
+    observes with (an observation that depends on the edge, ``learn/observation.py``);
+    both per row (a scalar, or a ``(B,)`` array).  ``noise``: the dynamics' random
+    numbers drawn beforehand (``env.step_noise``, ``(horizon, B, ...)``), used in place
+    of ``rng`` by ``step``.
+
+    Switching follows the path monitor (``envs.monitor.monitor_path``): edge 0 is done
+    at the first state (from ``s_0`` on) in its target, edge ``z + 1`` at the first
+    *later* state in its own; after the last edge its policy keeps running (the final
+    vertex's safety must still hold to the horizon), so the last target is not checked
+    here.  All ``L`` policies are evaluated on every row (each instance's ``R`` rows in
+    one product, of the shapes a one-instance rollout multiplies: a row's actions do
+    not depend on which instances share its batch) and the row's current one is
+    selected; the goal frame's native actions are computed for the rows whose edge acts.
+    A loop over time only.
     """
     B, sd = starts.shape
     L = params.shape[0]
-    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
-    states[:, 0] = starts
+    K = int(instances)
+    if B % K:
+        raise ValueError(f"{B} rows are not {K} blocks of equal size")
+    R = B // K
+    params = params.reshape(L * K, -1)
+    mean = np.asarray(norm_mean, dtype=np.float64).reshape(L * K, 1, -1)
+    std = np.asarray(norm_std, dtype=np.float64).reshape(L * K, 1, -1)
+    row_instance = np.repeat(np.arange(K), R)
+    switch = [StackedPred(t if isinstance(t, Sequence) else [t]) for t in targets[:L - 1]]
+    if any(len(p.preds) not in (1, K) for p in switch):
+        raise ValueError(f"a target per instance needs {K} predicates")
+    by_row = [row_instance if len(p.preds) == K else np.zeros(B, dtype=np.int64) for p in switch]
+    observed = edge_params if edge_params is not None else [env_params] * L
+    frame = getattr(env, "observe_frame", None) if edge_params is not None else None
+    native = frame is not None and getattr(env, "transforms_actions", False)
+    # time-major while rolling out: every step reads and writes contiguous rows
+    steps = np.empty((horizon + 1, B, sd), dtype=np.float64)
+    steps[0] = starts
     current = np.zeros(B, dtype=np.int64)
-    edge_index = np.empty((B, horizon), dtype=np.int64)
-    rows = np.arange(B)
-    mean = np.asarray(norm_mean, dtype=np.float64)
-    std = np.asarray(norm_std, dtype=np.float64)
-    stacked = [StackedPred([t]) for t in targets]
-    zero_rows = np.zeros(B, dtype=np.int64)
+    edge_index = np.empty((horizon, B), dtype=np.int64)
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
-    mean, std = mean[:, None, :], std[:, None, :]
-    for t in range(horizon + 1):
-        q = env.quantities(states[:, t:t + 1], env_params)
-        # At most one switch per state (k_{z+1} > k_z): the next edge's target is
-        # checked from the following state on.
-        can = current < L
-        hit = np.zeros(B, dtype=bool)
-        for z in range(L):  # over the path's edges (a handful), vectorised over rows
-            mask = can & (current == z)
-            if mask.any():
-                hit |= mask & (stacked[z].robustness(q, zero_rows)[:, 0] > 0)
-        current = current + hit
-        if t == horizon:
-            break
-        acting = np.minimum(current, L - 1)
-        edge_index[:, t] = acting
-        if edge_params is None:
-            obs = env.observe(states[:, t], env_params)
-            x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
-        else:
-            x = np.stack([env.observe(states[:, t], edge_params[z]) for z in range(L)])
-        with torch.no_grad():
-            all_actions = _act(policy, x, mean, std)   # (L, B, a)
-        if edge_params is not None and getattr(env, "transforms_actions", False):
+        for t in range(horizon):
+            s = steps[t]
+            if L > 1:
+                # At most one switch per state (k_{z+1} > k_z): the next edge's target is
+                # checked from the following state on.
+                q = env.quantities(s[:, None], env_params)
+                hit = np.zeros(B, dtype=bool)
+                for z in range(L - 1):  # over the path's edges (a handful), vectorised over rows
+                    mask = current == z
+                    if mask.any():
+                        hit |= mask & (switch[z].robustness(q, by_row[z])[:, 0] > 0)
+                current += hit
+            acting = np.minimum(current, L - 1)
+            edge_index[t] = acting
+            if native:
+                seen = [frame(s, observed[z]) for z in range(L)]
+                x = np.stack([o for o, _ in seen])
+            elif edge_params is None:
+                obs = env.observe(s, env_params)
+                x = np.broadcast_to(obs, (L, B, obs.shape[-1]))
+            else:
+                x = np.stack([env.observe(s, observed[z]) for z in range(L)])
+            out = _act(policy, x.reshape(L * K, R, x.shape[-1]), mean, std).reshape(L, B, -1)
+            step_rng = rng if noise is None else PreDrawnNoise(noise[t])
+            if not native:
+                actions = out[0] if L == 1 else out[acting, np.arange(B)]
+                steps[t + 1] = env.step(s, actions, step_rng, env_params)
+                continue
             # Each edge's actions are relative to its own observation (the goal frame).
-            native = np.stack([env.native_actions(states[:, t], all_actions[z], edge_params[z])
-                               for z in range(L)])
-            states[:, t + 1] = env.step_native(states[:, t], native[acting, rows],
-                                               rng if noise is None else PreDrawnNoise(noise[t]),
-                                               env_params)
-            continue
-        actions = all_actions[acting, rows]
-        states[:, t + 1] = env.step(states[:, t], actions,
-                                    rng if noise is None else PreDrawnNoise(noise[t]), env_params)
-    return PathRollouts(states=states, edge_index=edge_index)
+            if L == 1:
+                actions = env.native_actions(s, out[0], observed[0], seen[0][1])
+            else:
+                actions = np.empty((B, env.env.action_dim), dtype=np.float64)
+                for z in range(L):
+                    rows = acting == z
+                    if rows.any():
+                        actions[rows] = env.native_actions(s[rows], out[z, rows], None,
+                                                           _rows_of(seen[z][1], rows))
+            steps[t + 1] = env.step_native(s, actions, step_rng, env_params)
+    return PathRollouts(states=steps.transpose(1, 0, 2).copy(), edge_index=edge_index.T.copy())
+
+
+def _rows_of(frame, rows: np.ndarray):
+    """The goal frame's axes ``(u, v)`` at ``rows``."""
+    return tuple(a[rows] for a in frame)
