@@ -14,7 +14,11 @@ not change its cost) into a temporary directory unless ``--artifact`` is given. 
   instances (CPU ms per instance), and the ratio of the two;
 * the real command ``spectrl eval ARTIFACT --instances 0..N-1 --json -q`` in a subprocess
   for each size (batched, one worker process per usable CPU): wall seconds, CPU seconds
-  of the process and its workers, per instance, and how many instances passed.
+  of the process and its workers, per instance, and how many instances passed; once as
+  a user runs it (``default``: instances no start state can reach within the horizon are
+  decided without rollouts, ``envs/reach.py``) and once with ``--rollout-all`` (every
+  instance rolled out: the rollout throughput), which must give the same verdicts.
+  ``CPU ms/rolled`` is the CPU time per instance actually rolled out.
 
 Evaluation unrolls kappa incrementally over increasing indices (``generator/unroll.py``),
 so the time per instance stays flat as N grows; before issue 11 each instance unrolled
@@ -22,7 +26,8 @@ from 0 (0..999 took 66 s, 0..1999 204 s). An instance whose kappa unroll has lef
 finite range has no policy: it fails without rollouts, so it costs almost nothing; the
 table says how many of the N instances were rolled out.
 
-It reports, it does not assert (benchmarks/ convention).
+It asserts nothing about time (benchmarks/ convention); it does stop if the bound changed
+a verdict, which would be a bug.
 """
 
 from __future__ import annotations
@@ -100,25 +105,34 @@ def main() -> None:
         print(f"in this process, CPU ms per instance: one by one {one_ms:.2f} "
               f"({len(sample)} instances), batched {batch_ms:.2f} (256 instances, one "
               f"worker): {one_ms / batch_ms:.1f}x")
-        print(f"{'instances':>10} {'rolled out':>10} {'rollouts':>8} {'wall s':>8} "
-              f"{'CPU s':>8} {'ms/instance':>12} {'CPU ms/inst.':>13} {'passed':>7}")
+        print(f"{'mode':>12} {'instances':>10} {'rolled out':>10} {'rollouts':>8} {'wall s':>8} "
+              f"{'CPU s':>8} {'ms/instance':>12} {'CPU ms/rolled':>14} {'passed':>7}")
         for n in sizes:
-            extra = ["--rollouts", str(args.rollouts)] if args.rollouts else []
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            start = time.perf_counter()
-            done = spectrl("eval", str(artifact), "--instances", f"0..{n - 1}", "--json", "-q",
-                           *extra, workers=args.workers)
-            seconds = time.perf_counter() - start
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-            if done.returncode != 0:
-                sys.exit(f"eval failed ({done.returncode}):\n{done.stderr}")
-            doc = json.loads(done.stdout)
-            passed = sum(r["passed"] for r in doc["results"])
-            rolled = n if first_diverged is None else min(n, first_diverged)
-            print(f"{n:>10} {rolled:>10} {doc['rollouts']:>8} {seconds:>8.1f} {cpu:>8.1f} "
-                  f"{1000 * seconds / n:>12.2f} {1000 * cpu / n:>13.2f} {passed:>7}",
-                  flush=True)
+            passes = {}
+            for mode in ("default", "rollout-all"):
+                extra = ["--rollouts", str(args.rollouts)] if args.rollouts else []
+                if mode == "rollout-all":
+                    extra.append("--rollout-all")
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                start = time.perf_counter()
+                done = spectrl("eval", str(artifact), "--instances", f"0..{n - 1}", "--json",
+                               "-q", *extra, workers=args.workers)
+                seconds = time.perf_counter() - start
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                if done.returncode != 0:
+                    sys.exit(f"eval failed ({done.returncode}):\n{done.stderr}")
+                doc = json.loads(done.stdout)
+                passes[mode] = [r["passed"] for r in doc["results"]]
+                limit = n if first_diverged is None else min(n, first_diverged)
+                rolled = sum(1 for r in doc["results"]
+                             if r["instance"] < limit and not r["out_of_reach"])
+                print(f"{mode:>12} {n:>10} {rolled:>10} {doc['rollouts']:>8} {seconds:>8.1f} "
+                      f"{cpu:>8.1f} {1000 * seconds / n:>12.2f} "
+                      f"{1000 * cpu / max(rolled, 1):>14.2f} {sum(passes[mode]):>7}", flush=True)
+            if passes["default"] != passes["rollout-all"]:
+                sys.exit("the reachability bound changed a verdict: a bug (envs/reach.py)")
+
 
 if __name__ == "__main__":
     main()

@@ -21,7 +21,7 @@ from __future__ import annotations
 import signal
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet"]
+__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet", "worker"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -83,3 +83,11 @@ def quiet() -> None:
             signal.signal(sig, signal.SIG_IGN)
         except (ValueError, OSError):  # not the main thread
             pass
+
+
+def worker() -> None:
+    """For a forked worker process (a pool's initializer): Ctrl-C is the parent's to handle
+    (the terminal sends it to the whole group; the parent then ends the pool), and SIGTERM,
+    which the pool sends its workers when it ends, ends the worker without a word."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

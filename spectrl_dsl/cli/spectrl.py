@@ -191,7 +191,7 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
 
 
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
-              as_json: bool, info: dict | None = None) -> int:
+              as_json: bool, info: dict | None = None, rollout_all: bool = False) -> int:
     from ..generator.generator import evaluate_instances, load_generator
     from ..generator.validate import rollout_budget_error
 
@@ -207,7 +207,8 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
     total = None if open_range else len({i for a, b in instances for i in range(a, b + 1)})
     with ProgressUI(_progress_enabled(quiet, as_json)) as ui:
         ui.add_task("evaluate", "evaluate", total)
-        for result in evaluate_instances(generator, instances, rollouts=rollouts, seed=seed):
+        for result in evaluate_instances(generator, instances, rollouts=rollouts, seed=seed,
+                                         bound=not rollout_all):
             results.append(result)
             ui.advance("evaluate", f"instance {result.index}")
         ui.finish("evaluate")
@@ -222,6 +223,7 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
     unseen = [r for r in existing if not r.train]
     summary = {"train_passed": sum(r.passed for r in train), "train_total": len(train),
                "unseen_passed": sum(r.passed for r in unseen), "unseen_total": len(unseen)}
+    summary["out_of_reach"] = sum(r.out_of_reach for r in existing)
     missing = [r.index for r in results if r.error is not None]
     if missing:
         summary["missing"] = missing
@@ -304,7 +306,8 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
                           f"[yellow]no such instance[/]: {r.error}")
             continue
         table.add_row(str(r.index), "train" if r.train else "unseen", " -> ".join(r.path),
-                      f"{r.success:.3f}", "[green]pass[/]" if r.passed else "[red]fail[/]")
+                      f"{r.success:.3f}" + ("*" if r.out_of_reach else ""),
+                      "[green]pass[/]" if r.passed else "[red]fail[/]")
     console.print(table)
     console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
                   f"unseen {summary['unseen_passed']}"
@@ -314,6 +317,10 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
                   + (f"; the open range stopped at max_open_instances = "
                      f"{summary['open_range_capped_at']}: at least that many"
                      if "open_range_capped_at" in summary else ""))
+    if summary["out_of_reach"]:
+        console.print(f"* {summary['out_of_reach']} instance(s) out of reach: no start state can "
+                      f"reach a target of the path in {generator.settings['test_horizon']} steps, "
+                      f"so no rollout can succeed (not rolled out; --rollout-all rolls them out)")
 
 
 # --------------------------------------------------------------------------- commands
@@ -335,6 +342,10 @@ _rollouts = click.option("--rollouts",
                          type=click.IntRange(min=1, max=LEARN_SETTINGS["rollouts"].maximum),
                          default=None,
                          help="Rollouts per success estimate (default: the learn setting, 1000).")
+_rollout_all = click.option("--rollout-all", is_flag=True,
+                            help="Roll out every instance, also those no start state can reach "
+                            "within the horizon (by default decided without rollouts: success "
+                            "0, marked *; the same results, slower).")
 _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
                        default=None, help="Artifact path (default: build/STEM.genrl; "
                        "build/STEM.METHOD.genrl for a method other than the default).")
@@ -377,17 +388,18 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_seed
 @_set
 @_rollouts
+@_rollout_all
 @_log_dir
 @_json
 @_quiet
 @traceback_option
 def run_command(spec_file, instances, output, retrain, method, resume, seed, overrides, rollouts,
-                log_dir, as_json, quiet) -> int:
+                rollout_all, log_dir, as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
                             reuse=True, method=method, log_dir=log_dir, show_guards=False)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
-                     as_json, info)
+                     as_json, info, rollout_all=rollout_all)
 
 
 @cli.command("train")
@@ -415,13 +427,15 @@ def train_command(spec_file, output, method, resume, seed, overrides, log_dir, a
 @click.argument("artifact", type=click.Path(path_type=Path))
 @_instances
 @_rollouts
+@_rollout_all
 @_seed
 @_json
 @_quiet
 @traceback_option
-def eval_command(artifact, instances, rollouts, seed, as_json, quiet) -> int:
+def eval_command(artifact, instances, rollouts, rollout_all, seed, as_json, quiet) -> int:
     """Evaluate the policy generator ARTIFACT on instances."""
-    return _evaluate(artifact, instances, rollouts, seed, quiet, as_json)
+    return _evaluate(artifact, instances, rollouts, seed, quiet, as_json,
+                     rollout_all=rollout_all)
 
 
 def _render_instances_option(ctx, param, value):

@@ -60,6 +60,13 @@ class Car2D(BuiltinEnv):
             return None
         return truncated_standard_normal((steps, n, 2), 1.0, rng)
 
+    def position_step_bound(self, params: Params | None = None) -> np.ndarray:
+        """How far the position can move in one step, per axis, for any action and noise:
+        ``|max_speed| + |noise|`` (the noise is truncated at one std); ``envs/reach.py``."""
+        p = self.resolve(params, 1)
+        b = np.max(np.abs(p["max_speed"])) + np.max(np.abs(p["noise"]))
+        return np.full(2, float(b))
+
     @staticmethod
     def position_action(displacement: np.ndarray) -> np.ndarray:
         """The action that moves by ``displacement`` (in units of ``max_speed``; longer

@@ -66,16 +66,21 @@ class _Job:
 def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = None,
                    seed: int | None = None, horizon: int | None = None,
                    threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
-                   states_out: dict | None = None) -> list:
-    """``[generator.evaluate(i, rollouts, seed, horizon, threshold) for i in indices]``,
-    computed in batches (see the module docstring); the same results.  ``states_out``
-    (tests): filled with each rolled-out instance's states ``(R, T + 1, state_dim)``."""
+                   states_out: dict | None = None, bound: bool = True) -> list:
+    """``[generator.evaluate(i, rollouts, seed, horizon, threshold, bound) for i in
+    indices]``, computed in batches (see the module docstring); the same results.
+    ``bound``: instances no start state can reach are decided without rollouts
+    (``envs/reach.py``).  ``states_out`` (tests): filled with each rolled-out
+    instance's states ``(R, T + 1, state_dim)``."""
     from spectrl_dsl.diagnostics import SpecError
+    from spectrl_dsl.envs.reach import out_of_reach
     from spectrl_dsl.generator.generator import Evaluation, UnrollDiverged, _eval_seed
 
     if not can_batch(generator):  # not a built-in environment: one by one
         extra = {k: v for k, v in (("horizon", horizon), ("threshold", threshold))
                  if v is not None}
+        if not bound:   # (only then: a stand-in generator may not know the argument)
+            extra["bound"] = False
         return [generator.evaluate(i, rollouts, seed, **extra) for i in indices]
     rollouts = int(rollouts or generator.settings["rollouts"])
     threshold = float(generator.settings["threshold"] if threshold is None else threshold)
@@ -103,6 +108,10 @@ def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = Non
             continue
         rng = np.random.default_rng(_eval_seed(seed, i))
         starts = env.reset(rng, inst.init, n=rollouts, params=inst.params)
+        if bound and out_of_reach(env, starts, [inst.edge(*k).target for k in keys],
+                                  inst.params, horizon):
+            results[i] = Evaluation(i, path, 0.0, rollouts, False, train, out_of_reach=True)
+            continue
         noise = env.step_noise(rng, rollouts, horizon, inst.params)
         job = _Job(
             index=i, path=path, keys=keys, instance=inst, train=train, params=params,
@@ -213,9 +222,9 @@ _WORKER_GENERATOR = None  # the generator, inherited by forked workers
 
 
 def _worker_block(task):
-    indices, rollouts, seed, horizon, threshold, chunk_rows = task
+    indices, rollouts, seed, horizon, threshold, chunk_rows, bound = task
     return evaluate_batch(_WORKER_GENERATOR, indices, rollouts, seed, horizon, threshold,
-                          chunk_rows)
+                          chunk_rows, bound=bound)
 
 
 def usable_cpus() -> int:
@@ -228,7 +237,7 @@ def usable_cpus() -> int:
 def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None,
                   seed: int | None = None, horizon: int | None = None,
                   threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
-                  workers: int | None = None) -> Iterator:
+                  workers: int | None = None, bound: bool = True) -> Iterator:
     """:func:`evaluate_batch` of ``indices``, yielded in order, spread over ``workers``
     processes (default: ``$SPECTRL_EVAL_WORKERS``, else one per usable CPU) when there
     are at least two blocks of
@@ -249,14 +258,16 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
     if workers == 1 or "fork" not in multiprocessing.get_all_start_methods():
         for block in blocks:
             yield from evaluate_batch(generator, block, rollouts, seed, horizon, threshold,
-                                      chunk_rows)
+                                      chunk_rows, bound=bound)
         return
     global _WORKER_GENERATOR
     _WORKER_GENERATOR = generator
     try:
         ctx = multiprocessing.get_context("fork")
-        tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows) for b in blocks]
-        with ctx.Pool(workers) as pool:
+        tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
+        from spectrl_dsl import interrupts
+
+        with ctx.Pool(workers, initializer=interrupts.worker) as pool:
             for results in pool.imap(_worker_block, tasks):
                 yield from results
     finally:

@@ -319,11 +319,14 @@ class Evaluation:
     passed: bool
     train: bool
     error: str | None = None
+    #: decided without rollouts: no start state can reach a target of the path within
+    #: the horizon (``envs/reach.py``), so the success probability is exactly 0
+    out_of_reach: bool = False
 
     def to_dict(self) -> dict:
         return {"instance": self.index, "kind": "train" if self.train else "unseen",
                 "path": list(self.path), "success": self.success, "rollouts": self.rollouts,
-                "passed": self.passed, "error": self.error}
+                "passed": self.passed, "error": self.error, "out_of_reach": self.out_of_reach}
 
 
 class PolicyGenerator:
@@ -502,9 +505,12 @@ class PolicyGenerator:
         return InstancePolicy(self, int(i), path, keys)
 
     def evaluate(self, i: int, rollouts: int | None = None, seed: int | None = None,
-                 horizon: int | None = None, threshold: float | None = None) -> Evaluation:
+                 horizon: int | None = None, threshold: float | None = None,
+                 bound: bool = True) -> Evaluation:
         """Instance ``i``'s success probability over ``rollouts`` batched path rollouts
-        (``spectrl eval``'s number; passed iff above ``threshold``)."""
+        (``spectrl eval``'s number; passed iff above ``threshold``).  ``bound``: an
+        instance whose targets no start state can reach within the horizon is decided
+        without rollouts (``envs/reach.py``; the same result)."""
         from spectrl_dsl.diagnostics import SpecError
 
         rollouts = int(rollouts or self.settings["rollouts"])
@@ -520,7 +526,10 @@ class PolicyGenerator:
             # The generator has no policy for this instance: it fails (success 0), and
             # an open range goes on counting consecutive failures.
             return Evaluation(int(i), path, 0.0, rollouts, False, train)
-        p = policy.success_probability(rollouts, seed=seed, horizon=horizon)
+        states = policy.rollout(rollouts, seed=seed, horizon=horizon, bound=bound)
+        if states is None:
+            return Evaluation(int(i), policy.path, 0.0, rollouts, False, train, out_of_reach=True)
+        p = float(policy.successes(states).mean())
         return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
 
 
@@ -589,22 +598,27 @@ class InstancePolicy:
                               self.mean[edge:edge + 1], self.std[edge:edge + 1])
         return act[0]
 
-    def rollout(self, n: int, seed: int | None = None, horizon: int | None = None) -> np.ndarray:
+    def rollout(self, n: int, seed: int | None = None, horizon: int | None = None,
+                bound: bool = False) -> np.ndarray | None:
         """``n`` rollouts of the path policy from the instance's initial distribution:
-        states ``(n, horizon + 1, state_dim)``.
+        states ``(n, horizon + 1, state_dim)``; ``bound``: None instead where no start
+        state can reach a target of the path within the horizon (``envs/reach.py``).
 
         The random stream (``_eval_seed(seed, index)``): the start states, then every
         step's noise in one call (``env.step_noise``), so ``batched.evaluate_batch`` can
         roll many instances out together with the same numbers."""
+        from spectrl_dsl.envs.reach import out_of_reach
         from spectrl_dsl.learn.rollout import rollout_path, torch_threads
 
         horizon = int(horizon or self.generator.settings["test_horizon"])
         rng = np.random.default_rng(_eval_seed(seed, self.index))
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
+        targets = [inst.edge(*k).target for k in self.edges]
+        if bound and out_of_reach(env, starts, targets, inst.params, horizon):
+            return None
         noise = env.step_noise(rng, int(n), horizon, inst.params) \
             if hasattr(env, "step_noise") else None
-        targets = [inst.edge(*k).target for k in self.edges]
         per_edge = None
         if self.generator.layout is not None:
             per_edge = [self.generator.policy_params(self.index, k) for k in self.edges]
@@ -643,7 +657,7 @@ def load_generator(path: os.PathLike | str) -> PolicyGenerator:
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
                        rollouts: int | None = None, seed: int | None = None,
                        max_failures: int | None = None, progress=None,
-                       workers: int | None = None) -> Iterator[Evaluation]:
+                       workers: int | None = None, bound: bool = True) -> Iterator[Evaluation]:
     """Evaluate instance ranges ``(start, stop)`` (inclusive; ``stop=None`` is open).
 
     Closed ranges evaluate every instance. An open range is tried in increasing
@@ -657,6 +671,9 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     processes, default one per usable CPU): the results are those of
     ``generator.evaluate(i, rollouts, seed)`` one by one, in the same order.  An open
     range is evaluated a block ahead; what lies past its end is computed and dropped.
+    ``bound``: an instance no start state can reach within the horizon is decided without
+    rollouts (``envs/reach.py``: success exactly 0, ``Evaluation.out_of_reach``); False
+    rolls every instance out, with the same results.
     """
     from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
     from spectrl_dsl.generator.batched import BLOCK, can_batch, evaluate_batch, evaluate_many
@@ -671,7 +688,7 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                 if i not in seen:
                     seen.add(i)
                     todo.append(i)
-            yield from evaluate_many(generator, todo, rollouts, seed, workers=workers)
+            yield from evaluate_many(generator, todo, rollouts, seed, workers=workers, bound=bound)
             continue
         failures, i, tried = 0, start, 0
         ahead = BLOCK if can_batch(generator) else 1  # one by one: nothing evaluated ahead
@@ -682,7 +699,7 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     block.append(j)
                 j += 1
             ended = False
-            for result in evaluate_batch(generator, block, rollouts, seed):
+            for result in evaluate_batch(generator, block, rollouts, seed, bound=bound):
                 seen.add(result.index)
                 tried += 1
                 yield result
