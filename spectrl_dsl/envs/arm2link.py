@@ -71,16 +71,31 @@ class Arm2Link(BuiltinEnv):
         step = p["max_step"]
         return states + (step[:, None] if np.ndim(step) else step) * a
 
-    def _position(self, states, params):
+    def _observation(self, states, params) -> np.ndarray:
+        """``(x, y, t1, t2)`` per state: :func:`forward_kinematics` written into one array
+        (the same operations in the same order, ``t1 + t2`` once, no stacking copies)."""
         s = np.asarray(states, dtype=np.float64)
         p = self.resolve(params, s.shape[0])
-        x, y = forward_kinematics(s[..., 0], s[..., 1], per_row(p["l1"], s), per_row(p["l2"], s))
-        return s, np.stack([x, y], axis=-1)
+        l1, l2 = per_row(p["l1"], s), per_row(p["l2"], s)
+        t1, t2 = s[..., 0], s[..., 1]
+        t12 = t1 + t2
+        out = np.empty(s.shape[:-1] + (4,))
+        x, y = out[..., 0], out[..., 1]
+        np.multiply(l1, np.cos(t1), out=x)
+        x += l2 * np.cos(t12)
+        np.multiply(l1, np.sin(t1), out=y)
+        y += l2 * np.sin(t12)
+        out[..., 2:] = s
+        return out
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
-        s, pos = self._position(states, params)
-        return np.concatenate([pos, s], axis=-1)
+        return self._observation(states, params)
 
     def quantities(self, states: np.ndarray, params: Params | None = None) -> dict[str, np.ndarray]:
-        s, pos = self._position(states, params)
-        return {"position": pos, "obs": np.concatenate([pos, s], axis=-1)}
+        return self.quantities_from_obs(states, self._observation(states, params), params)
+
+    def quantities_from_obs(self, states: np.ndarray, obs: np.ndarray,
+                            params: Params | None = None) -> dict[str, np.ndarray]:
+        """:meth:`quantities` of ``states`` whose observations ``obs`` (:meth:`observe`) are
+        already known (a rollout observed every state): the position is the first two."""
+        return {"position": obs[..., :2], "obs": obs}

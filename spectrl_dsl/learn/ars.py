@@ -238,7 +238,8 @@ def ars(evaluate: Objective, theta0: torch.Tensor, config: ARSConfig = ARSConfig
 
     for iteration in range(config.iterations):
         deltas = torch.randn(n, theta.shape[0], generator=generator, dtype=theta.dtype)
-        parts = [theta + nu * deltas, theta - nu * deltas]
+        scaled = nu * deltas
+        parts = [theta + scaled, theta - scaled]
         if config.include_center:
             parts.append(theta.unsqueeze(0))
         candidates = torch.cat(parts)

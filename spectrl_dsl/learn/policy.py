@@ -301,12 +301,17 @@ class PreparedPolicy:
             w = view
         else:
             w_rows = self._layout(index, "rows")
+            # The loop starts from +0, so its sum is never -0 and is the sum from the first
+            # product plus +0. With biases, ``b + sum`` is the same either way unless a bias
+            # is -0 (``b + -0 = b`` for every other b), so the +0 is added only then.
+            plus_zero = b is None or bool((torch.signbit(b) & (b == 0)).any())
 
             def elementwise(h):
                 acc = h[..., 0:1] * w_rows[0]
                 for j in range(1, fan_in):
                     acc += h[..., j:j + 1] * w_rows[j]
-                acc += 0.0   # the loop starts from +0: a sum of -0s is +0 there
+                if plus_zero:
+                    acc += 0.0
                 return acc if b is None else acc.add_(b)
             return elementwise
         if b is None:

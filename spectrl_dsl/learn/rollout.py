@@ -404,9 +404,31 @@ def _policy_actions(shape: PolicyShape, params: torch.Tensor, obs: np.ndarray,
 
 def _act(policy: PreparedPolicy, obs: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """Actions of prepared policies on ``obs (C, R, obs_dim)``, normalised by ``mean``,
-    ``std`` ``(C, 1, obs_dim)`` (in float64, then float32 for the network)."""
+    ``std`` ``(C, 1, obs_dim)`` or ``(obs_dim,)`` (in float64, then float32 for the network)."""
     x = ((obs - mean) / std).astype(np.float32)
     return policy(torch.from_numpy(x)).numpy().astype(np.float64)
+
+
+def _per_policy(values, C: int, obs_dim: int) -> np.ndarray:
+    """Normalisation ``(obs_dim,)`` (shared) or ``(C, obs_dim)``, shaped to broadcast against
+    observations ``(C, R, obs_dim)``: a shared vector stays one (the same numbers, without
+    a broadcast over ``C``)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape == (obs_dim,):
+        return values
+    return np.broadcast_to(values, (C, obs_dim))[:, None, :]
+
+
+def _quantities(env: BatchedEnv, states: np.ndarray, obs: np.ndarray, env_params) -> Quantities:
+    """``env.quantities(states)``, from the observations ``obs`` of those states where the
+    environment's class says how (``quantities_from_obs``; the arm's position is part of
+    its observation). Looked up on the class, so a wrapper (``InputEnv``,
+    ``ObservedEnv``) that forwards attributes to the environment it wraps keeps its own
+    ``quantities``."""
+    from_obs = getattr(type(env), "quantities_from_obs", None)
+    if from_obs is None:
+        return env.quantities(states, env_params)
+    return from_obs(env, states, obs, env_params)
 
 
 def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, starts: np.ndarray,
@@ -425,12 +447,10 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
         raise ValueError(f"{params.shape[0]} parameter vectors for {C} start-state groups")
     B = C * R
     env_params = row_params.rows(row_instance) or None
-    mean = np.broadcast_to(np.asarray(norm_mean, dtype=np.float64), (C, shape.obs_dim))
-    std = np.broadcast_to(np.asarray(norm_std, dtype=np.float64), (C, shape.obs_dim))
+    mean, std = _per_policy(norm_mean, C, shape.obs_dim), _per_policy(norm_std, C, shape.obs_dim)
     states = np.empty((B, horizon + 1, sd), dtype=np.float64)
     states[:, 0] = starts.reshape(B, sd)
     obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
-    mean, std = mean[:, None, :], std[:, None, :]
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
@@ -439,7 +459,7 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
             actions = _act(policy, obs.reshape(C, R, -1), mean, std)
             states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
     obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
-    q = env.quantities(states, env_params)
+    q = _quantities(env, states, obs_all, env_params)
     cache: dict = {}   # the safety's atoms are usually among the target's
     r = target.robustness(q, row_instance, cache)
     safe = safety.holds(q, row_instance, cache)

@@ -103,6 +103,25 @@ def test_arm_kinematics_hand_poses():
     np.testing.assert_allclose(obs, [[l1, l2, 0.0, np.pi / 2]], atol=1e-12)
 
 
+def test_arm_observation_is_forward_kinematics_bit_for_bit():
+    # observe and quantities write forward_kinematics' operations into one array; the
+    # rollouts read the quantities off the observations they made (quantities_from_obs)
+    rng = np.random.default_rng(5)
+    s = rng.uniform(-7.0, 7.0, (64, 9, 2))
+    l1 = rng.uniform(1.0, 10.0, 64)
+    env = make_env("arm2link", {"l1": 10.0, "l2": 6.0})
+    for params, (a, b) in (({}, (10.0, 6.0)), ({"l1": l1}, (l1[:, None], 6.0))):
+        x, y = forward_kinematics(s[..., 0], s[..., 1], a, b)
+        want = np.concatenate([np.stack([x, y], axis=-1), s], axis=-1)
+        obs = env.observe(s, params or None)
+        assert np.array_equal(obs.view(np.int64), want.view(np.int64))
+        q = env.quantities(s, params or None)
+        assert np.array_equal(q["position"], want[..., :2]) and np.array_equal(q["obs"], want)
+        steps = np.stack([env.observe(s[:, t], {"l1": l1} if params else None)
+                          for t in range(s.shape[1])], axis=1)
+        assert np.array_equal(steps.view(np.int64), want.view(np.int64))
+
+
 def test_arm_inverse_kinematics_round_trip_and_clipping():
     rng = np.random.default_rng(3)
     l1, l2 = 10.0, 6.0

@@ -1,5 +1,7 @@
 """The flat-vector MLP edge policy and the per-dimension observation normaliser."""
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
@@ -145,12 +147,16 @@ def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family,
     """Issue 14: the prepared layer tensors (contiguous W^T for BLAS, the elementwise form
     of torch's scalar loop for fan-in <= 2) change no bit of the actions, so artifacts
     trained before and after are byte-identical. Zeros (and -0) in the inputs and the
-    parameters exercise the sign of zero of the elementwise sum."""
+    parameters exercise the sign of zero of the elementwise sum (with and without biases
+    that are -0, where the sum's +0 matters)."""
     g = torch.Generator().manual_seed(obs_dim * 1000 + rows)
-    for hidden, action_dim, k in (((30, 30), 2, 7), ((16, 64), 1, 3), ((30, 30), 3, 2)):
+    for (hidden, action_dim, k), negative_zeros in itertools.product(
+            (((30, 30), 2, 7), ((16, 64), 1, 3), ((30, 30), 3, 2)), (False, True)):
         shape = PolicyShape(obs_dim, action_dim, hidden, family=family)
         params = torch.randn(k, shape.num_params, generator=g)
         params[params.abs() < 0.05] = 0.0
+        if negative_zeros:
+            params[(params > 0.05) & (params < 0.3)] = -0.0
         obs = torch.randn(k, rows, obs_dim, generator=g)
         obs[obs.abs() < 0.3] = 0.0
         obs[(obs > 0.3) & (obs < 0.4)] = -0.0
@@ -161,3 +167,9 @@ def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family,
             assert torch.equal(got.view(torch.int32), expected.view(torch.int32))
         assert torch.equal(shape.forward(params, obs).view(torch.int32),
                            expected.view(torch.int32))
+        # the first layer alone (a ReLU after it would hide the sign of a zero)
+        w, b = shape.unflatten(params)[0]
+        first = (torch.baddbmm(b.unsqueeze(1), obs, w.transpose(1, 2)) if shape.has_biases
+                 else torch.bmm(obs, w.transpose(1, 2)))
+        got = prepared._plan(rows)[0](obs)
+        assert torch.equal(got.view(torch.int32), first.view(torch.int32))
