@@ -166,7 +166,7 @@ class KappaTemplate:
             raise ValueError("instance indices must be >= 0")
         k = kappa.shape[0]
         n = index.numel()
-        out = torch.zeros(k, n, self.num_params, dtype=kappa.dtype)
+        out = torch.empty(k, n, self.num_params, dtype=kappa.dtype)   # every column is written
         diverged_out = torch.zeros(k, n, dtype=torch.bool)
         if n == 0:
             return Unrolled(out, diverged_out)
@@ -274,7 +274,8 @@ def kappa_penalty(template: KappaTemplate, candidates: torch.Tensor, weight: flo
     flat = torch.as_tensor(candidates).to(torch.float64)
     if flat.dim() == 1:
         flat = flat.unsqueeze(0)
-    return weight * ((flat - _flat_identity(template)) ** 2).sum(dim=1)
+    diff = flat - _flat_identity(template)
+    return weight * diff.mul_(diff).sum(dim=1)   # diff ** 2 is diff * diff, the same bits
 
 
 @functools.lru_cache(maxsize=32)

@@ -235,6 +235,15 @@ _ELEMENTWISE_FAN_IN = 2
 #: takes another path for one of the layouts and the last bits can differ).
 _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
 
+#: ``-0.0`` as float32 bits read as an int32.
+_NEGATIVE_ZERO_BITS = -2 ** 31
+
+
+def _has_negative_zero(t: torch.Tensor) -> bool:
+    if t.dtype == torch.float32:   # one comparison of the bits
+        return bool((t.view(torch.int32) == _NEGATIVE_ZERO_BITS).any())
+    return bool((torch.signbit(t) & (t == 0)).any())
+
 
 @functools.lru_cache(maxsize=64)
 def _transpose_index(offset: int, fan_out: int, fan_in: int) -> torch.Tensor:
@@ -304,7 +313,7 @@ class PreparedPolicy:
             # The loop starts from +0, so its sum is never -0 and is the sum from the first
             # product plus +0. With biases, ``b + sum`` is the same either way unless a bias
             # is -0 (``b + -0 = b`` for every other b), so the +0 is added only then.
-            plus_zero = b is None or bool((torch.signbit(b) & (b == 0)).any())
+            plus_zero = b is None or _has_negative_zero(b)
 
             def elementwise(h):
                 acc = h[..., 0:1] * w_rows[0]
