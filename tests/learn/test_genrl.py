@@ -58,6 +58,41 @@ def test_stacked_predicates_equal_per_instance_robustness(example):
                 np.testing.assert_allclose(got[b], want, rtol=1e-12, atol=1e-12)
 
 
+def test_edge_rollouts_read_the_arms_quantities_off_their_observations():
+    """Issue 14: rollout_edge takes the arm's quantities from the observations it made
+    (Arm2Link.quantities_from_obs); the rollouts are the same bits as with env.quantities."""
+    from spectrl_dsl.envs.arm2link import Arm2Link, forward_kinematics
+    from spectrl_dsl.learn.rollout import RowParams, rollout_edge
+
+    class Recomputed(Arm2Link):   # the same arm, quantities recomputed from the states
+        quantities_from_obs = None
+
+        def quantities(self, states, params=None):   # the formulas before issue 14
+            x, y = forward_kinematics(states[..., 0], states[..., 1], self.params["l1"],
+                                      self.params["l2"])
+            pos = np.stack([x, y], axis=-1)
+            return {"position": pos, "obs": np.concatenate([pos, states], axis=-1)}
+
+    ir = compile_file("examples/tower.spec")
+    instances = [instantiate(ir, i) for i in range(3)]
+    edges = [inst.edge(*ir.edges[0].key) for inst in instances]
+    shape = PolicyShape(4, 2, (8,))
+    params = shape.init_params(torch.Generator().manual_seed(1)).repeat(6, 1)
+    params += 0.1 * torch.randn(params.shape, generator=torch.Generator().manual_seed(2))
+    rows = np.repeat(np.tile(np.arange(3), 2), 4)
+    outs = []
+    for cls in (Arm2Link, Recomputed):
+        env = cls(instances[0].params)
+        starts = env.reset(np.random.default_rng(0), instances[0].init, n=24).reshape(6, 4, 2)
+        outs.append(rollout_edge(env, shape, params, starts, rows,
+                                 StackedPred([e.target for e in edges]),
+                                 StackedPred([e.safety for e in edges]),
+                                 RowParams.from_instances([i.params for i in instances]), 15,
+                                 np.random.default_rng(1), np.zeros(4), np.ones(4), True, 3.0))
+    for name in ("reward", "success", "reached", "hit_time", "observations"):
+        assert np.array_equal(getattr(outs[0], name), getattr(outs[1], name)), name
+
+
 def test_edge_reward_freezes_on_success_and_penalises_unsafe_steps():
     r = np.array([[-3.0, -2.0, 0.5, 2.0],     # reached at t = 2, then frozen at 0.5
                   [-3.0, -2.0, -1.5, -0.5],   # never reached, safe
