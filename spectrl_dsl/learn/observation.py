@@ -318,6 +318,29 @@ def detour_graph(goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return corners, dist
 
 
+def _distinct_detour_graph(goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                           margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`detour_graph` of per-row ``goal (..., 2)``, ``lo``/``hi`` ``(..., K, 2)``,
+    solved once per distinct row (a batch holds a few instances' numbers, each repeated
+    over its rows and steps) and gathered back: each row's graph depends on its own
+    numbers only, so the result is the same, bit for bit."""
+    lead = goal.shape[:-1]
+    k = lo.shape[-2]
+    rows = int(np.prod(lead))
+    if rows < 64:
+        return detour_graph(goal, lo, hi, margin)
+    flat = np.concatenate([goal.reshape(rows, 2), lo.reshape(rows, 2 * k),
+                           hi.reshape(rows, 2 * k)], axis=1)
+    # distinct by their bits (NaN, the empty slot, is then equal to itself)
+    _, first, inverse = np.unique(np.ascontiguousarray(flat).view(np.int64), axis=0,
+                                  return_index=True, return_inverse=True)
+    corners, dist = detour_graph(flat[first, :2], flat[first, 2:2 + 2 * k].reshape(-1, k, 2),
+                                 flat[first, 2 + 2 * k:].reshape(-1, k, 2), margin)
+    inverse = inverse.reshape(-1)
+    return (corners[inverse].reshape(lead + corners.shape[-2:]),
+            dist[inverse].reshape(lead + dist.shape[-1:]))
+
+
 def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
               margin: float, graph: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The next waypoint of the shortest path from ``pos`` to ``goal`` around boxes.
@@ -338,28 +361,45 @@ def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     if k == 0:
         return np.broadcast_to(goal, pos.shape)
     corners, dist = detour_graph(goal, lo, hi, margin) if graph is None else graph
+    lead = np.broadcast_shapes(pos.shape[:-1], goal.shape[:-1], lo.shape[:-2], hi.shape[:-2],
+                               corners.shape[:-2], dist.shape[:-1])
+    pos, goal = np.broadcast_to(pos, lead + (2,)), np.broadcast_to(goal, lead + (2,))
+    lo, hi = np.broadcast_to(lo, lead + lo.shape[-2:]), np.broadcast_to(hi, lead + hi.shape[-2:])
     px, py = pos[..., 0], pos[..., 1]
-    cx, cy = corners[..., 0], corners[..., 1]            # (..., M)
-    direct = np.ones(px.shape, dtype=bool)
-    seen = np.ones(cx.shape, dtype=bool)
+    # First the straight segment to the goal, then, only on the rows it does not clear,
+    # the corners (each row's result depends on its own numbers only).
+    direct = np.ones(lead, dtype=bool)
+    kept = []
     for j in range(k):
         lx, ly, hx, hy = lo[..., j, 0], lo[..., j, 1], hi[..., j, 0], hi[..., j, 1]
         hlx, hly, hhx, hhy = lx - margin / 2, ly - margin / 2, hx + margin / 2, hy + margin / 2
         inside = (px > hlx) & (px < hhx) & (py > hly) & (py < hhy)
-        blx, bly = np.where(inside, lx, hlx), np.where(inside, ly, hly)
-        bhx, bhy = np.where(inside, hx, hhx), np.where(inside, hy, hhy)
-        direct &= ~_segment_hits(px, py, goal[..., 0], goal[..., 1], blx, bly, bhx, bhy)
-        seen &= ~_segment_hits(px[..., None], py[..., None], cx, cy, blx[..., None],
-                               bly[..., None], bhx[..., None], bhy[..., None])
+        box = (np.where(inside, lx, hlx), np.where(inside, ly, hly),
+               np.where(inside, hx, hhx), np.where(inside, hy, hhy))
+        direct &= ~_segment_hits(px, py, goal[..., 0], goal[..., 1], *box)
+        kept.append(box)
+    out = np.array(goal)
+    rows = ~direct
+    if not rows.any():
+        return out
+    corners = np.broadcast_to(corners, lead + corners.shape[-2:])[rows]   # (N, M, 2)
+    dist = np.broadcast_to(dist, lead + dist.shape[-1:])[rows]
+    px, py = px[rows], py[rows]
+    cx, cy = corners[..., 0], corners[..., 1]            # (N, M)
+    seen = np.ones(cx.shape, dtype=bool)
+    for blx, bly, bhx, bhy in kept:
+        seen &= ~_segment_hits(px[:, None], py[:, None], cx, cy, blx[rows][:, None],
+                               bly[rows][:, None], bhx[rows][:, None], bhy[rows][:, None])
     with np.errstate(invalid="ignore"):
-        ex, ey = cx - px[..., None], cy - py[..., None]
+        ex, ey = cx - px[:, None], cy - py[:, None]
         via = np.where(seen, np.sqrt(ex * ex + ey * ey) + dist, np.inf)
     via = np.where(np.isnan(via), np.inf, via)
-    best = np.argmin(via, axis=-1)[..., None]
-    corner = np.stack([np.take_along_axis(cx, best, axis=-1)[..., 0],
-                       np.take_along_axis(cy, best, axis=-1)[..., 0]], axis=-1)
-    usable = ~direct & np.isfinite(np.take_along_axis(via, best, axis=-1)[..., 0])
-    return np.where(usable[..., None], corner, goal)
+    best = np.argmin(via, axis=-1)[:, None]
+    corner = np.stack([np.take_along_axis(cx, best, axis=-1)[:, 0],
+                       np.take_along_axis(cy, best, axis=-1)[:, 0]], axis=-1)
+    usable = np.isfinite(np.take_along_axis(via, best, axis=-1)[:, 0])
+    out[rows] = np.where(usable[:, None], corner, out[rows])
+    return out
 
 
 def _segment_hits(ax, ay, bx, by, lx, ly, hx, hy) -> np.ndarray:
@@ -440,7 +480,7 @@ class ObservedEnv(InputEnv):
         goal = np.concatenate([self._value(params, n, states) for n in GOAL], axis=-1)
         lo, hi = self._boxes(params, states)
         clip = self._value(params, CLIP, states)
-        graph = (detour_graph(goal, lo, hi, self.layout.detour)
+        graph = (_distinct_detour_graph(goal, lo, hi, self.layout.detour)
                  if self.layout.detour and lo.shape[-2] else None)
         if len(self._graphs) >= 16:
             self._graphs.pop(next(iter(self._graphs)))
