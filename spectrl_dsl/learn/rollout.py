@@ -451,13 +451,25 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     states = np.empty((B, horizon + 1, sd), dtype=np.float64)
     states[:, 0] = starts.reshape(B, sd)
     obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
+    # In the goal frame the observation hands its axes to the native actions (no second
+    # computation of the vector, nothing kept between the two calls).
+    frame = getattr(env, "observe_frame", None) if getattr(env, "transforms_actions", False) \
+        else None
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
-            obs = env.observe(states[:, t], env_params)
+            s = states[:, t]
+            if frame is None:
+                obs = env.observe(s, env_params)
+            else:
+                obs, axes = frame(s, env_params)
             obs_all[:, t] = obs
-            actions = _act(policy, obs.reshape(C, R, -1), mean, std)
-            states[:, t + 1] = env.step(states[:, t], actions.reshape(B, -1), rng, env_params)
+            actions = _act(policy, obs.reshape(C, R, -1), mean, std).reshape(B, -1)
+            if frame is None:
+                states[:, t + 1] = env.step(s, actions, rng, env_params)
+            else:
+                states[:, t + 1] = env.step_native(
+                    s, env.native_actions(s, actions, env_params, axes), rng, env_params)
     obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
     q = _quantities(env, states, obs_all, env_params)
     cache: dict = {}   # the safety's atoms are usually among the target's
