@@ -188,7 +188,8 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
     starts = np.concatenate([j.starts for j in jobs])
     with torch_threads():
         states = rollout_path(env, shape, params.reshape(L, K, -1), targets, starts, dyn, horizon,
-                              jobs[0].rng, mean.reshape(L, K, -1), std.reshape(L, K, -1), edge_params=per_edge, noise=noise, instances=K).states
+                              jobs[0].rng, mean.reshape(L, K, -1), std.reshape(L, K, -1),
+                              edge_params=per_edge, noise=noise, instances=K).states
     for k, job in enumerate(jobs):
         policy = _JobPolicy(generator, job)
         mine = states[k * n:(k + 1) * n]
