@@ -118,7 +118,8 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
                    settings: Mapping[str, object] | None = None, seed: int | None = None,
                    progress: Callable | None = None, resume: bool = False, reuse: bool = False,
                    log_dir: os.PathLike | str | None = None,
-                   before_training: Callable[[], None] | None = None) -> TrainOutcome:
+                   before_training: Callable[[], None] | None = None,
+                   workers: int | None = None) -> TrainOutcome:
     """Train ``ir``'s policy generator with ``method`` and write its artifact to ``path``.
 
     ``settings``: learn-setting overrides (``{"iterations": 50}``); ``seed``: the
@@ -128,7 +129,9 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
     ``path`` (:func:`matching_artifact`) instead of training; ``log_dir``: write
     the training curves there (``learn.training_log.TrainingLog``);
     ``before_training``: called once it is decided that training runs (the CLI
-    checks its output path there).
+    checks its output path there); ``workers``: processes that learn independent edges
+    at once (``learn/parallel.py``; default ``$SPECTRL_TRAIN_WORKERS``, else 1; the
+    artifact is the same for any number).
 
     Raises ``learn.genrl.SettingError`` (a bad setting), :class:`EnvironmentProblem`,
     ``learn.genrl.TrainingError``, ``learn.genrl.TrainingInterrupted`` (Ctrl-C; its
@@ -166,7 +169,8 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
             from spectrl_dsl.generator.generator import train_to_artifact
 
             training, written = train_to_artifact(ir, path, effective, progress=progress,
-                                                  resume=resume, method=method)
+                                                  resume=resume, method=method,
+                                                  workers=workers)
         else:
             from spectrl_dsl.generator.baselines import baseline_to_artifact
 
@@ -182,7 +186,8 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
 def train(spec, *, output: os.PathLike | str | None = None, method: str = DEFAULT_METHOD,
           settings: Mapping[str, object] | None = None, seed: int | None = None,
           log_dir: os.PathLike | str | None = None, progress: Callable | None = None,
-          reuse: bool = False, resume: bool = False, filename: str | None = None):
+          reuse: bool = False, resume: bool = False, filename: str | None = None,
+          workers: int | None = None):
     """Train the policy generator of ``spec`` and return it (a ``PolicyGenerator``).
 
     ``spec``: a path to a .spec file or its text (``filename`` then names it).
@@ -196,20 +201,23 @@ def train(spec, *, output: os.PathLike | str | None = None, method: str = DEFAUL
     for every ``learn.genrl.ProgressEvent``. ``reuse``: return the generator
     already at ``output`` if it was trained from the same spec text, method,
     settings and seed; ``resume``: continue an interrupted run from its checkpoint.
+    ``workers``: processes that train independent edges at once (default
+    ``$SPECTRL_TRAIN_WORKERS``, else 1; the same generator for any number).
     """
     from spectrl_dsl.generator.generator import load_generator
 
     ir = load_spec(spec, filename)
     if output is not None:
         outcome = train_artifact(ir, output, method=method, settings=settings, seed=seed,
-                                 progress=progress, resume=resume, reuse=reuse, log_dir=log_dir)
+                                 progress=progress, resume=resume, reuse=reuse, log_dir=log_dir,
+                                 workers=workers)
         return load_generator(outcome.artifact)
     if reuse or resume:
         raise ValueError("reuse and resume need the artifact's path: pass output=")
     with tempfile.TemporaryDirectory(prefix="spectrl-") as tmp:
         outcome = train_artifact(ir, Path(tmp) / "generator.genrl", method=method,
                                  settings=settings, seed=seed, progress=progress,
-                                 log_dir=log_dir)
+                                 log_dir=log_dir, workers=workers)
         generator = load_generator(outcome.artifact)
     generator.artifact_path = None
     return generator

@@ -13,6 +13,7 @@ continues).
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -101,9 +102,21 @@ def _refuse_artifact_as_spec(spec_file: Path) -> None:
                         f"`spectrl render` / `spectrl plot`)")
 
 
+def _train_workers(jobs: int | None) -> int:
+    """``--jobs``, else ``$SPECTRL_TRAIN_WORKERS``, else one per usable CPU."""
+    from ..learn.parallel import usable_cpus
+
+    if jobs is not None:
+        return jobs
+    if os.environ.get("SPECTRL_TRAIN_WORKERS", "").strip().isdigit():
+        return max(1, int(os.environ["SPECTRL_TRAIN_WORKERS"]))
+    return usable_cpus()
+
+
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
            quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD,
-           log_dir: Path | None = None, show_guards: bool = True) -> tuple[Path, dict]:
+           log_dir: Path | None = None, show_guards: bool = True,
+           jobs: int | None = None) -> tuple[Path, dict]:
     """``api.train_artifact`` with progress bars, notes on stderr and CLI errors."""
     from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted
     from ..pipeline import compile_file
@@ -131,6 +144,7 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
             outcome = _api.train_artifact(
                 ir, path, method=method, settings=overrides, seed=seed, progress=ui,
                 resume=resume, reuse=reuse and not retrain, log_dir=log_dir,
+                workers=_train_workers(jobs),
                 before_training=lambda: check_output_path(path, ".ckpt"))
     except _api.EnvironmentProblem as err:
         raise UserError(str(err)) from None
@@ -346,6 +360,10 @@ _rollout_all = click.option("--rollout-all", is_flag=True,
                             help="Roll out every instance, also those no start state can reach "
                             "within the horizon (by default decided without rollouts: success "
                             "0, marked *; the same results, slower).")
+_jobs = click.option("--jobs", type=click.IntRange(min=1, max=256), default=None, metavar="N",
+                     help="Worker processes that train independent edges at once (the edges "
+                     "out of the vertices of one level of the graph; default: one per usable "
+                     "CPU, or $SPECTRL_TRAIN_WORKERS). The artifact is the same for any N.")
 _output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
                        default=None, help="Artifact path (default: build/STEM.genrl; "
                        "build/STEM.METHOD.genrl for a method other than the default).")
@@ -389,15 +407,17 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_set
 @_rollouts
 @_rollout_all
+@_jobs
 @_log_dir
 @_json
 @_quiet
 @traceback_option
 def run_command(spec_file, instances, output, retrain, method, resume, seed, overrides, rollouts,
-                rollout_all, log_dir, as_json, quiet) -> int:
+                rollout_all, jobs, log_dir, as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
-                            reuse=True, method=method, log_dir=log_dir, show_guards=False)
+                            reuse=True, method=method, log_dir=log_dir, show_guards=False,
+                            jobs=jobs)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
                      as_json, info, rollout_all=rollout_all)
 
@@ -409,15 +429,16 @@ def run_command(spec_file, instances, output, retrain, method, resume, seed, ove
 @_resume
 @_seed
 @_set
+@_jobs
 @_log_dir
 @_json
 @_quiet
 @traceback_option
-def train_command(spec_file, output, method, resume, seed, overrides, log_dir, as_json,
+def train_command(spec_file, output, method, resume, seed, overrides, jobs, log_dir, as_json,
                   quiet) -> int:
     """Train FILE's policy generator and write its artifact."""
     artifact, info = _train(spec_file, output, seed, overrides, True, resume, quiet, as_json,
-                            reuse=False, method=method, log_dir=log_dir)
+                            reuse=False, method=method, log_dir=log_dir, jobs=jobs)
     if as_json:
         click.echo(json.dumps({"artifact": str(artifact), **info}, indent=2, sort_keys=True))
     return EXIT_OK

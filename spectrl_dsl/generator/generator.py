@@ -255,12 +255,13 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
 
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
                       seed: int | None = None, progress=None, resume: bool = False,
-                      method: str = "genrl"):
+                      method: str = "genrl", workers: int | None = None):
     """Train and write the artifact; on Ctrl-C (or SIGTERM, under ``interrupts.install``)
     write a checkpoint next to it and re-raise.
 
     ``resume``: continue from the checkpoint (its finished edges are not trained
-    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``. Returns
+    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``; ``workers``: see
+    ``learn.genrl.train`` (the same artifact for any number). Returns
     ``(training, artifact path)``; the checkpoint is removed once the artifact is written.
     """
     from spectrl_dsl.learn.genrl import TrainingInterrupted, effective_settings, train
@@ -276,7 +277,8 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
                                       "is interrupted with Ctrl-C)")
         completed = read_checkpoint(ckpt, source, settings)
     try:
-        training = train(ir, settings, progress=progress, completed=completed, method=method)
+        training = train(ir, settings, progress=progress, completed=completed, method=method,
+                         workers=workers)
     except TrainingInterrupted as stop:
         from spectrl_dsl.interrupts import deferred
 

@@ -385,9 +385,12 @@ def validate_checkpoint(manifest: dict, tensors: Mapping[str, torch.Tensor], set
             c.fail(f"{label}: base and normaliser mean must be vectors")
         p, obs_dim = base.shape[0], mean.shape[0]
         sizes = (obs_dim, *hidden)
-        inner = sum(o * i + o for i, o in zip(sizes[:-1], sizes[1:]))
-        action_dim, rest = divmod(p - inner, hidden[-1] + 1) if hidden else divmod(p, obs_dim + 1)
-        if rest or not 1 <= action_dim <= 4096:
+        fits = []
+        for bias in (1, 0):   # the mlp and odd_relu families have biases, the odd family none
+            inner = sum(o * i + bias * o for i, o in zip(sizes[:-1], sizes[1:]))
+            action_dim, rest = divmod(p - inner, sizes[-1] + bias)
+            fits.append(not rest and 1 <= action_dim <= 4096)
+        if not any(fits):
             c.fail(f"{label}: base has {p} parameters, which no policy with hidden = "
                    f"{list(hidden)} on {obs_dim} observations has")
         _tensor(c, tensors, names["base"], (p,), f"{label} base")

@@ -247,6 +247,8 @@ def train_baseline(ir, method: str, overrides: Mapping[str, object] | None = Non
 class BaselineMethod(EdgeMethod):
     """The baselines' edge learner: one parameter vector per edge for every instance."""
 
+    parallel = False   # it keeps each edge's visits and curve on the learner
+
     def __init__(self, method: str):
         self.name = method
         self.visits: dict[Key, tuple[tuple[int, int], ...]] = {}

@@ -59,6 +59,7 @@ from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_po
 from spectrl_dsl.learn.features import feature_names, instance_features
 from spectrl_dsl.learn.guards import Guard, learn_guards
 from spectrl_dsl.learn.kappa import KappaTemplate, structured_template
+from spectrl_dsl.learn.parallel import train_edges
 from spectrl_dsl.learn.paths import (PathTable, best_path, empty_table, guard_datasets,
                                      instance_edges, vertex_probabilities)
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
@@ -388,13 +389,18 @@ def visit_vertex(ir, table, u: str, train_ids: tuple[int, ...], pools: dict, rea
 def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = None,
           progress: Progress | None = None,
           completed: Mapping[Key, EdgeResult] | None = None,
-          method: "EdgeMethod | str | None" = None) -> Training:
+          method: "EdgeMethod | str | None" = None, workers: int | None = None) -> Training:
     """Algorithm 1 (see the module docstring) with ``method`` learning the edges
     (:class:`GenRL`, the default, or ``"genrl-ir"``, ...; :func:`edge_method`).
     Raises :class:`TrainingError` or :class:`TrainingInterrupted`. Runs with one torch
-    thread (``rollout.torch_threads``)."""
+    thread (``rollout.torch_threads``). ``workers``: processes that learn the edges of
+    one level at once (``learn/parallel.py``; default ``$SPECTRL_TRAIN_WORKERS``, else 1);
+    the result is the same for any number."""
+    from spectrl_dsl.learn.parallel import default_workers
+
+    workers = default_workers() if workers is None else max(1, int(workers))
     with torch_threads():
-        return _train(ir, overrides, seed, progress, completed, edge_method(method))
+        return _train(ir, overrides, seed, progress, completed, edge_method(method), workers)
 
 
 class EdgeMethod:
@@ -410,6 +416,9 @@ class EdgeMethod:
     """
 
     name = "genrl"
+    #: Whether :meth:`train_edge` returns all it learns in its result (it keeps nothing on
+    #: the learner), so edges may be learned in worker processes (``learn/parallel.py``).
+    parallel = True
 
     def setup(self, ir, settings: Mapping[str, object], instances: Mapping[int, Instance],
               env) -> None:
@@ -452,7 +461,21 @@ def edge_method(method: "EdgeMethod | str | None") -> EdgeMethod:
     raise ValueError(f"unknown training method {method!r}")
 
 
-def _train(ir, overrides, seed, progress, completed, method: EdgeMethod) -> Training:
+def vertex_levels(order: Sequence[str], graph) -> list[list[str]]:
+    """The vertices of ``order`` (canonical, topological) by level: 0 for a vertex without
+    predecessors, else one more than its deepest predecessor's; each level in canonical
+    order. A level's vertices depend only on the edges into them, from earlier levels."""
+    level: dict[str, int] = {}
+    for u in order:
+        level[u] = 1 + max((level[p] for p in graph.predecessors(u)), default=-1)
+    out: list[list[str]] = [[] for _ in range(1 + max(level.values(), default=-1))]
+    for u in order:
+        out[level[u]].append(u)
+    return out
+
+
+def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
+           workers: int = 1) -> Training:
     start_time = time.perf_counter()
     settings = effective_settings(ir, overrides, seed)
     seed = int(settings["seed"])
@@ -478,6 +501,11 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod) -> Trai
         pools.setdefault(ir.initial, {})[i] = env.reset(rng, inst.init, n=init_rows, params=inst.params)
 
     done: dict[Key, EdgeResult] = dict(completed or {})
+    for key, result in done.items():   # a checkpoint of another architecture
+        if key not in graph.edges or result.base.shape != (method.shape.num_params,):
+            raise TrainingError(f"the checkpoint's edge {edge_id(key)} does not fit this "
+                                f"training ({method.name}: {method.shape.num_params} parameters "
+                                f"per policy); train again without --resume")
     results: dict[Key, EdgeResult] = {}
     edge_success: dict[Key, dict[int, float]] = {}
     edge_steps: dict[Key, dict[int, float]] = {}
@@ -485,19 +513,23 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod) -> Trai
     reached: dict[Key, dict[int, np.ndarray]] = {}
     unreachable: dict[str, tuple[int, ...]] = {}
 
+    trained: dict[Key, EdgeResult] = {}   # this run's, as they finish
     try:
-        for u in table.order:
-            outs = table.out_edges(u)
-            reachable = visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
-                                     unreachable, pool_size, horizon)
-            if not outs:
-                continue
-            for key in outs:
-                problem = method.problem(ir, instances, reachable, key, pools[u], horizon)
-                if key in done:
-                    result = done[key]
-                else:
-                    result = method.train_edge(problem, key, seed, report)
+        for level in vertex_levels(table.order, graph):
+            # The level's vertices need only earlier levels' edges: visit them all, then
+            # learn all their out-edges at once (learn/parallel.py), then measure them.
+            jobs = []
+            for u in level:
+                outs = table.out_edges(u)
+                reachable = visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
+                                         unreachable, pool_size, horizon)
+                for key in outs:
+                    jobs.append((key, method.problem(ir, instances, reachable, key, pools[u],
+                                                     horizon)))
+            train_edges(method, [(k, p) for k, p in jobs if k not in done], seed, report,
+                        workers, trained)
+            for key, problem in jobs:
+                result = done[key] if key in done else trained[key]
                 results[key] = result
                 report(ProgressEvent("start", "measure", edge_id(key), total=1))
                 params = method.instance_params(result, reachable)
@@ -516,8 +548,11 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod) -> Trai
     except KeyboardInterrupt:
         merged = dict(done)
         merged.update(results)
+        merged.update(trained)
         raise TrainingInterrupted(merged) from None
 
+    canonical = [key for u in table.order for key in table.out_edges(u)]
+    results = {key: results[key] for key in canonical if key in results}
     report(ProgressEvent("start", "guards", "guards", total=1))
     mode = str(settings["guard_features"])
     edges_of = instance_edges(table)

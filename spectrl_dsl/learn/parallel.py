@@ -1,0 +1,142 @@
+"""The edges of one level of Algorithm 1, trained at once in worker processes.
+
+    results = train_edges(method, jobs, seed, report, workers, finished)
+
+Algorithm 1 (``learn/genrl.py``) learns an edge from the start states at its source
+vertex, and those come only from the edges into that vertex. So the vertices of one
+*level* (one more than the deepest level among their predecessors; the initial vertex is
+level 0) depend only on earlier levels, and their out-edges can be learned at the same
+time: choice's ``v0->v1`` and ``v0->v2``, then ``v1->v3`` and ``v2->v3``. An edge's result
+depends only on the seed, the settings and its start states (``genrl``'s determinism),
+never on what else runs, so the artifact is the same for any number of workers
+(``tests/learn/test_parallel.py`` compares the bytes).
+
+Workers are forked (they inherit the problems: start pools, stacked predicates, the
+method), one process per edge, at most ``workers`` at a time; each sends its progress
+events and finally its pickled :class:`~spectrl_dsl.learn.genrl.EdgeResult` through one
+queue, which this process reads, forwarding the events to ``report`` (progress bars,
+``--log-dir``) as they come. A worker ignores Ctrl-C (the terminal sends it to the whole
+process group; this process handles it) and dies quietly on SIGTERM: on an interrupt here,
+the running workers are terminated, ``finished`` holds the edges done so far (they go into
+the checkpoint), and the interrupt goes on. An error in a worker is raised here.
+
+Only methods whose ``train_edge`` returns everything it learns in the result
+(``EdgeMethod.parallel``) are run this way; the others (the baselines keep per-edge
+records on the learner object) are trained one edge after the other, as with one worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import queue as queue_module
+from collections.abc import Callable, MutableMapping, Sequence
+
+__all__ = ["train_edges", "default_workers"]
+
+#: How often (seconds) a wait for a worker's message also checks that the workers live.
+_POLL = 0.5
+
+_STATE: dict = {}   # what forked workers inherit: the method, the jobs, the seed, the queue
+
+
+def default_workers() -> int:
+    """``$SPECTRL_TRAIN_WORKERS``, else 1 (the library trains in this process; the CLI
+    asks for one worker per usable CPU)."""
+    value = os.environ.get("SPECTRL_TRAIN_WORKERS", "").strip()
+    return max(1, int(value)) if value.isdigit() else 1
+
+
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, workers: int,
+                finished: MutableMapping) -> None:
+    """Train ``jobs`` (``(key, problem)`` pairs, in canonical order) with ``method``,
+    storing each result in ``finished[key]``; in up to ``workers`` processes when there
+    are two jobs or more and the method allows it (see the module docstring)."""
+    workers = min(int(workers), len(jobs))
+    if (workers <= 1 or not getattr(method, "parallel", False)
+            or "fork" not in multiprocessing.get_all_start_methods()
+            or multiprocessing.current_process().daemon):
+        for key, problem in jobs:
+            finished[key] = method.train_edge(problem, key, seed, report)
+        return
+    _run(method, jobs, seed, report, workers, finished)
+
+
+def _run(method, jobs, seed, report, workers, finished) -> None:
+    ctx = multiprocessing.get_context("fork")
+    messages = ctx.Queue()
+    _STATE.update(method=method, jobs=list(jobs), seed=seed, queue=messages)
+    waiting = list(range(len(jobs)))
+    running: dict[int, multiprocessing.Process] = {}
+    try:
+        while waiting or running:
+            while waiting and len(running) < workers:
+                index = waiting.pop(0)
+                process = ctx.Process(target=_work, args=(index,), daemon=True)
+                process.start()
+                running[index] = process
+            try:
+                kind, index, payload = messages.get(timeout=_POLL)
+            except queue_module.Empty:
+                _check_alive(running, jobs)
+                continue
+            if kind == "event":
+                report(payload)
+            elif kind == "done":
+                key = jobs[index][0]
+                finished[key] = pickle.loads(payload)
+                running.pop(index).join()
+            else:  # "error": the worker's exception (or its text, if it does not pickle)
+                running.pop(index).join()
+                raise payload if isinstance(payload, BaseException) else RuntimeError(payload)
+    finally:
+        for process in running.values():
+            if process.is_alive():
+                process.terminate()
+        for process in running.values():
+            process.join()
+        messages.close()
+        _STATE.clear()
+
+
+def _check_alive(running: dict, jobs) -> None:
+    for index, process in running.items():
+        if process.exitcode is not None and process.exitcode != 0:
+            from spectrl_dsl.learn.genrl import TrainingError, edge_id
+
+            raise TrainingError(f"the worker process training edge {edge_id(jobs[index][0])} "
+                                f"died (exit code {process.exitcode}; out of memory?)")
+
+
+def _work(index: int) -> None:
+    """A forked worker: train job ``index``, send its events and then its result."""
+    from spectrl_dsl import interrupts
+    from spectrl_dsl.learn.rollout import torch_threads
+
+    interrupts.worker()
+    messages = _STATE["queue"]
+    key, problem = _STATE["jobs"][index]
+
+    def report(event) -> None:
+        messages.put(("event", index, event))
+
+    try:
+        with torch_threads():
+            result = _STATE["method"].train_edge(problem, key, _STATE["seed"], report)
+        messages.put(("done", index, pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)))
+    except BaseException as err:  # sent to the parent, which raises it
+        try:
+            pickle.dumps(err)
+            messages.put(("error", index, err))
+        except Exception:
+            messages.put(("error", index, f"{type(err).__name__}: {err}"))
+    messages.close()
+    messages.join_thread()
