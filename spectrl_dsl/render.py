@@ -17,7 +17,9 @@ networkx's ``nx_pydot``, which stringifies every attribute): node ids ``n0``,
 
 ``write_outputs(dot, out_dir, stem, formats)`` writes ``STEM.dot`` and, when
 Graphviz's ``dot`` program is installed, ``STEM.svg`` / ``STEM.png``;
-otherwise it returns a one-line note on how to get them.
+otherwise it returns a one-line note on how to get them.  A drawing of more
+than ``LARGE_GRAPH_EDGES`` edges is laid out with ``nslimit=0`` (see
+:func:`layout_flags`); ``STEM.dot`` itself is the same at every size.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ from .ir.graph import TaskIR, vertex_index
 from .ir.terms import dist_str, pred_str
 
 __all__ = ["Overlay", "to_pydot", "write_outputs", "concrete_pred_str", "concrete_dist_str",
-           "PATH_COLORS", "TRAIN_COLORS", "UNSEEN_COLORS", "WRAP"]
+           "PATH_COLORS", "TRAIN_COLORS", "UNSEEN_COLORS", "WRAP", "LARGE_GRAPH_EDGES",
+           "layout_flags"]
 
 #: Colours of the chosen paths, in the order of ``Overlay.paths``.
 PATH_COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2",
@@ -51,6 +54,9 @@ UNSEEN_COLORS = (("#d62728", "red"), ("#ff9896", "light red"), ("#67000d", "dark
 #: Label lines are wrapped at this many characters.
 WRAP = 44
 _FONT = "Helvetica"
+#: Above this many edges the images are laid out with Graphviz's ``nslimit=0``
+#: (:func:`layout_flags`).
+LARGE_GRAPH_EDGES = 1000
 
 
 @dataclass(frozen=True)
@@ -231,12 +237,32 @@ def _safe_name(name: str) -> str:
 # --------------------------------------------------------------------------- files
 
 
+def layout_flags(dot: pydot.Dot) -> list[str]:
+    """Extra ``dot`` command-line flags for laying ``dot`` out: none up to ``LARGE_GRAPH_EDGES``.
+
+    Above it, ``-Gnslimit=0``: Graphviz's network simplex for the x coordinates
+    (across the ranks, as ``rankdir=LR`` draws them) then stops at its first
+    feasible solution and skips the balancing pass that centres a node between
+    its neighbours, which Graphviz 2.43 runs in time quadratic in the size of a
+    long chain (8 of the 9 CPU seconds of a 4,000-edge drawing; 1 s without it).
+    The ranks, the order within a rank and the edges are laid out as before; a
+    node may sit at one side of its rank rather than centred.  The flag goes on
+    the command line only: ``STEM.dot`` is the same drawing at every size
+    (``dot -Tsvg STEM.dot`` lays it out balanced, taking the time).
+    """
+    if len(dot.get_edge_list()) > LARGE_GRAPH_EDGES:
+        return ["-Gnslimit=0"]
+    return []
+
+
 def write_outputs(dot: pydot.Dot, out_dir: str | os.PathLike, stem: str,
                   formats: Sequence[str] = ("dot", "svg")) -> tuple[list[Path], str | None]:
     """Write ``STEM.dot`` (always) and the other ``formats`` (svg, png) with Graphviz.
 
     Returns the paths written and a one-line note when Graphviz's ``dot`` is
-    not installed (the images are then skipped) or failed, else None.
+    not installed (the images are then skipped) or failed, else None.  A
+    drawing of more than ``LARGE_GRAPH_EDGES`` edges is laid out with
+    :func:`layout_flags` (``-Gnslimit=0``).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -255,7 +281,7 @@ def write_outputs(dot: pydot.Dot, out_dir: str | os.PathLike, stem: str,
     # (``dot -Tsvg -o a.svg -Tpng -o a.png``: the same files as one process per format, at
     # the cost of one layout, which is nearly all of it for a large graph).
     targets = [out / f"{stem}.{fmt}" for fmt in images]
-    command = [exe]
+    command = [exe] + layout_flags(dot)
     for fmt, target in zip(images, targets):
         command += [f"-T{fmt}", "-o", str(target)]
     proc = subprocess.run(command + [str(dot_path)], capture_output=True, text=True,

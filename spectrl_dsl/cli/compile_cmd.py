@@ -5,7 +5,8 @@
 
 Writes ``DIR/STEM.ir.json`` and ``DIR/STEM.dot`` (DIR defaults to
 ``build/``), and ``STEM.svg`` / ``STEM.png`` when Graphviz's ``dot`` is
-installed (otherwise a one-line note; the exit status stays 0).  Prints the
+installed (otherwise a one-line note; the exit status stays 0; a drawing of
+more than ``render.LARGE_GRAPH_EDGES`` edges is laid out with ``nslimit=0``).  Prints the
 number of vertices, edges and initial-to-final paths and the
 instance-dependent parameters in closed form (on stderr with ``--dump-ast`` or
 ``--dump-ir``, whose dump is then all of stdout).  ``--instance I`` labels the
@@ -101,7 +102,12 @@ def _count(n: int, one: str, many: str | None = None) -> str:
 @traceback_option
 def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_index: int | None,
                     dump_ast: bool, dump_ir: bool) -> int:
-    """Compile FILE to its abstract-graph IR (JSON) and a Graphviz drawing."""
+    """Compile FILE to its abstract-graph IR (JSON) and a Graphviz drawing.
+
+    A drawing of more than 1,000 edges is laid out faster, with Graphviz's
+    nslimit=0 (a vertex may sit at one side of its rank instead of centred
+    between its neighbours); STEM.dot is the same at every size.
+    """
     from ..ir.build import build_ir
     from ..ir.instantiate import instantiate
     from ..ir.serialize import dump_text

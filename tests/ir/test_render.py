@@ -1,9 +1,15 @@
-"""The pydot drawing: marks, labels, concrete labels and the overlay."""
+"""The pydot drawing: marks, labels, concrete labels, the overlay; the Graphviz command."""
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+
+import pydot
+import pytest
+
 from spectrl_dsl.ir.instantiate import instantiate
-from spectrl_dsl.render import Overlay, to_pydot
+from spectrl_dsl.render import LARGE_GRAPH_EDGES, Overlay, layout_flags, to_pydot, write_outputs
 
 from .helpers import compile_text, task
 
@@ -43,3 +49,43 @@ def test_concrete_labels_and_overlay():
     assert e1.get("penwidth") == "2.5" and e1.get("color") != e2.get("color")
     assert "p = 0.97" in e1.get("label")
     assert "instance 7: v0 -> v2" in dot.get_label()
+
+
+def _chain(edges: int) -> pydot.Dot:
+    dot = pydot.Dot(graph_type="digraph", rankdir="LR")
+    for k in range(edges):
+        dot.add_edge(pydot.Edge(f"n{k}", f"n{k + 1}"))
+    return dot
+
+
+def test_issue14_large_drawings_are_laid_out_without_the_balancing_pass(tmp_path, monkeypatch):
+    assert layout_flags(_chain(LARGE_GRAPH_EDGES)) == []
+    assert layout_flags(_chain(LARGE_GRAPH_EDGES + 1)) == ["-Gnslimit=0"]
+    commands = []
+
+    def run(command, **kwargs):
+        commands.append(command)
+        return subprocess.CompletedProcess(command, 0, "", "")
+
+    monkeypatch.setattr(shutil, "which", lambda name: "/usr/bin/dot")
+    monkeypatch.setattr(subprocess, "run", run)
+    for edges in (3, LARGE_GRAPH_EDGES + 1):
+        written, note = write_outputs(_chain(edges), tmp_path, f"c{edges}", ("dot", "svg", "png"))
+        assert note is None and [p.name for p in written] == [f"c{edges}.{f}" for f in
+                                                               ("dot", "svg", "png")]
+        # the flag is for the layout only: the .dot file is the drawing as built
+        assert "nslimit" not in (tmp_path / f"c{edges}.dot").read_text()
+    small, large = commands
+    stem = tmp_path / f"c{LARGE_GRAPH_EDGES + 1}"
+    assert small[1:3] == ["-Tsvg", "-o"] and "-Gnslimit=0" not in small
+    assert large == ["/usr/bin/dot", "-Gnslimit=0", "-Tsvg", "-o", f"{stem}.svg", "-Tpng", "-o",
+                     f"{stem}.png", f"{stem}.dot"]
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz not installed")
+def test_issue14_a_large_drawing_renders_with_graphviz(tmp_path):
+    written, note = write_outputs(_chain(LARGE_GRAPH_EDGES + 1), tmp_path, "chain", ("svg",))
+    assert note is None, note
+    svg = (tmp_path / "chain.svg").read_text()
+    assert svg.count('class="node"') == LARGE_GRAPH_EDGES + 2
+    assert svg.count('class="edge"') == LARGE_GRAPH_EDGES + 1
