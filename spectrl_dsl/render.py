@@ -157,16 +157,17 @@ def to_pydot(ir: TaskIR, overlay: Overlay | None = None, instance=None) -> pydot
     graph.set_node_defaults(fontname=_FONT, fontsize="10", shape="box", style="rounded")
     graph.set_edge_defaults(fontname=_FONT, fontsize="9", color="#444444")
     concrete = instance is not None
+    memo: dict = {}  # terms.Memo: each shared expression printed once
 
     def region(vid):
         if concrete:
             return concrete_pred_str(instance.vertex(vid).region)
-        return pred_str(ir.vertex(vid).region)
+        return pred_str(ir.vertex(vid).region, memo=memo)
 
     def keeps(vid):
         if concrete:
             return concrete_pred_str(instance.vertex(vid).final_safety)
-        return pred_str(ir.vertex(vid).final_safety)
+        return pred_str(ir.vertex(vid).final_safety, memo=memo)
 
     for v in ir.vertices:
         attrs: dict[str, str] = {}
@@ -174,7 +175,7 @@ def to_pydot(ir: TaskIR, overlay: Overlay | None = None, instance=None) -> pydot
         lines: list[str] = []
         if v.id == ir.initial:
             head += " (initial)"
-            init = concrete_dist_str(instance.init) if concrete else dist_str(ir.init)
+            init = concrete_dist_str(instance.init) if concrete else dist_str(ir.init, memo)
             lines += _lines(init, "init ")
             attrs.update(style="rounded,filled,bold", fillcolor="#eeeeee", penwidth="2")
         else:
@@ -201,7 +202,7 @@ def to_pydot(ir: TaskIR, overlay: Overlay | None = None, instance=None) -> pydot
             ie = instance.edge(e.source, e.dest)
             target, safety = concrete_pred_str(ie.target), concrete_pred_str(ie.safety)
         else:
-            target, safety = pred_str(e.target), pred_str(e.safety)
+            target, safety = pred_str(e.target, memo=memo), pred_str(e.safety, memo=memo)
         lines = _lines(target, "reach ")
         if safety != "true":
             lines += _lines(safety, "safe ")

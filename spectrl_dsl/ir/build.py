@@ -331,6 +331,9 @@ class _Builder:
         self.rewrites: dict[str, _Rewrite] = {}
         self.transforms: dict[str, _Transform] = {}
         self.ref_cache: dict[tuple, object] = {}
+        #: ``offset``/``factor`` of a rule list, by (id, length, dimension): every reference
+        #: to a moved predicate shares its Iterate nodes (built and printed once).
+        self.move_cache: dict[tuple, tuple[list, object]] = {}
         self.active: list[str] = []   # definitions being expanded (recursion check)
         self.base_only = False        # evaluate references at instance 0 (the init)
         #: What the name ``i`` (the instance index) stands for; None where it cannot be used.
@@ -633,6 +636,10 @@ class _Builder:
         """The accumulated shift at instance i, one Iterate per coordinate (None: no shift)."""
         if not shifts:
             return None
+        key = ("offset", id(shifts), len(shifts), dim)
+        hit = self.move_cache.get(key)
+        if hit is not None and hit[0] is shifts:
+            return hit[1]
         per_step = [Const(0)] * dim
         for amount, rule in shifts:
             if isinstance(amount, tuple):
@@ -643,17 +650,26 @@ class _Builder:
             else:
                 per_step = [sym.add(a, amount) for a in per_step]
         rules = tuple(r for _, r in shifts)
-        return tuple(sym.make_iterate(("o",), (sym.add(Var("o"), v),), (Const(0),), _I, 0,
-                                      rules=rules) for v in per_step)
+        result = tuple(sym.make_iterate(("o",), (sym.add(Var("o"), v),), (Const(0),), _I, 0,
+                                        rules=rules) for v in per_step)
+        self.move_cache[key] = (shifts, result)
+        return result
 
     def factor(self, scales: list[tuple[Expr, RuleRef]]) -> Expr | None:
         if not scales:
             return None
+        key = ("factor", id(scales), len(scales))
+        hit = self.move_cache.get(key)
+        if hit is not None and hit[0] is scales:
+            return hit[1]
         c: Expr = Const(1)
         for amount, _ in scales:
             c = sym.mul(c, amount)
         rules = tuple(r for _, r in scales)
-        return sym.make_iterate(("s",), (sym.mul(Var("s"), c),), (Const(1),), _I, 0, rules=rules)
+        result = sym.make_iterate(("s",), (sym.mul(Var("s"), c),), (Const(1),), _I, 0,
+                                  rules=rules)
+        self.move_cache[key] = (scales, result)
+        return result
 
     @staticmethod
     def move_region(r, offset: tuple | None, factor: Expr | None):

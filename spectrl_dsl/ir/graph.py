@@ -318,15 +318,16 @@ class TaskIR:
         """What changes with ``i``, in closed form: ``(label, text)`` pairs, in the order
         env parameters, initial distribution, then named predicates as they occur."""
         out: list[tuple[str, str]] = []
+        memo: dict = {}  # terms.Memo: each shared expression printed once
         for p in self.env.params:
             if p.varies:
                 out.append((f"env {p.name}", sym.to_str(sym.closed_view(p.value))))
         if any(sym.depends_on_instance(x) for x in dist_exprs(self.init)):
-            out.append(("init", dist_str(self.init)))
+            out.append(("init", dist_str(self.init, memo)))
         seen: set[str] = set()
         for pred in self._all_preds():
             for r in refs(pred):
-                label = ref_str(r)
+                label = ref_str(r, memo)
                 if label in seen:
                     continue
                 seen.add(label)
@@ -334,7 +335,7 @@ class TaskIR:
                         or r.shift is not None or r.scale is not None
                         or any(sym.depends_on_instance(x) for x in pred_exprs(r.body)))
                 if deps:
-                    out.append((label, pred_str(r.body, expand=True)))
+                    out.append((label, pred_str(r.body, expand=True, memo=memo)))
         return tuple(out)
 
     def _all_preds(self) -> Iterator[SPred]:

@@ -311,21 +311,22 @@ def dump_text(ir: TaskIR) -> str:
         if p.rules:
             line += "    # " + "; ".join(r.text for r in p.rules)
         out.append(line)
-    out.append(f"init {dist_str(ir.init)}")
+    memo: dict = {}  # terms.Memo: each shared expression printed once
+    out.append(f"init {dist_str(ir.init, memo)}")
     out.append(f"spec {spec_str(ir.spec)}")
     out.append(f"vertices ({len(ir.vertices)}), initial {ir.initial}, "
                f"finals {', '.join(ir.finals)}")
     for v in ir.vertices:
         tag = "initial" if v.id == ir.initial else ("final" if v.final else "")
-        line = f"  {v.id:<4} {tag:<7} region {pred_str(v.region)}"
+        line = f"  {v.id:<4} {tag:<7} region {pred_str(v.region, memo=memo)}"
         if v.final:
-            line += f"; keeps {pred_str(v.final_safety)}"
+            line += f"; keeps {pred_str(v.final_safety, memo=memo)}"
         out.append(line.rstrip())
     out.append(f"edges ({len(ir.edges)}), paths {ir.path_count_text()}")
     for e in ir.edges:
         out.append(f"  {e.source} -> {e.dest}")
-        out.append(f"    target {pred_str(e.target)}")
-        out.append(f"    safety {pred_str(e.safety)}")
+        out.append(f"    target {pred_str(e.target, memo=memo)}")
+        out.append(f"    safety {pred_str(e.safety, memo=memo)}")
     params = ir.instance_parameters()
     out.append("instance-dependent" + ("" if params else ": none"))
     for label, text in params:

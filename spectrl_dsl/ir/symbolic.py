@@ -62,6 +62,19 @@ class SymbolicError(ArithmeticError):
 
 def num(value: Number) -> Number:
     """The canonical form of a number: an integral Fraction becomes an int."""
+    kind = type(value)
+    # The exact types first, by identity: ``isinstance(x, Fraction)`` asks Fraction's ABC
+    # (numbers.Rational), several times the cost, and num runs for every number built.
+    if kind is int:
+        if value.bit_length() <= _MAX_EXACT_BITS:
+            return value
+    elif kind is float:
+        if math.isfinite(value):
+            return value
+    elif (kind is Fraction and value.denominator != 1
+          and value.numerator.bit_length() <= _MAX_EXACT_BITS
+          and value.denominator.bit_length() <= _MAX_EXACT_BITS):
+        return value
     if isinstance(value, bool):
         return int(value)
     if isinstance(value, Fraction):

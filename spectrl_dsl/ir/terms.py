@@ -260,68 +260,99 @@ def dist_exprs(d: SDist) -> Iterator[Expr]:
 # --------------------------------------------------------------------------- printing
 
 
-def expr_str(e: Expr) -> str:
-    return sym.to_str(sym.closed_view(e))
+#: A memo of the printers (``memo={}`` shared by the calls that print one IR): the text of
+#: each expression and predicate object printed, by ``id`` (the object is kept beside its
+#: text, so its id stays its own while the memo lives).  Printing is a pure function of
+#: these immutable objects, and an IR shares them between its vertices and edges, so a
+#: shared memo prints each object once (``closed_view`` costs tens of microseconds).
+Memo = dict
 
 
-def value_str(v: SValue, expand: bool = True) -> str:
+def expr_str(e: Expr, memo: Memo | None = None) -> str:
+    if memo is None:
+        return sym.to_str(sym.closed_view(e))
+    hit = memo.get(id(e))
+    if hit is not None and hit[0] is e:
+        return hit[1]
+    text = sym.to_str(sym.closed_view(e))
+    memo[id(e)] = (e, text)
+    return text
+
+
+def value_str(v: SValue, expand: bool = True, memo: Memo | None = None) -> str:
     """Text of an argument; a named region prints by name unless ``expand``."""
     if not expand and isinstance(v, (SBox, SBall)) and v.label is not None:
         return v.label
     if v is None:
         return "none"
     if isinstance(v, tuple):
-        return "(" + ", ".join(expr_str(x) for x in v) + ")"
+        return "(" + ", ".join(expr_str(x, memo) for x in v) + ")"
     if isinstance(v, SBox):
-        return f"box({value_str(v.lo)}, {value_str(v.hi)})"
+        return f"box({value_str(v.lo, memo=memo)}, {value_str(v.hi, memo=memo)})"
     if isinstance(v, SBall):
-        return f"ball({value_str(v.center)}, {expr_str(v.radius)})"
-    return expr_str(v)
+        return f"ball({value_str(v.center, memo=memo)}, {expr_str(v.radius, memo)})"
+    return expr_str(v, memo)
 
 
-def _atom_str(a: PAtom, expand: bool = True) -> str:
-    args = [value_str(v, expand) for name, v in a.args if v is not None]
+def _atom_str(a: PAtom, expand: bool = True, memo: Memo | None = None) -> str:
+    args = [value_str(v, expand, memo) for name, v in a.args if v is not None]
     return f"{a.kind}({', '.join(args)})"
 
 
-def _shift_str(v: SVec) -> str:
-    return value_str(v) if len(v) > 1 else expr_str(v[0])
+def _shift_str(v: SVec, memo: Memo | None = None) -> str:
+    return value_str(v, memo=memo) if len(v) > 1 else expr_str(v[0], memo)
 
 
-def ref_str(r: PRef) -> str:
+def ref_str(r: PRef, memo: Memo | None = None) -> str:
     """``source[7 - i]``, ``goal + (0.5*i, 0)``, ``goal * 1.1^i``."""
     text = r.name
     if r.indices:
-        text += "[" + ", ".join(expr_str(x) for x in r.indices) + "]"
+        text += "[" + ", ".join(expr_str(x, memo) for x in r.indices) + "]"
     if r.shift is not None:
-        text += f" + {_shift_str(r.shift)}"
+        text += f" + {_shift_str(r.shift, memo)}"
     if r.scale is not None:
-        text += f" * {expr_str(r.scale)}"
+        text += f" * {expr_str(r.scale, memo)}"
     return text
 
 
-def pred_str(p: SPred, expand: bool = False) -> str:
-    """Text of ``p``: references by name (default) or expanded to built-in predicates."""
+def pred_str(p: SPred, expand: bool = False, memo: Memo | None = None) -> str:
+    """Text of ``p``: references by name (default) or expanded to built-in predicates.
+
+    ``memo``: a :data:`Memo` shared by the calls that print one IR (faster, same text).
+    """
+    if memo is None:
+        return _pred_str(p, expand, None)
+    key = (id(p), expand)
+    hit = memo.get(key)
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    text = _pred_str(p, expand, memo)
+    memo[key] = (p, text)
+    return text
+
+
+def _pred_str(p: SPred, expand: bool, memo: Memo | None) -> str:
     if isinstance(p, PTrue):
         return "true"
     if isinstance(p, PAtom):
-        return _atom_str(p, expand)
+        return _atom_str(p, expand, memo)
     if isinstance(p, PRef):
         if expand:
-            return pred_str(p.body, expand)
-        return ref_str(p)
+            return pred_str(p.body, expand, memo)
+        return ref_str(p, memo)
     if isinstance(p, PAnd):
-        return f"{_wrap(p.left, expand, PAnd)} and {_wrap(p.right, expand, PAnd)}"
+        return (f"{_wrap(p.left, expand, PAnd, memo)} and "
+                f"{_wrap(p.right, expand, PAnd, memo)}")
     if isinstance(p, POr):
-        return f"{_wrap(p.left, expand, POr)} or {_wrap(p.right, expand, POr)}"
+        return f"{_wrap(p.left, expand, POr, memo)} or {_wrap(p.right, expand, POr, memo)}"
     raise TypeError(f"not a predicate: {p!r}")
 
 
-def _wrap(p: SPred, expand: bool, parent: type) -> str:
+def _wrap(p: SPred, expand: bool, parent: type, memo: Memo | None) -> str:
     if expand:
         while isinstance(p, PRef):
             p = p.body
-    text = pred_str(p, expand)
+    text = pred_str(p, expand, memo)
     if isinstance(p, (PAnd, POr)) and not isinstance(p, parent):
         return f"({text})"
     if isinstance(p, PRef) and (p.shift is not None or p.scale is not None):
@@ -329,13 +360,14 @@ def _wrap(p: SPred, expand: bool, parent: type) -> str:
     return text
 
 
-def dist_str(d: SDist) -> str:
+def dist_str(d: SDist, memo: Memo | None = None) -> str:
     if isinstance(d, DEnvDefault):
         return "the environment's default"
     if isinstance(d, DUniform):
-        return f"uniform({value_str(d.box)})"
+        return f"uniform({value_str(d.box, memo=memo)})"
     if isinstance(d, DNormal):
-        return f"normal({value_str(d.mean)}, {expr_str(d.std)}, trunc = {expr_str(d.trunc)})"
+        return (f"normal({value_str(d.mean, memo=memo)}, {expr_str(d.std, memo)}, "
+                f"trunc = {expr_str(d.trunc, memo)})")
     raise TypeError(f"not a distribution: {d!r}")
 
 
