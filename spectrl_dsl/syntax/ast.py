@@ -34,6 +34,10 @@ def _span() -> Span:
     return field(default=NO_SPAN, compare=False, repr=False, kw_only=True)
 
 
+#: The fields of each node class but ``span``, in field order (filled by ``Node.children``).
+_CHILD_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
 class Node:
     """Base of every AST node (mixin: the dataclasses below define the fields)."""
 
@@ -41,10 +45,13 @@ class Node:
 
     def children(self) -> Iterator["Node"]:
         """The direct child nodes, in field order."""
-        for f in fields(self):  # type: ignore[arg-type]
-            if f.name == "span":
-                continue
-            value = getattr(self, f.name)
+        names = _CHILD_FIELDS.get(type(self))
+        if names is None:  # once per class: ``fields()`` costs more than the walk itself
+            names = tuple(f.name for f in fields(self)  # type: ignore[arg-type]
+                          if f.name != "span")
+            _CHILD_FIELDS[type(self)] = names
+        for name in names:
+            value = getattr(self, name)
             if isinstance(value, Node):
                 yield value
             elif isinstance(value, tuple):
