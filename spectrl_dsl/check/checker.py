@@ -282,23 +282,31 @@ class _Checker:
     def references(self, node: ast.Node, bound: frozenset[str]) -> list[str]:
         """Top-level definitions that ``node`` refers to (iteratively, in source order)."""
         out: list[str] = []
-        work: list[tuple[ast.Node, frozenset[str]]] = [(node, bound)]
+        defs = self.defs
+        # Two parallel stacks, the nodes to visit and the names bound at each (a scope is
+        # shared by all the children pushed with it: no pair built per node).
+        work: list[ast.Node] = [node]
+        scopes: list[frozenset[str]] = [bound]
         while work:
-            current, names = work.pop()
-            if isinstance(current, (ast.Name,)):
+            current = work.pop()
+            names = scopes.pop()
+            if isinstance(current, ast.Name):
                 ref = current.id
             elif isinstance(current, (ast.Index, ast.SpecRef)):
                 ref = current.name
             else:
                 ref = None
-            if ref is not None and ref not in names and ref in self.defs:
+            if ref is not None and ref not in names and ref in defs:
                 out.append(ref)
             if isinstance(current, ast.RepeatRange):
-                work.append((current.body, names | {current.var}))
-                work.append((current.stop, names))
-                work.append((current.start, names))
+                work += (current.body, current.stop, current.start)
+                scopes += (names | {current.var}, names, names)
                 continue
-            work.extend((child, names) for child in reversed(list(current.children())))
+            children = list(current.children())
+            if children:
+                children.reverse()
+                work += children
+                scopes += [names] * len(children)
         return out
 
     def ordered_defs(self) -> list[str]:
