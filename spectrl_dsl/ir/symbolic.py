@@ -437,32 +437,49 @@ def substitute(e: Expr, env: Mapping[str, Expr]) -> Expr:
     raise TypeError(f"not an expression: {e!r}")
 
 
-def closed_view(e: Expr) -> Expr:
-    """``e`` with every Iterate that has a closed form replaced by it (for display)."""
+def closed_view(e: Expr, memo: dict | None = None) -> Expr:
+    """``e`` with every Iterate that has a closed form replaced by it (for display).
+
+    ``memo`` (a dict shared by calls over one IR): the view of each Iterate object is
+    derived once, keyed ``(id, "closed")`` (the object kept beside it, so its id stays its
+    own); an IR shares its Iterate nodes between the places a rule applies.
+    """
     if isinstance(e, Iterate):
-        init = tuple(closed_view(x) for x in e.init)
-        count = closed_view(e.count)
-        if e.closed is None:
-            return make_iterate(e.vars, e.step, init, count, e.component, None, e.rules)
-        env = dict(zip(e.vars, init))
-        env[COUNT] = count
-        return substitute(e.closed[e.component], env)
+        if memo is None:
+            return _closed_iterate(e, None)
+        key = (id(e), "closed")
+        hit = memo.get(key)
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        view = _closed_iterate(e, memo)
+        memo[key] = (e, view)
+        return view
     if isinstance(e, (Const, Var)):
         return e
     if isinstance(e, Sum):
         out: Expr = Const(e.const)
         for basis, k in e.terms:
-            out = add(out, scale(closed_view(basis), k))
+            out = add(out, scale(closed_view(basis, memo), k))
         return out
     if isinstance(e, Mul):
-        return mul(closed_view(e.left), closed_view(e.right))
+        return mul(closed_view(e.left, memo), closed_view(e.right, memo))
     if isinstance(e, Div):
-        return div(closed_view(e.left), closed_view(e.right))
+        return div(closed_view(e.left, memo), closed_view(e.right, memo))
     if isinstance(e, Pow):
-        return power(closed_view(e.base), closed_view(e.exponent))
+        return power(closed_view(e.base, memo), closed_view(e.exponent, memo))
     if isinstance(e, Func):
-        return func(e.name, closed_view(e.arg))
+        return func(e.name, closed_view(e.arg, memo))
     raise TypeError(f"not an expression: {e!r}")
+
+
+def _closed_iterate(e: Iterate, memo: dict | None) -> Expr:
+    init = tuple(closed_view(x, memo) for x in e.init)
+    count = closed_view(e.count, memo)
+    if e.closed is None:
+        return make_iterate(e.vars, e.step, init, count, e.component, None, e.rules)
+    env = dict(zip(e.vars, init))
+    env[COUNT] = count
+    return substitute(e.closed[e.component], env)
 
 
 def as_affine(e: Expr, var: str) -> tuple[Number, Number] | None:

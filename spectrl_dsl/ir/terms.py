@@ -262,9 +262,10 @@ def dist_exprs(d: SDist) -> Iterator[Expr]:
 
 #: A memo of the printers (``memo={}`` shared by the calls that print one IR): the text of
 #: each expression and predicate object printed, by ``id`` (the object is kept beside its
-#: text, so its id stays its own while the memo lives).  Printing is a pure function of
-#: these immutable objects, and an IR shares them between its vertices and edges, so a
-#: shared memo prints each object once (``closed_view`` costs tens of microseconds).
+#: text, so its id stays its own while the memo lives), and ``symbolic.closed_view``'s
+#: views of Iterate nodes.  Printing is a pure function of these immutable objects, and an
+#: IR shares them between its vertices and edges, so a shared memo prints each object once
+#: (``closed_view`` costs tens of microseconds).
 Memo = dict
 
 
@@ -274,7 +275,7 @@ def expr_str(e: Expr, memo: Memo | None = None) -> str:
     hit = memo.get(id(e))
     if hit is not None and hit[0] is e:
         return hit[1]
-    text = sym.to_str(sym.closed_view(e))
+    text = sym.to_str(sym.closed_view(e, memo))
     memo[id(e)] = (e, text)
     return text
 
