@@ -115,11 +115,14 @@ class _Eval:
         self.mode = mode
         self.known = known
         self.memo: dict[int, object] = {}
+        #: ``sym.evaluate``'s memo for this instance (``env`` and ``mode`` fixed): each shared
+        #: Iterate node evaluated once
+        self.values: dict = {}
 
     def num(self, e: Expr) -> Number:
         if self.known is not None:
             e = _replace_known(e, self.known)
-        return sym.evaluate(e, self.env, self.mode)
+        return sym.evaluate(e, self.env, self.mode, self.values)
 
     def real(self, e: Expr) -> float:
         return float(self.num(e))

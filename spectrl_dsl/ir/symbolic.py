@@ -538,8 +538,14 @@ def _derive_closed(vars: tuple[str, ...], step: tuple[Expr, ...]) -> tuple[Expr,
 # --------------------------------------------------------------------------- evaluation
 
 
-def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed") -> Number:
-    """The value of ``e`` with the variables of ``env``; raises SymbolicError."""
+def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed",
+             memo: dict | None = None) -> Number:
+    """The value of ``e`` with the variables of ``env``; raises SymbolicError.
+
+    ``memo`` (a dict shared by calls with the same ``env`` and ``mode`` only): the value of
+    each Iterate object is computed once, by ``id`` (the object kept beside its value, so
+    its id stays its own); an IR shares its Iterate nodes between the places a rule applies.
+    """
     if isinstance(e, Const):
         return e.value
     if isinstance(e, Var):
@@ -550,18 +556,26 @@ def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed") -> Number
     if isinstance(e, Sum):
         total: Number = e.const
         for basis, k in e.terms:
-            total = total + k * evaluate(basis, env, mode)
+            total = total + k * evaluate(basis, env, mode, memo)
         return _finite(total)
     if isinstance(e, Mul):
-        return _finite(evaluate(e.left, env, mode) * evaluate(e.right, env, mode))
+        return _finite(evaluate(e.left, env, mode, memo) * evaluate(e.right, env, mode, memo))
     if isinstance(e, Div):
-        return _div_num(evaluate(e.left, env, mode), evaluate(e.right, env, mode))
+        return _div_num(evaluate(e.left, env, mode, memo), evaluate(e.right, env, mode, memo))
     if isinstance(e, Pow):
-        return _pow_num(evaluate(e.base, env, mode), evaluate(e.exponent, env, mode))
+        return _pow_num(evaluate(e.base, env, mode, memo),
+                        evaluate(e.exponent, env, mode, memo))
     if isinstance(e, Func):
-        return _func_num(e.name, evaluate(e.arg, env, mode))
+        return _func_num(e.name, evaluate(e.arg, env, mode, memo))
     if isinstance(e, Iterate):
-        return _evaluate_iterate(e, env, mode)
+        if memo is None:
+            return _evaluate_iterate(e, env, mode, None)
+        hit = memo.get(id(e))
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        value = _evaluate_iterate(e, env, mode, memo)
+        memo[id(e)] = (e, value)
+        return value
     raise TypeError(f"not an expression: {e!r}")
 
 
@@ -572,12 +586,15 @@ def _finite(x: Number) -> Number:
         raise SymbolicError("value overflows") from None
 
 
-def _evaluate_iterate(e: Iterate, env: Mapping[str, Number], mode: str) -> Number:
-    count = evaluate(e.count, env, mode)
+def _evaluate_iterate(e: Iterate, env: Mapping[str, Number], mode: str,
+                      memo: dict | None) -> Number:
+    # ``memo`` is for ``env``: the count and init only (the step and the closed form are
+    # evaluated in their own environments, without it)
+    count = evaluate(e.count, env, mode, memo)
     if count != int(count) or count < 0:
         raise SymbolicError(f"iteration count must be an integer >= 0, got {count}")
     count = int(count)
-    init = tuple(evaluate(x, env, mode) for x in e.init)
+    init = tuple(evaluate(x, env, mode, memo) for x in e.init)
     if mode == "closed" and e.closed is not None:
         local = dict(zip(e.vars, init))
         local[COUNT] = count

@@ -4,11 +4,14 @@ code does.
 * the printers' shared ``memo`` (``terms.Memo``) gives the text each call gives alone;
 * ``symbolic.num``'s fast paths (exact types by identity) return what its general path does;
 * the builder's ``move_cache`` (one offset/factor per update rule list, shared by every
-  reference) builds the IR, its JSON and its drawing that building each anew does.
+  reference) builds the IR, its JSON and its drawing that building each anew does;
+* ``symbolic.evaluate``'s memo of Iterate values (one per instance) gives the instances that
+  evaluating each expression alone gives.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 from fractions import Fraction
 from pathlib import Path
@@ -17,11 +20,14 @@ import pytest
 
 from spectrl_dsl.ir import build as build_module
 from spectrl_dsl.ir import symbolic as sym
+from spectrl_dsl.ir.instantiate import instantiate
 from spectrl_dsl.ir.serialize import dump_json, dump_text
 from spectrl_dsl.ir.terms import dist_str, pred_str, ref_str, refs
 from spectrl_dsl.pipeline import compile_file, compile_source
 from spectrl_dsl.render import to_pydot
 
+# the module (``spectrl_dsl.ir`` exports the function ``instantiate`` under its name)
+instantiate_module = importlib.import_module("spectrl_dsl.ir.instantiate")
 ROOT = Path(__file__).parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.spec"))
 
@@ -115,3 +121,21 @@ def test_shared_offsets_build_the_same_ir(monkeypatch):
     assert dump_json(fresh) == dump_json(shared)
     assert dump_text(fresh) == dump_text(shared)
     assert to_pydot(fresh).to_string() == to_pydot(shared).to_string()
+
+
+@pytest.mark.parametrize("mode", ["closed", "iterate"])
+def test_instances_evaluated_with_the_iterate_memo_are_the_same(mode, monkeypatch):
+    irs = list(_irs())
+    with_memo = [[instantiate(ir, i, mode=mode) for i in (0, 3, 7)] for _, ir in irs]
+    assert sym.evaluate(sym.make_iterate(("o",), (sym.add(sym.Var("o"), sym.Const(1)),),
+                                         (sym.Const(0),), sym.Var("i"), 0),
+                        {"i": 5}, mode, {}) == 5
+
+    def num(self, e):  # the evaluation before issue 14: no memo
+        if self.known is not None:
+            e = instantiate_module._replace_known(e, self.known)
+        return sym.evaluate(e, self.env, self.mode)
+
+    monkeypatch.setattr(instantiate_module._Eval, "num", num)
+    without = [[instantiate(ir, i, mode=mode) for i in (0, 3, 7)] for _, ir in irs]
+    assert with_memo == without
