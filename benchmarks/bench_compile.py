@@ -9,8 +9,10 @@ between sizes (linear growth: ratio ~ 1 per edge).
 
 Then ``spectrlc compile`` itself, as a user runs it, for 100, 1,000 and 4,000 edges: with
 the default outputs (IR JSON, DOT, SVG and PNG; Graphviz's ``dot`` lays the graph out once
-for both images) and with ``--emit ir``; wall seconds and CPU seconds (the process and its
-``dot`` child, ``getrusage``), the best of ``--repeat`` runs.
+for both images, with ``nslimit=0`` above 1,000 edges: ``render.layout_flags``) and with
+``--emit ir``; wall seconds and CPU seconds (the process and its ``dot`` child,
+``getrusage``), the best of ``--repeat`` runs.  ``benchmarks/bench_front.py`` prints these
+compile figures beside parse + check's (issue 14's targets) in one table.
 
     python benchmarks/bench_compile.py [--repeat 1] [--no-cli]
 """

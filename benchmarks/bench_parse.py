@@ -6,6 +6,8 @@ issue 13's scale cases (long flat chains, many duplicate declarations).
 
 Reports figures (best of ``--repeat`` runs, CPU seconds of this process, so a shared
 machine inflates them less than wall time would); it asserts nothing about time.
+``benchmarks/bench_front.py`` prints the 1,000- and 10,000-line parse + check figures beside
+``spectrlc compile``'s (issue 14's targets) in one table.
 ``parse`` is ``syntax.parser.parse`` (the recursive-descent fast path, Lark on any
 error); the ``lark`` column is the same text through Lark's LALR parser alone
 (``parse_with_lark``, the reference), side by side; ``us/line`` shows linearity.

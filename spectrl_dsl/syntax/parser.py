@@ -13,15 +13,16 @@ import functools
 import re
 from importlib import resources
 from pathlib import Path
-
-from lark import Lark, Token, Tree
-from lark.exceptions import (UnexpectedCharacters, UnexpectedEOF, UnexpectedInput,
-                             UnexpectedToken)
+from typing import TYPE_CHECKING
 
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from ..gc_pause import paused
 from . import ast
 from .descent import Fallback, parse_fast
+
+if TYPE_CHECKING:  # Lark is imported where first used: parsing a valid text never needs it
+    from lark import Lark, Token, Tree
+    from lark.exceptions import UnexpectedInput
 
 __all__ = ["parse", "parse_with_lark", "grammar_text", "get_parser", "MAX_NESTING",
            "RESERVED_WORDS"]
@@ -74,6 +75,8 @@ def get_parser() -> Lark:
     a name can follow (``const env = 1``), making reserved words usable as
     names.
     """
+    from lark import Lark
+
     return Lark(grammar_text(), parser="lalr", lexer="basic", strict=True,
                 propagate_positions=True, maybe_placeholders=True)
 
@@ -304,6 +307,8 @@ def _lowering_table() -> dict:
 def _lower(root: Tree):
     """The AST of a parse tree: post-order, in a loop (no recursion, so a tree of any depth,
     and no per-node dispatch through Lark's ``Transformer``)."""
+    from lark import Tree
+
     table = _lowering_table()
     values: list = []
     stack: list = [(root, False)]
@@ -468,6 +473,8 @@ def _keyword_hint(tok: Token, source: str, accepts) -> str | None:
 
 
 def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
+    from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedToken
+
     if isinstance(err, UnexpectedToken):
         tok = err.token
         accepts = err.accepts or err.expected
@@ -532,6 +539,8 @@ def parse_with_lark(source: str, filename: str = "<input>") -> ast.Module:
 
 
 def _parse(source: str, filename: str) -> ast.Module:
+    from lark.exceptions import UnexpectedInput
+
     nesting = _check_nesting(source)
     if nesting is not None:
         raise SpecError([nesting], source, filename)
