@@ -116,8 +116,9 @@ class _Eval:
         self.known = known
         self.memo: dict[int, object] = {}
         #: ``sym.evaluate``'s memo for this instance (``env`` and ``mode`` fixed): each shared
-        #: Iterate node evaluated once
-        self.values: dict = {}
+        #: Iterate node evaluated once (not with ``known``, whose replacements are new
+        #: objects at every call)
+        self.values: dict | None = {} if known is None else None
 
     def num(self, e: Expr) -> Number:
         if self.known is not None:
