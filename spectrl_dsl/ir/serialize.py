@@ -46,53 +46,78 @@ def _unspan(data) -> Span:
     return Span(int(a), int(b), int(c), int(d))
 
 
-def _value(v):
+def _expr(e, memo):
+    if memo is None:
+        return expr_to_json(e)
+    hit = memo.get(id(e))
+    if hit is not None and hit[0] is e:
+        return hit[1]
+    value = expr_to_json(e)
+    memo[id(e)] = (e, value)
+    return value
+
+
+def _value(v, memo=None):
     if v is None:
         return None
     if isinstance(v, tuple):
-        return {"vec": [expr_to_json(x) for x in v]}
+        return {"vec": [_expr(x, memo) for x in v]}
     if isinstance(v, SBox):
-        return {"box": {"lo": [expr_to_json(x) for x in v.lo],
-                        "hi": [expr_to_json(x) for x in v.hi], "label": v.label}}
+        return {"box": {"lo": [_expr(x, memo) for x in v.lo],
+                        "hi": [_expr(x, memo) for x in v.hi], "label": v.label}}
     if isinstance(v, SBall):
-        return {"ball": {"center": [expr_to_json(x) for x in v.center],
-                         "radius": expr_to_json(v.radius), "label": v.label}}
-    return expr_to_json(v)
+        return {"ball": {"center": [_expr(x, memo) for x in v.center],
+                         "radius": _expr(v.radius, memo), "label": v.label}}
+    return _expr(v, memo)
 
 
-def _pred(p):
+def _pred(p, memo=None):
+    if memo is None:
+        return _pred_json(p, None)
+    key = (id(p), "pred")
+    hit = memo.get(key)
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    value = _pred_json(p, memo)
+    memo[key] = (p, value)
+    return value
+
+
+def _pred_json(p, memo):
     if isinstance(p, PTrue):
         return {"true": {}}
     if isinstance(p, PAtom):
-        return {"atom": {"kind": p.kind, "args": [[k, _value(v)] for k, v in p.args],
+        return {"atom": {"kind": p.kind, "args": [[k, _value(v, memo)] for k, v in p.args],
                          "span": _span(p.span)}}
     if isinstance(p, (PAnd, POr)):
-        return {"and" if isinstance(p, PAnd) else "or": [_pred(p.left), _pred(p.right)]}
+        return {"and" if isinstance(p, PAnd) else "or": [_pred(p.left, memo),
+                                                          _pred(p.right, memo)]}
     if isinstance(p, PRef):
-        return {"ref": {"name": p.name, "indices": [expr_to_json(x) for x in p.indices],
-                        "shift": None if p.shift is None else [expr_to_json(x) for x in p.shift],
-                        "scale": None if p.scale is None else expr_to_json(p.scale),
-                        "body": _pred(p.body), "span": _span(p.span)}}
+        return {"ref": {"name": p.name, "indices": [_expr(x, memo) for x in p.indices],
+                        "shift": None if p.shift is None else [_expr(x, memo) for x in p.shift],
+                        "scale": None if p.scale is None else _expr(p.scale, memo),
+                        "body": _pred(p.body, memo), "span": _span(p.span)}}
     raise TypeError(f"not a predicate: {p!r}")
 
 
-def _dist(d):
+def _dist(d, memo=None):
     if isinstance(d, DUniform):
-        return {"uniform": {"box": _value(d.box), "span": _span(d.span)}}
+        return {"uniform": {"box": _value(d.box, memo), "span": _span(d.span)}}
     if isinstance(d, DNormal):
-        return {"normal": {"mean": [expr_to_json(x) for x in d.mean], "std": expr_to_json(d.std),
-                           "trunc": expr_to_json(d.trunc), "span": _span(d.span)}}
+        return {"normal": {"mean": [_expr(x, memo) for x in d.mean],
+                           "std": _expr(d.std, memo), "trunc": _expr(d.trunc, memo),
+                           "span": _span(d.span)}}
     return {"env_default": {"span": _span(d.span)}}
 
 
-def _spec(s):
+def _spec(s, memo=None):
     if isinstance(s, SAchieve):
-        return {"achieve": {"pred": _pred(s.pred), "span": _span(s.span)}}
+        return {"achieve": {"pred": _pred(s.pred, memo), "span": _span(s.span)}}
     if isinstance(s, SEnsuring):
-        return {"ensuring": {"spec": _spec(s.spec), "pred": _pred(s.pred),
+        return {"ensuring": {"spec": _spec(s.spec, memo), "pred": _pred(s.pred, memo),
                              "span": _span(s.span)}}
     tag = "seq" if isinstance(s, SSeq) else "choice"
-    return {tag: {"parts": [_spec(p) for p in s.parts], "span": _span(s.span)}}
+    return {tag: {"parts": [_spec(p, memo) for p in s.parts], "span": _span(s.span)}}
 
 
 def _rules(rules) -> list[str]:
@@ -105,6 +130,15 @@ def _learn_value(v):
 
 def to_json_obj(ir: TaskIR) -> dict:
     """The JSON document of ``ir`` as Python data."""
+    return _json_obj(ir, None)
+
+
+def _json_obj(ir: TaskIR, memo: dict | None) -> dict:
+    """``to_json_obj``.  With a ``memo`` (``dump_json``), each expression and predicate
+    object is encoded once, by ``id`` (the object kept beside its value, so its id stays its
+    own), and its value shared wherever the IR shares the object: the same JSON text, half
+    the time to build it; the shared values must not be mutated, so only ``dump_json``,
+    which encodes them at once, passes one."""
     table: dict[str, Span] = {}
 
     def note(rules):
@@ -125,24 +159,24 @@ def to_json_obj(ir: TaskIR) -> dict:
         "filename": ir.filename,
         "source": ir.source,
         "env": {"name": ir.env.name, "gym_id": ir.env.gym_id, "span": _span(ir.env.span),
-                "params": [{"name": p.name, "base": expr_to_json(p.base),
-                            "value": expr_to_json(p.value), "constraint": p.constraint,
+                "params": [{"name": p.name, "base": _expr(p.base, memo),
+                            "value": _expr(p.value, memo), "constraint": p.constraint,
                             "rules": _rules(p.rules), "span": _span(p.span)}
                            for p in ir.env.params]},
-        "vertices": [{"id": v.id, "region": _pred(v.region),
-                      "final_safety": None if v.final_safety is None else _pred(v.final_safety),
+        "vertices": [{"id": v.id, "region": _pred(v.region, memo),
+                      "final_safety": None if v.final_safety is None else _pred(v.final_safety, memo),
                       "span": _span(v.span)} for v in ir.vertices],
-        "edges": [{"source": e.source, "dest": e.dest, "target": _pred(e.target),
-                   "safety": _pred(e.safety), "span": _span(e.span)} for e in ir.edges],
+        "edges": [{"source": e.source, "dest": e.dest, "target": _pred(e.target, memo),
+                   "safety": _pred(e.safety, memo), "span": _span(e.span)} for e in ir.edges],
         "initial": ir.initial,
         "finals": list(ir.finals),
-        "init": _dist(ir.init),
-        "spec": _spec(ir.spec),
+        "init": _dist(ir.init, memo),
+        "spec": _spec(ir.spec, memo),
         "learn": {"settings": [[k, _learn_value(v)] for k, v in ir.learn.settings],
                   "explicit": list(ir.learn.explicit), "span": _span(ir.learn.span)},
         "train": {"ranges": [list(r) for r in ir.train.ranges], "span": _span(ir.train.span)},
         "test": {"ranges": [list(r) for r in ir.test.ranges], "span": _span(ir.test.span)},
-        "checks": [{"code": c.code, "what": c.what, "expr": expr_to_json(c.expr),
+        "checks": [{"code": c.code, "what": c.what, "expr": _expr(c.expr, memo),
                     "constraint": c.constraint, "rules": _rules(c.rules), "span": _span(c.span)}
                    for c in ir.checks],
         "rules": [{"text": t, "span": _span(s)} for t, s in sorted(table.items())],
@@ -158,7 +192,7 @@ def dump_json(ir: TaskIR) -> str:
     paused = gc.isenabled()
     gc.disable()  # many small objects, no cycles: see build_ir
     try:
-        return json.dumps(to_json_obj(ir), sort_keys=True, separators=(",", ":"),
+        return json.dumps(_json_obj(ir, {}), sort_keys=True, separators=(",", ":"),
                           ensure_ascii=False, allow_nan=False) + "\n"
     finally:
         if paused:

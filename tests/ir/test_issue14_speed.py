@@ -1,7 +1,8 @@
 """Issue 14 (speed of the front end): the shortcuts print, encode and build what the plain
 code does.
 
-* the printers' shared ``memo`` (``terms.Memo``) gives the text each call gives alone;
+* the printers' shared ``memo`` (``terms.Memo``) gives the text each call gives alone, and
+  ``dump_json``'s (values shared where the IR shares objects) the plain encoding;
 * ``symbolic.num``'s fast paths (exact types by identity) return what its general path does;
 * the builder's ``move_cache`` (one offset/factor per update rule list, shared by every
   reference) builds the IR, its JSON and its drawing that building each anew does;
@@ -12,6 +13,7 @@ code does.
 from __future__ import annotations
 
 import importlib
+import json
 import math
 from fractions import Fraction
 from pathlib import Path
@@ -21,7 +23,7 @@ import pytest
 from spectrl_dsl.ir import build as build_module
 from spectrl_dsl.ir import symbolic as sym
 from spectrl_dsl.ir.instantiate import instantiate
-from spectrl_dsl.ir.serialize import dump_json, dump_text
+from spectrl_dsl.ir.serialize import dump_json, dump_text, load_json, to_json_obj
 from spectrl_dsl.ir.terms import dist_str, pred_str, ref_str, refs
 from spectrl_dsl.pipeline import compile_file, compile_source
 from spectrl_dsl.render import to_pydot
@@ -139,3 +141,11 @@ def test_instances_evaluated_with_the_iterate_memo_are_the_same(mode, monkeypatc
     monkeypatch.setattr(instantiate_module._Eval, "num", num)
     without = [[instantiate(ir, i, mode=mode) for i in (0, 3, 7)] for _, ir in irs]
     assert with_memo == without
+
+
+@pytest.mark.parametrize("name,ir", list(_irs()), ids=lambda x: x if isinstance(x, str) else "")
+def test_dump_json_with_shared_values_is_the_plain_encoding(name, ir):
+    plain = json.dumps(to_json_obj(ir), sort_keys=True, separators=(",", ":"),
+                       ensure_ascii=False, allow_nan=False) + "\n"
+    assert dump_json(ir) == plain
+    assert load_json(dump_json(ir)) == ir
