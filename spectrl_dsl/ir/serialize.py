@@ -164,7 +164,8 @@ def _json_obj(ir: TaskIR, memo: dict | None) -> dict:
                             "rules": _rules(p.rules), "span": _span(p.span)}
                            for p in ir.env.params]},
         "vertices": [{"id": v.id, "region": _pred(v.region, memo),
-                      "final_safety": None if v.final_safety is None else _pred(v.final_safety, memo),
+                      "final_safety": (None if v.final_safety is None
+                                       else _pred(v.final_safety, memo)),
                       "span": _span(v.span)} for v in ir.vertices],
         "edges": [{"source": e.source, "dest": e.dest, "target": _pred(e.target, memo),
                    "safety": _pred(e.safety, memo), "span": _span(e.span)} for e in ir.edges],
