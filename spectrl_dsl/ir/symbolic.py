@@ -62,6 +62,19 @@ class SymbolicError(ArithmeticError):
 
 def num(value: Number) -> Number:
     """The canonical form of a number: an integral Fraction becomes an int."""
+    kind = type(value)
+    # The exact types first, by identity: ``isinstance(x, Fraction)`` asks Fraction's ABC
+    # (numbers.Rational), several times the cost, and num runs for every number built.
+    if kind is int:
+        if value.bit_length() <= _MAX_EXACT_BITS:
+            return value
+    elif kind is float:
+        if math.isfinite(value):
+            return value
+    elif (kind is Fraction and value.denominator != 1
+          and value.numerator.bit_length() <= _MAX_EXACT_BITS
+          and value.denominator.bit_length() <= _MAX_EXACT_BITS):
+        return value
     if isinstance(value, bool):
         return int(value)
     if isinstance(value, Fraction):
@@ -424,32 +437,49 @@ def substitute(e: Expr, env: Mapping[str, Expr]) -> Expr:
     raise TypeError(f"not an expression: {e!r}")
 
 
-def closed_view(e: Expr) -> Expr:
-    """``e`` with every Iterate that has a closed form replaced by it (for display)."""
+def closed_view(e: Expr, memo: dict | None = None) -> Expr:
+    """``e`` with every Iterate that has a closed form replaced by it (for display).
+
+    ``memo`` (a dict shared by calls over one IR): the view of each Iterate object is
+    derived once, keyed ``(id, "closed")`` (the object kept beside it, so its id stays its
+    own); an IR shares its Iterate nodes between the places a rule applies.
+    """
     if isinstance(e, Iterate):
-        init = tuple(closed_view(x) for x in e.init)
-        count = closed_view(e.count)
-        if e.closed is None:
-            return make_iterate(e.vars, e.step, init, count, e.component, None, e.rules)
-        env = dict(zip(e.vars, init))
-        env[COUNT] = count
-        return substitute(e.closed[e.component], env)
+        if memo is None:
+            return _closed_iterate(e, None)
+        key = (id(e), "closed")
+        hit = memo.get(key)
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        view = _closed_iterate(e, memo)
+        memo[key] = (e, view)
+        return view
     if isinstance(e, (Const, Var)):
         return e
     if isinstance(e, Sum):
         out: Expr = Const(e.const)
         for basis, k in e.terms:
-            out = add(out, scale(closed_view(basis), k))
+            out = add(out, scale(closed_view(basis, memo), k))
         return out
     if isinstance(e, Mul):
-        return mul(closed_view(e.left), closed_view(e.right))
+        return mul(closed_view(e.left, memo), closed_view(e.right, memo))
     if isinstance(e, Div):
-        return div(closed_view(e.left), closed_view(e.right))
+        return div(closed_view(e.left, memo), closed_view(e.right, memo))
     if isinstance(e, Pow):
-        return power(closed_view(e.base), closed_view(e.exponent))
+        return power(closed_view(e.base, memo), closed_view(e.exponent, memo))
     if isinstance(e, Func):
-        return func(e.name, closed_view(e.arg))
+        return func(e.name, closed_view(e.arg, memo))
     raise TypeError(f"not an expression: {e!r}")
+
+
+def _closed_iterate(e: Iterate, memo: dict | None) -> Expr:
+    init = tuple(closed_view(x, memo) for x in e.init)
+    count = closed_view(e.count, memo)
+    if e.closed is None:
+        return make_iterate(e.vars, e.step, init, count, e.component, None, e.rules)
+    env = dict(zip(e.vars, init))
+    env[COUNT] = count
+    return substitute(e.closed[e.component], env)
 
 
 def as_affine(e: Expr, var: str) -> tuple[Number, Number] | None:
@@ -508,8 +538,14 @@ def _derive_closed(vars: tuple[str, ...], step: tuple[Expr, ...]) -> tuple[Expr,
 # --------------------------------------------------------------------------- evaluation
 
 
-def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed") -> Number:
-    """The value of ``e`` with the variables of ``env``; raises SymbolicError."""
+def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed",
+             memo: dict | None = None) -> Number:
+    """The value of ``e`` with the variables of ``env``; raises SymbolicError.
+
+    ``memo`` (a dict shared by calls with the same ``env`` and ``mode`` only): the value of
+    each Iterate object is computed once, by ``id`` (the object kept beside its value, so
+    its id stays its own); an IR shares its Iterate nodes between the places a rule applies.
+    """
     if isinstance(e, Const):
         return e.value
     if isinstance(e, Var):
@@ -520,18 +556,26 @@ def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed") -> Number
     if isinstance(e, Sum):
         total: Number = e.const
         for basis, k in e.terms:
-            total = total + k * evaluate(basis, env, mode)
+            total = total + k * evaluate(basis, env, mode, memo)
         return _finite(total)
     if isinstance(e, Mul):
-        return _finite(evaluate(e.left, env, mode) * evaluate(e.right, env, mode))
+        return _finite(evaluate(e.left, env, mode, memo) * evaluate(e.right, env, mode, memo))
     if isinstance(e, Div):
-        return _div_num(evaluate(e.left, env, mode), evaluate(e.right, env, mode))
+        return _div_num(evaluate(e.left, env, mode, memo), evaluate(e.right, env, mode, memo))
     if isinstance(e, Pow):
-        return _pow_num(evaluate(e.base, env, mode), evaluate(e.exponent, env, mode))
+        return _pow_num(evaluate(e.base, env, mode, memo),
+                        evaluate(e.exponent, env, mode, memo))
     if isinstance(e, Func):
-        return _func_num(e.name, evaluate(e.arg, env, mode))
+        return _func_num(e.name, evaluate(e.arg, env, mode, memo))
     if isinstance(e, Iterate):
-        return _evaluate_iterate(e, env, mode)
+        if memo is None:
+            return _evaluate_iterate(e, env, mode, None)
+        hit = memo.get(id(e))
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        value = _evaluate_iterate(e, env, mode, memo)
+        memo[id(e)] = (e, value)
+        return value
     raise TypeError(f"not an expression: {e!r}")
 
 
@@ -542,12 +586,15 @@ def _finite(x: Number) -> Number:
         raise SymbolicError("value overflows") from None
 
 
-def _evaluate_iterate(e: Iterate, env: Mapping[str, Number], mode: str) -> Number:
-    count = evaluate(e.count, env, mode)
+def _evaluate_iterate(e: Iterate, env: Mapping[str, Number], mode: str,
+                      memo: dict | None) -> Number:
+    # ``memo`` is for ``env``: the count and init only (the step and the closed form are
+    # evaluated in their own environments, without it)
+    count = evaluate(e.count, env, mode, memo)
     if count != int(count) or count < 0:
         raise SymbolicError(f"iteration count must be an integer >= 0, got {count}")
     count = int(count)
-    init = tuple(evaluate(x, env, mode) for x in e.init)
+    init = tuple(evaluate(x, env, mode, memo) for x in e.init)
     if mode == "closed" and e.closed is not None:
         local = dict(zip(e.vars, init))
         local[COUNT] = count
