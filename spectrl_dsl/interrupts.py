@@ -21,7 +21,8 @@ from __future__ import annotations
 import signal
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet", "worker"]
+__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet", "forking",
+           "worker"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -85,9 +86,26 @@ def quiet() -> None:
             pass
 
 
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextmanager
+def forking():
+    """Around the start of forked worker processes: SIGINT and SIGTERM are blocked (they
+    wait, nothing is lost) until the children exist, so none arrives in a child before
+    :func:`worker` has set its own handling, or half-way through a fork here."""
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
 def worker() -> None:
-    """For a forked worker process (a pool's initializer): Ctrl-C is the parent's to handle
-    (the terminal sends it to the whole group; the parent then ends the pool), and SIGTERM,
-    which the pool sends its workers when it ends, ends the worker without a word."""
+    """First thing in a worker process forked under :func:`forking`: Ctrl-C is the parent's
+    to handle (the terminal sends it to the whole group; the parent then ends its workers),
+    and SIGTERM, which the parent sends its workers when it ends them, ends the worker
+    without a word; then the signals are let through."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)

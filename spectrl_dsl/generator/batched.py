@@ -268,7 +268,9 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
         tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
         from spectrl_dsl import interrupts
 
-        with ctx.Pool(workers, initializer=interrupts.worker) as pool:
+        with interrupts.forking():
+            pool = ctx.Pool(workers, initializer=interrupts.worker)
+        with pool:
             for results in pool.imap(_worker_block, tasks):
                 yield from results
     finally:

@@ -3,7 +3,10 @@
     train(ir, overrides=None, seed=None, progress=None, completed=None) -> Training
 
 Phase 1 visits the vertices of the abstract graph in canonical topological
-order (``learn/paths.py``). At vertex ``u``:
+order (``learn/paths.py``), level by level (:func:`vertex_levels`: a level's
+vertices need only earlier levels' edges, so the out-edges of a whole level are
+learned at once, in worker processes with ``workers > 1``: ``learn/parallel.py``).
+At vertex ``u``:
 
 1. ``P(u, i)`` and ``bestIn(u, i)`` from the measured success of ``u``'s
    in-edges (already trained: they come earlier in the order);

@@ -71,6 +71,8 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
 
 
 def _run(method, jobs, seed, report, workers, finished) -> None:
+    from spectrl_dsl import interrupts
+
     ctx = multiprocessing.get_context("fork")
     messages = ctx.Queue()
     _STATE.update(method=method, jobs=list(jobs), seed=seed, queue=messages)
@@ -81,8 +83,9 @@ def _run(method, jobs, seed, report, workers, finished) -> None:
             while waiting and len(running) < workers:
                 index = waiting.pop(0)
                 process = ctx.Process(target=_work, args=(index,), daemon=True)
-                process.start()
-                running[index] = process
+                with interrupts.forking():
+                    process.start()
+                    running[index] = process
             try:
                 kind, index, payload = messages.get(timeout=_POLL)
             except queue_module.Empty:

@@ -1,0 +1,105 @@
+"""Edges of one level learned at once in worker processes (``learn/parallel.py``): the same
+artifact, bit for bit, for any number of workers; progress, interrupts, errors and resume.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+
+import networkx as nx
+import pytest
+
+from cli_helpers import spectrl  # noqa: I001 - tests/ on sys.path (conftest)
+from spectrl_dsl.generator import train_to_artifact
+from spectrl_dsl.generator.generator import checkpoint_path
+from spectrl_dsl.learn import genrl
+from spectrl_dsl.learn.genrl import TrainingError, TrainingInterrupted, vertex_levels
+from spectrl_dsl.pipeline import compile_source
+
+#: two levels of two edges: v0->v1 and v0->v2, then v1->v3 and v2->v3
+BRANCHES = """env car2d
+pred a = reach((1.5, 1), 1)
+pred b = reach((1.5, -1), 1)
+pred c = reach((2.5, 0), 1.2)
+task branches {
+    init normal((0, 0), 0.3)
+    spec (achieve a or achieve b); achieve c
+    update_pred c shift (0.2, 0)
+}
+train 0..2
+test 3..
+learn { iterations = 8  kappa_iterations = 2  edge_rollouts = 12  train_rollouts = 2
+        directions = 4  top_directions = 2  hidden = 6  rollouts = 20 }
+"""
+
+
+def _ir():
+    return compile_source(BRANCHES, "branches.spec")
+
+
+def test_vertex_levels():
+    g = nx.DiGraph([("v0", "v1"), ("v0", "v2"), ("v1", "v3"), ("v2", "v3"), ("v3", "v4"),
+                    ("v0", "v4")])
+    assert vertex_levels(["v0", "v1", "v2", "v3", "v4"], g) == [["v0"], ["v1", "v2"], ["v3"],
+                                                                 ["v4"]]
+    # a canonical order that interleaves levels: each level keeps that order
+    g = nx.DiGraph([("a", "b"), ("b", "c"), ("a", "d")])
+    assert vertex_levels(["a", "b", "c", "d"], g) == [["a"], ["b", "d"], ["c"]]
+
+
+@pytest.mark.parametrize("method", ["genrl-ir", "genrl"])
+def test_workers_give_the_same_artifact_and_events(tmp_path, method):
+    events = {1: [], 2: []}
+    for workers in (1, 2):
+        train_to_artifact(_ir(), tmp_path / f"w{workers}.genrl", seed=3, method=method,
+                          workers=workers, progress=events[workers].append)
+    assert (tmp_path / "w1.genrl").read_bytes() == (tmp_path / "w2.genrl").read_bytes()
+    assert multiprocessing.active_children() == []
+    # every event reaches the callback (progress bars, --log-dir), in another order
+
+    def key(e):
+        return (e.kind, e.phase, e.label, repr(sorted(e.info.items())))
+    assert sorted(map(key, events[2])) == sorted(map(key, events[1]))
+    ends = [e.label for e in events[2] if e.kind == "end" and e.phase == "edge"]
+    assert ends == ["v0->v1", "v0->v2", "v1->v3", "v2->v3"]
+
+
+def test_interrupt_stops_the_workers_and_keeps_finished_edges(tmp_path):
+    def progress(event):
+        if event.kind == "end" and event.phase == "edge" and event.label == "v0->v2":
+            raise KeyboardInterrupt
+
+    path = tmp_path / "g.genrl"
+    with pytest.raises(TrainingInterrupted) as info:
+        train_to_artifact(_ir(), path, seed=3, method="genrl-ir", workers=2, progress=progress)
+    assert set(info.value.completed) >= {("v0", "v1"), ("v0", "v2")}
+    assert multiprocessing.active_children() == []
+    assert checkpoint_path(path).exists()
+    # resuming a genrl-ir checkpoint (bias-free "odd" policies) gives the uninterrupted result
+    train_to_artifact(_ir(), path, seed=3, method="genrl-ir", workers=2, resume=True)
+    train_to_artifact(_ir(), tmp_path / "whole.genrl", seed=3, method="genrl-ir", workers=1)
+    assert path.read_bytes() == (tmp_path / "whole.genrl").read_bytes()
+    assert not checkpoint_path(path).exists()
+
+
+class _Failing(genrl.GenRL):
+    def train_edge(self, problem, key, seed, report):
+        if key == ("v0", "v2"):
+            raise TrainingError("edge v0->v2 cannot be learned here")
+        return super().train_edge(problem, key, seed, report)
+
+
+def test_an_error_in_a_worker_is_raised_here():
+    with pytest.raises(TrainingError, match="edge v0->v2 cannot be learned here"):
+        genrl.train(_ir(), seed=3, method=_Failing(), workers=2)
+    assert multiprocessing.active_children() == []
+
+
+def test_cli_jobs_option(tmp_path, capsys):
+    spec = tmp_path / "branches.spec"
+    spec.write_text(BRANCHES)
+    assert spectrl("train", str(spec), "-o", str(tmp_path / "a.genrl"), "--jobs", "2", "-q") == 0
+    assert spectrl("train", str(spec), "-o", str(tmp_path / "b.genrl"), "--jobs", "1", "-q") == 0
+    assert (tmp_path / "a.genrl").read_bytes() == (tmp_path / "b.genrl").read_bytes()
+    assert spectrl("train", str(spec), "--jobs", "0") == 2
+    assert "--jobs" in capsys.readouterr().err
