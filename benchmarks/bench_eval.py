@@ -8,10 +8,11 @@ so the policies are the same in every instance and the unroll never diverges) an
 settings (``iterations = 5``: only evaluation is measured, and the policies' quality does
 not change its cost) into a temporary directory unless ``--artifact`` is given. Then:
 
-* the one-by-one path, in this process: ``generator.evaluate(i)`` on ``--sample``
-  instances at the start of the range and as many at its end (CPU ms per instance);
-* batched evaluation in this process, one worker (``batched.evaluate_many``), on 256
-  instances (CPU ms per instance), and the ratio of the two;
+* the one-by-one path, in this process: ``generator.evaluate(i, bound=False)`` on
+  ``--sample`` instances at the start of the range and as many at its end (CPU ms per
+  instance, every one rolled out);
+* batched evaluation in this process, one worker (``batched.evaluate_many``, every
+  instance rolled out), on 256 instances (CPU ms per instance), and the ratio of the two;
 * the real command ``spectrl eval ARTIFACT --instances 0..N-1 --json -q`` in a subprocess
   for each size (batched, one worker process per usable CPU): wall seconds, CPU seconds
   of the process and its workers, per instance, and how many instances passed; once as
@@ -94,13 +95,13 @@ def main() -> None:
         sample = [*range(args.sample), *range(max(args.sizes_max - args.sample, args.sample),
                                                args.sizes_max)]
         start = time.process_time()
-        for i in sample:
-            generator.evaluate(i, args.rollouts)
+        for i in sample:   # rolled out (bound=False): the cost of an instance's rollouts
+            generator.evaluate(i, args.rollouts, bound=False)
         one_ms = 1000 * (time.process_time() - start) / len(sample)
         from spectrl_dsl.generator.batched import evaluate_many
 
         start = time.process_time()
-        list(evaluate_many(generator, range(256), args.rollouts, workers=1))
+        list(evaluate_many(generator, range(256), args.rollouts, workers=1, bound=False))
         batch_ms = 1000 * (time.process_time() - start) / 256
         print(f"in this process, CPU ms per instance: one by one {one_ms:.2f} "
               f"({len(sample)} instances), batched {batch_ms:.2f} (256 instances, one "
