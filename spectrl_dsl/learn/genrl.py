@@ -528,10 +528,10 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
                                          unreachable, pool_size, horizon)
                 for key in outs:
                     jobs.append((key, method.problem(ir, instances, reachable, key, pools[u],
-                                                     horizon)))
-            train_edges(method, [(k, p) for k, p in jobs if k not in done], seed, report,
+                                                     horizon), reachable))
+            train_edges(method, [(k, p) for k, p, _ in jobs if k not in done], seed, report,
                         workers, trained)
-            for key, problem in jobs:
+            for key, problem, reachable in jobs:   # each edge with its own vertex's instances
                 result = done[key] if key in done else trained[key]
                 results[key] = result
                 report(ProgressEvent("start", "measure", edge_id(key), total=1))

@@ -103,3 +103,28 @@ def test_cli_jobs_option(tmp_path, capsys):
     assert (tmp_path / "a.genrl").read_bytes() == (tmp_path / "b.genrl").read_bytes()
     assert spectrl("train", str(spec), "--jobs", "0") == 2
     assert "--jobs" in capsys.readouterr().err
+
+
+#: the level after v0 holds v1 (every training instance reaches it) and v2 (only instance
+#: 0: b moves 20 away per instance, out of a 15-step reach)
+UNEVEN = BRANCHES.replace("update_pred c shift (0.2, 0)", "update_pred b shift (0, -20)")
+
+
+class _Checking(genrl.GenRL):
+    """GenRL that checks each edge is measured on its own vertex's instances."""
+
+    def problem(self, ir, instances, reachable, key, pool, horizon):
+        self.seen = getattr(self, "seen", {})
+        self.seen[key] = tuple(reachable)
+        return super().problem(ir, instances, reachable, key, pool, horizon)
+
+    def instance_params(self, result, instances):
+        assert tuple(instances) == self.seen[result.key], result.key
+        return super().instance_params(result, instances)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_each_edge_is_measured_on_its_own_vertex_instances(workers):
+    method = _Checking()
+    genrl.train(compile_source(UNEVEN, "uneven.spec"), seed=3, method=method, workers=workers)
+    assert method.seen[("v1", "v3")] != method.seen[("v2", "v3")]  # the level is uneven
