@@ -150,37 +150,65 @@ class Acrobot(BuiltinEnv):
         return rng.uniform(low=-0.1, high=0.1, size=(n, 4)).astype(np.float32).astype(np.float64)
 
     @staticmethod
-    def _dsdt(s, a, p):
+    def _constants(p) -> tuple:
+        """The parts of the equations of motion that depend on the parameters only (scalars,
+        or per-row arrays), computed once per step, each with the operations, in the order,
+        that the full formulas in :meth:`_dsdt` apply to them (the same bits)."""
         m1, m2 = p["link_mass_1"], p["link_mass_2"]
         l1 = p["link_length_1"]
         lc1, lc2 = p["link_com_pos_1"], p["link_com_pos_2"]
         I1 = I2 = p["link_moi"]
         g = _ACROBOT_G
+        return (m1 * lc1**2, l1**2 + lc2**2, 2 * l1 * lc2,     # d1
+                m2, I1, I2, lc2**2, l1 * lc2,                   # d2
+                m2 * lc2 * g,                                   # phi2
+                -m2 * l1 * lc2, 2 * m2 * l1 * lc2,              # phi1
+                (m1 * lc1 + m2 * l1) * g,
+                m2 * l1 * lc2, m2 * lc2**2 + I2)                # ddtheta2
+
+    @staticmethod
+    def _dsdt(s, a, c, out):
+        """``d s / dt`` into ``out (B, 4)``; ``c``: :meth:`_constants`. The book dynamics:
+
+            d1 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos t2) + I1 + I2
+            d2 = m2 (lc2^2 + l1 lc2 cos t2) + I2
+            phi2 = m2 lc2 g cos(t1 + t2 - pi/2)
+            phi1 = -m2 l1 lc2 dt2^2 sin t2 - 2 m2 l1 lc2 dt2 dt1 sin t2
+                   + (m1 lc1 + m2 l1) g cos(t1 - pi/2) + phi2
+            ddt2 = (a + d2/d1 phi1 - m2 l1 lc2 dt1^2 sin t2 - phi2) / (m2 lc2^2 + I2 - d2^2/d1)
+            ddt1 = -(d2 ddt2 + phi1) / d1
+        """
+        (m1_lc1sq, l1sq_lc2sq, two_l1_lc2, m2, I1, I2, lc2sq, l1_lc2, m2_lc2_g,
+         neg_m2_l1_lc2, two_m2_l1_lc2, m1lc1_m2l1_g, m2_l1_lc2, m2_lc2sq_I2) = c
         theta1, theta2, dtheta1, dtheta2 = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
         cos_t2, sin_t2 = np.cos(theta2), np.sin(theta2)
-        d1 = m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * cos_t2) + I1 + I2
-        d2 = m2 * (lc2**2 + l1 * lc2 * cos_t2) + I2
-        phi2 = m2 * lc2 * g * np.cos(theta1 + theta2 - np.pi / 2.0)
-        phi1 = (-m2 * l1 * lc2 * dtheta2**2 * sin_t2
-                - 2 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_t2
-                + (m1 * lc1 + m2 * l1) * g * np.cos(theta1 - np.pi / 2)
+        d1 = m1_lc1sq + m2 * (l1sq_lc2sq + two_l1_lc2 * cos_t2) + I1 + I2
+        d2 = m2 * (lc2sq + l1_lc2 * cos_t2) + I2
+        phi2 = m2_lc2_g * np.cos(theta1 + theta2 - np.pi / 2.0)
+        phi1 = (neg_m2_l1_lc2 * dtheta2**2 * sin_t2
+                - two_m2_l1_lc2 * dtheta2 * dtheta1 * sin_t2
+                + m1lc1_m2l1_g * np.cos(theta1 - np.pi / 2)
                 + phi2)
-        ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1**2 * sin_t2 - phi2) / (
-            m2 * lc2**2 + I2 - d2**2 / d1)
-        ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
-        return np.stack([dtheta1, dtheta2, ddtheta1, ddtheta2], axis=1)
+        ddtheta2 = (a + d2 / d1 * phi1 - m2_l1_lc2 * dtheta1**2 * sin_t2 - phi2) / (
+            m2_lc2sq_I2 - d2**2 / d1)
+        out[:, 0] = dtheta1
+        out[:, 1] = dtheta2
+        out[:, 3] = ddtheta2
+        np.divide(-(d2 * ddtheta2 + phi1), d1, out=out[:, 2])
+        return out
 
     def step(self, states, actions, rng=None, params: Params | None = None):
         n = states.shape[0]
         p = self.resolve(params, n)
+        c = self._constants(p)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         dt = ACROBOT_DT
         dt2 = dt / 2.0
         y0 = np.asarray(states, dtype=np.float64)
-        k1 = self._dsdt(y0, torque, p)
-        k2 = self._dsdt(y0 + dt2 * k1, torque, p)
-        k3 = self._dsdt(y0 + dt2 * k2, torque, p)
-        k4 = self._dsdt(y0 + dt * k3, torque, p)
+        k1 = self._dsdt(y0, torque, c, np.empty((n, 4)))
+        k2 = self._dsdt(y0 + dt2 * k1, torque, c, np.empty((n, 4)))
+        k3 = self._dsdt(y0 + dt2 * k2, torque, c, np.empty((n, 4)))
+        k4 = self._dsdt(y0 + dt * k3, torque, c, np.empty((n, 4)))
         ns = y0 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         ns[:, 0] = _wrap(ns[:, 0], -np.pi, np.pi)
         ns[:, 1] = _wrap(ns[:, 1], -np.pi, np.pi)
