@@ -47,14 +47,7 @@ def _unspan(data) -> Span:
 
 
 def _expr(e, memo):
-    if memo is None:
-        return expr_to_json(e)
-    hit = memo.get(id(e))
-    if hit is not None and hit[0] is e:
-        return hit[1]
-    value = expr_to_json(e)
-    memo[id(e)] = (e, value)
-    return value
+    return sym.identity_memo(memo, id(e), e, lambda: expr_to_json(e))
 
 
 def _value(v, memo=None):
@@ -72,15 +65,7 @@ def _value(v, memo=None):
 
 
 def _pred(p, memo=None):
-    if memo is None:
-        return _pred_json(p, None)
-    key = (id(p), "pred")
-    hit = memo.get(key)
-    if hit is not None and hit[0] is p:
-        return hit[1]
-    value = _pred_json(p, memo)
-    memo[key] = (p, value)
-    return value
+    return sym.identity_memo(memo, (id(p), "pred"), p, lambda: _pred_json(p, memo))
 
 
 def _pred_json(p, memo):

@@ -445,15 +445,7 @@ def closed_view(e: Expr, memo: dict | None = None) -> Expr:
     own); an IR shares its Iterate nodes between the places a rule applies.
     """
     if isinstance(e, Iterate):
-        if memo is None:
-            return _closed_iterate(e, None)
-        key = (id(e), "closed")
-        hit = memo.get(key)
-        if hit is not None and hit[0] is e:
-            return hit[1]
-        view = _closed_iterate(e, memo)
-        memo[key] = (e, view)
-        return view
+        return identity_memo(memo, (id(e), "closed"), e, lambda: _closed_iterate(e, memo))
     if isinstance(e, (Const, Var)):
         return e
     if isinstance(e, Sum):
@@ -568,15 +560,22 @@ def evaluate(e: Expr, env: Mapping[str, Number], mode: str = "closed",
     if isinstance(e, Func):
         return _func_num(e.name, evaluate(e.arg, env, mode, memo))
     if isinstance(e, Iterate):
-        if memo is None:
-            return _evaluate_iterate(e, env, mode, None)
-        hit = memo.get(id(e))
-        if hit is not None and hit[0] is e:
-            return hit[1]
-        value = _evaluate_iterate(e, env, mode, memo)
-        memo[id(e)] = (e, value)
-        return value
+        return identity_memo(memo, id(e), e, lambda: _evaluate_iterate(e, env, mode, memo))
     raise TypeError(f"not an expression: {e!r}")
+
+
+def identity_memo(memo: dict | None, key, obj, compute):
+    """``compute()`` once per ``memo`` for the object ``obj``, kept under ``key`` beside
+    ``obj`` itself (so an id that a later object reuses never matches); without a memo,
+    computed. The printers, the serialiser and the evaluator share an IR's nodes this way."""
+    if memo is None:
+        return compute()
+    hit = memo.get(key)
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    value = compute()
+    memo[key] = (obj, value)
+    return value
 
 
 def _finite(x: Number) -> Number:

@@ -270,14 +270,7 @@ Memo = dict
 
 
 def expr_str(e: Expr, memo: Memo | None = None) -> str:
-    if memo is None:
-        return sym.to_str(sym.closed_view(e))
-    hit = memo.get(id(e))
-    if hit is not None and hit[0] is e:
-        return hit[1]
-    text = sym.to_str(sym.closed_view(e, memo))
-    memo[id(e)] = (e, text)
-    return text
+    return sym.identity_memo(memo, id(e), e, lambda: sym.to_str(sym.closed_view(e, memo)))
 
 
 def value_str(v: SValue, expand: bool = True, memo: Memo | None = None) -> str:
@@ -321,15 +314,7 @@ def pred_str(p: SPred, expand: bool = False, memo: Memo | None = None) -> str:
 
     ``memo``: a :data:`Memo` shared by the calls that print one IR (faster, same text).
     """
-    if memo is None:
-        return _pred_str(p, expand, None)
-    key = (id(p), expand)
-    hit = memo.get(key)
-    if hit is not None and hit[0] is p:
-        return hit[1]
-    text = _pred_str(p, expand, memo)
-    memo[key] = (p, text)
-    return text
+    return sym.identity_memo(memo, (id(p), expand), p, lambda: _pred_str(p, expand, memo))
 
 
 def _pred_str(p: SPred, expand: bool, memo: Memo | None) -> str:
