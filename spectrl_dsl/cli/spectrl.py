@@ -13,7 +13,6 @@ continues).
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -104,13 +103,9 @@ def _refuse_artifact_as_spec(spec_file: Path) -> None:
 
 def _train_workers(jobs: int | None) -> int:
     """``--jobs``, else ``$SPECTRL_TRAIN_WORKERS``, else one per usable CPU."""
-    from ..learn.parallel import usable_cpus
+    from ..learn.parallel import default_workers, usable_cpus
 
-    if jobs is not None:
-        return jobs
-    if os.environ.get("SPECTRL_TRAIN_WORKERS", "").strip().isdigit():
-        return max(1, int(os.environ["SPECTRL_TRAIN_WORKERS"]))
-    return usable_cpus()
+    return jobs if jobs is not None else default_workers(usable_cpus())
 
 
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,

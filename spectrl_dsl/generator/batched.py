@@ -228,13 +228,6 @@ def _worker_block(task):
                           chunk_rows, bound=bound)
 
 
-def usable_cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
 def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None,
                   seed: int | None = None, horizon: int | None = None,
                   threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
@@ -250,6 +243,8 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
     if workers is None:
         # $SPECTRL_EVAL_WORKERS, else one process per usable CPU; one inside a daemonic
         # pool worker (it may not fork)
+        from spectrl_dsl.learn.parallel import usable_cpus
+
         workers = int(os.environ.get("SPECTRL_EVAL_WORKERS") or 0) or usable_cpus()
         if multiprocessing.current_process().daemon:
             workers = 1

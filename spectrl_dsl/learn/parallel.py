@@ -33,7 +33,7 @@ import pickle
 import queue as queue_module
 from collections.abc import Callable, MutableMapping, Sequence
 
-__all__ = ["train_edges", "default_workers"]
+__all__ = ["train_edges", "default_workers", "usable_cpus"]
 
 #: How often (seconds) a wait for a worker's message also checks that the workers live.
 _POLL = 0.5
@@ -41,14 +41,15 @@ _POLL = 0.5
 _STATE: dict = {}   # what forked workers inherit: the method, the jobs, the seed, the queue
 
 
-def default_workers() -> int:
-    """``$SPECTRL_TRAIN_WORKERS``, else 1 (the library trains in this process; the CLI
-    asks for one worker per usable CPU)."""
+def default_workers(otherwise: int = 1) -> int:
+    """``$SPECTRL_TRAIN_WORKERS``, else ``otherwise`` (1: the library trains in this
+    process; the CLI passes one worker per usable CPU)."""
     value = os.environ.get("SPECTRL_TRAIN_WORKERS", "").strip()
-    return max(1, int(value)) if value.isdigit() else 1
+    return max(1, int(value)) if value.isdigit() else otherwise
 
 
 def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity), the default number of workers."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not Linux

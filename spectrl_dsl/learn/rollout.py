@@ -541,6 +541,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     steps[0] = starts
     current = np.zeros(B, dtype=np.int64)
     edge_index = np.empty((horizon, B), dtype=np.int64)
+    every_row = np.arange(B)
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
         for t in range(horizon):
@@ -568,7 +569,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             out = _act(policy, x.reshape(L * K, R, x.shape[-1]), mean, std).reshape(L, B, -1)
             step_rng = rng if noise is None else PreDrawnNoise(noise[t])
             if not native:
-                actions = out[0] if L == 1 else out[acting, np.arange(B)]
+                actions = out[0] if L == 1 else out[acting, every_row]
                 steps[t + 1] = env.step(s, actions, step_rng, env_params)
                 continue
             # Each edge's actions are relative to its own observation (the goal frame).
