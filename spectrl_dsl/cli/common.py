@@ -143,11 +143,11 @@ def main_shell(body: Callable[[], int]) -> None:
     traceback; once the status is known, further signals are ignored.
     """
     interrupts.install()
-    # Floating-point overflow is found and reported by the finiteness checks (the
-    # environment probe, the artifact writer); numpy's raw warnings say nothing more.
-    warnings.filterwarnings("ignore", message=r"(overflow|invalid value|divide by zero|underflow)"
-                                              r" encountered", category=RuntimeWarning)
-    try:
+    try:  # from the first statement after install: a signal may arrive at any of them
+        # Floating-point overflow is found and reported by the finiteness checks (the
+        # environment probe, the artifact writer); numpy's raw warnings say nothing more.
+        warnings.filterwarnings("ignore", message=r"(overflow|invalid value|divide by zero|"
+                                                  r"underflow) encountered", category=RuntimeWarning)
         code = body()
     except KeyboardInterrupt:
         try:

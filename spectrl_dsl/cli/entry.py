@@ -41,12 +41,15 @@ def _start(module: str) -> None:
             from spectrl_dsl.cli.spectrl import main
             if needs_backend(sys.argv[1:]):
                 import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
-    if interrupts.received() is not None:
-        interrupts.quiet()
-        sys.stderr.write("Interrupted.\n" if interrupts.exit_code() == 130
-                         else "terminated (SIGTERM).\n")
-        sys.exit(interrupts.exit_code())
-    main()
+    try:  # a signal just after the deferred section, before main's own handling begins
+        if interrupts.received() is None:
+            main()   # exits (SystemExit) with the command's status
+    except KeyboardInterrupt:
+        pass
+    interrupts.quiet()
+    sys.stderr.write("Interrupted.\n" if interrupts.exit_code() == 130
+                     else "terminated (SIGTERM).\n")
+    sys.exit(interrupts.exit_code())
 
 
 def spectrl() -> None:
