@@ -656,6 +656,24 @@ def load_generator(path: os.PathLike | str) -> PolicyGenerator:
 # --------------------------------------------------------------------------- evaluation protocol
 
 
+#: Fewest rows (instances x rollouts) of an open range's block, so that a block of few
+#: instances with few rollouts still fills the batched rollout's arrays.
+OPEN_BLOCK_ROWS = 4000
+
+
+def open_block(last: int, failures: int, max_failures: int, rollouts: int) -> int:
+    """Instances in an open test range's next block: the ``max_failures - failures``
+    instances that could end the range (so nothing past its end is rolled out), at least
+    ``OPEN_BLOCK_ROWS`` rows' worth; after a block whose every instance passed (``last``,
+    its length; 0 otherwise), twice that block, up to ``batched.BLOCK``.  Which instances
+    share a block never changes a result (each has its own random stream)."""
+    from spectrl_dsl.generator.batched import BLOCK
+
+    needed = max(1, max_failures - failures)
+    floor = -(-OPEN_BLOCK_ROWS // max(1, int(rollouts)))
+    return max(needed, min(BLOCK, max(floor, 2 * last)))
+
+
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
                        rollouts: int | None = None, seed: int | None = None,
                        max_failures: int | None = None, progress=None,
@@ -672,13 +690,15 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     Instances are rolled out in batches (``batched.evaluate_many``; ``workers``
     processes, default one per usable CPU): the results are those of
     ``generator.evaluate(i, rollouts, seed)`` one by one, in the same order.  An open
-    range is evaluated a block ahead; what lies past its end is computed and dropped.
+    range is evaluated a block at a time (:func:`open_block`: no longer than the failures
+    still needed to end it, unless every instance of the last block passed); what lies
+    past its end is computed and dropped.
     ``bound``: an instance no start state can reach within the horizon is decided without
     rollouts (``envs/reach.py``: success exactly 0, ``Evaluation.out_of_reach``); False
     rolls every instance out, with the same results.
     """
     from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-    from spectrl_dsl.generator.batched import BLOCK, can_batch, evaluate_batch, evaluate_many
+    from spectrl_dsl.generator.batched import can_batch, evaluate_batch, evaluate_many
 
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
@@ -693,14 +713,18 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
             yield from evaluate_many(generator, todo, rollouts, seed, workers=workers, bound=bound)
             continue
         failures, i, tried = 0, start, 0
-        ahead = BLOCK if can_batch(generator) else 1  # one by one: nothing evaluated ahead
+        batched = can_batch(generator)
+        per_instance = int(rollouts or generator.settings["rollouts"]) if batched else 1
+        size = 0  # the last block's length while every instance passes, else 0
         while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
+            # one by one (not batched): nothing evaluated ahead
+            size = open_block(size, failures, max_failures, per_instance) if batched else 1
             block, j = [], i
-            while len(block) < min(ahead, max_open - tried) and j <= MAX_INSTANCE_INDEX:
+            while len(block) < min(size, max_open - tried) and j <= MAX_INSTANCE_INDEX:
                 if j not in seen:
                     block.append(j)
                 j += 1
-            ended = False
+            ended, all_passed = False, True
             for result in evaluate_batch(generator, block, rollouts, seed, bound=bound):
                 seen.add(result.index)
                 tried += 1
@@ -708,10 +732,12 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                 if result.error is not None:
                     ended = True
                     break
+                all_passed &= result.passed
                 failures = 0 if result.passed else failures + 1
                 if failures >= max_failures or tried >= max_open:
                     ended = True
                     break
             if ended:
                 break
+            size = size if all_passed else 0
             i = j

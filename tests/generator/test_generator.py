@@ -5,7 +5,8 @@ import pytest
 
 from spectrl_dsl.generator import (ArtifactError, evaluate_instances, load_generator,
                                    train_to_artifact)
-from spectrl_dsl.generator.generator import Evaluation, checkpoint_path
+from spectrl_dsl.generator.batched import BLOCK
+from spectrl_dsl.generator.generator import Evaluation, checkpoint_path, open_block
 from spectrl_dsl.learn.genrl import TrainingInterrupted
 from spectrl_dsl.pipeline import compile_source
 
@@ -119,6 +120,40 @@ def test_open_ranges_stop_after_max_failures_consecutive_failures():
     stub = _Stub(passing=set())
     assert [r.index for r in evaluate_instances(stub, [(0, 1), (0, 2)])] == [0, 1, 2]  # once each
 
+
+
+def test_open_block_sizes():
+    # the failures still needed to end the range, at least OPEN_BLOCK_ROWS rows
+    assert open_block(0, 0, 5, 1000) == 5
+    assert open_block(0, 3, 5, 1000) == 4        # 2 needed; 4 x 1000 rows at least
+    assert open_block(0, 4, 5, 100_000) == 1
+    assert open_block(0, 0, 5, 10) == BLOCK      # 400 instances of 10 rows, at most BLOCK
+    # after a block of passes: twice that block, up to BLOCK
+    assert open_block(5, 0, 5, 1000) == 10
+    assert open_block(40, 0, 5, 1000) == BLOCK
+
+
+def test_open_range_rolls_out_nothing_past_its_end(monkeypatch):
+    """Batched open ranges: blocks from ``open_block``; what they roll out is what the range
+    reports (the failures that end it are never followed by more instances)."""
+    from spectrl_dsl.generator import batched
+
+    passing = set(range(12)) | {13}       # 12 fails, 13 passes, 14.. fail
+    blocks = []
+
+    def fake_batch(generator, indices, rollouts=None, seed=None, bound=True):
+        blocks.append(list(indices))
+        return [Evaluation(i, ("v0", "v1"), float(i in passing), 1000, i in passing, False)
+                for i in indices]
+
+    monkeypatch.setattr(batched, "evaluate_batch", fake_batch)
+    monkeypatch.setattr(batched, "can_batch", lambda generator: True)
+    stub = _Stub(passing)
+    stub.settings = {"max_failures": 5, "rollouts": 1000}
+    results = list(evaluate_instances(stub, [(0, None)]))
+    assert [r.index for r in results] == list(range(19))    # 14..18: five failures
+    assert blocks == [list(range(5)), list(range(5, 15)), list(range(15, 19))]
+    assert stub.asked == []
 
 SMALL_CAR = """env car2d
 pred goal = reach((3, 5), 1)
