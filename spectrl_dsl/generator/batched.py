@@ -4,8 +4,8 @@
 evaluation's rollouts, 1000 by default) through ``T`` steps (``test_horizon``), so each
 step's numpy and torch calls see 1000 rows and their fixed costs dominate.
 :func:`evaluate_batch` groups the instances asked for by their path (the guards' choice:
-the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one group at once,
-``K = chunk_rows // R`` instances, ``B = K * R`` rows; row ``b`` belongs to instance
+the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one group at once
+(and ``CHUNK_BYTES`` of states), ``K`` instances, ``B = K * R`` rows; row ``b`` belongs to instance
 ``b // R`` of the chunk, which selects
 
 * its edge policies (per edge and instance: the same vector repeated where kappa is off,
@@ -39,9 +39,15 @@ import torch
 
 __all__ = ["evaluate_batch", "evaluate_many", "can_batch", "CHUNK_ROWS", "BLOCK"]
 
-#: Rows (instances x rollouts) rolled out together: with car2d's 2-D states, 61 steps and
-#: a (30, 30) policy about 60 MB of arrays per chunk.
+#: Rows (instances x rollouts) rolled out together at most: with car2d's 2-D states, 61 steps
+#: and a (30, 30) policy about 60 MB of arrays per chunk.
 CHUNK_ROWS = 32_000
+#: ... and at most this many bytes of states and drawn noise per chunk (a chunk holds its
+#: whole trajectories; car2d's 32,000 rows of 61 steps fit): acrobot's 501 steps of 4-D
+#: states fit 4,000 rows.  Measured on acrobot, 16 instances x 1000 rollouts: chunks of
+#: 4,000 rows 6.5-8.2 s, one of 16,000 rows 11.0 s.  Memory the process has not touched
+#: yet is expensive (73 MB/s on the 2-core VM we measure on) and a big chunk is all new.
+CHUNK_BYTES = 64 * 2**20
 
 
 @dataclass
@@ -122,14 +128,24 @@ def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = Non
                          if generator.layout is not None else None),
             starts=starts, noise=noise, rng=rng)
         groups.setdefault(keys, []).append(job)
-        if len(groups[keys]) * rollouts >= chunk_rows:  # bound the jobs held in memory
+        per_chunk = _chunk_instances(job, rollouts, horizon, chunk_rows)
+        if len(groups[keys]) >= per_chunk:  # bound the jobs held in memory
             _run_chunk(generator, groups.pop(keys), rollouts, horizon, threshold, results,
                        states_out)
     for jobs in groups.values():
-        for start in range(0, len(jobs), max(1, chunk_rows // rollouts)):
-            _run_chunk(generator, jobs[start:start + max(1, chunk_rows // rollouts)],
-                       rollouts, horizon, threshold, results, states_out)
+        per_chunk = _chunk_instances(jobs[0], rollouts, horizon, chunk_rows)
+        for start in range(0, len(jobs), per_chunk):
+            _run_chunk(generator, jobs[start:start + per_chunk], rollouts, horizon, threshold,
+                       results, states_out)
     return [results[int(i)] for i in indices]
+
+
+def _chunk_instances(job: _Job, rollouts: int, horizon: int, chunk_rows: int) -> int:
+    """Instances per chunk: at most ``chunk_rows`` rows and ``CHUNK_BYTES`` of states
+    ``(T + 1, rows, state_dim)`` and noise; at least one."""
+    noise = 0 if job.noise is None else job.noise[0].size // rollouts
+    row_bytes = 8 * ((horizon + 1) * job.starts.shape[-1] + horizon * noise)
+    return max(1, min(chunk_rows, CHUNK_BYTES // row_bytes) // rollouts)
 
 
 def can_batch(generator) -> bool:
@@ -187,14 +203,14 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
                                 for j in jobs], axis=1)
     starts = np.concatenate([j.starts for j in jobs])
     with torch_threads():
-        states = rollout_path(env, shape, params.reshape(L, K, -1), targets, starts, dyn, horizon,
+        rolled = rollout_path(env, shape, params.reshape(L, K, -1), targets, starts, dyn, horizon,
                               jobs[0].rng, mean.reshape(L, K, -1), std.reshape(L, K, -1),
-                              edge_params=per_edge, noise=noise, instances=K).states
+                              edge_params=per_edge, noise=noise, instances=K)
     for k, job in enumerate(jobs):
         policy = _JobPolicy(generator, job)
-        mine = states[k * n:(k + 1) * n]
+        mine = rolled.rows(k * n, (k + 1) * n)
         if states_out is not None:
-            states_out[job.index] = mine.copy()
+            states_out[job.index] = mine
         p = float(policy.successes(mine).mean())
         results[job.index] = Evaluation(job.index, job.path, p, n, p > threshold, job.train)
 

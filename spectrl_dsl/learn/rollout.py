@@ -484,10 +484,28 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
 # --------------------------------------------------------------------------- path rollouts
 
 
-@dataclass
 class PathRollouts:
-    states: np.ndarray        # (B, T + 1, state_dim)
-    edge_index: np.ndarray    # (B, T): the edge whose policy chose the action at step t
+    """What :func:`rollout_path` rolled out, kept time-major as it was computed (``steps
+    (T + 1, B, state_dim)``, ``edges (T, B)``); :attr:`states` and :attr:`edge_index` are the
+    row-major copies, :meth:`rows` the copy of a block of rows only (batched evaluation
+    judges one instance at a time, so a chunk's states are never copied at once)."""
+
+    def __init__(self, steps: np.ndarray, edges: np.ndarray):
+        self.steps, self.edges = steps, edges
+
+    def rows(self, lo: int, hi: int) -> np.ndarray:
+        """States ``(hi - lo, T + 1, state_dim)`` of rows ``lo..hi-1``."""
+        return self.steps[:, lo:hi].transpose(1, 0, 2).copy()
+
+    @property
+    def states(self) -> np.ndarray:
+        """States ``(B, T + 1, state_dim)``."""
+        return self.rows(0, self.steps.shape[1])
+
+    @property
+    def edge_index(self) -> np.ndarray:
+        """``(B, T)``: the edge whose policy chose the action at step ``t``."""
+        return self.edges.T.copy()
 
 
 def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targets: Sequence,
@@ -583,7 +601,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
                         actions[rows] = env.native_actions(s[rows], out[z, rows], None,
                                                            _rows_of(seen[z][1], rows))
             steps[t + 1] = env.step_native(s, actions, step_rng, env_params)
-    return PathRollouts(states=steps.transpose(1, 0, 2).copy(), edge_index=edge_index.T.copy())
+    return PathRollouts(steps, edge_index)
 
 
 def _rows_of(frame, rows: np.ndarray):

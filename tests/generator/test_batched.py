@@ -66,6 +66,24 @@ def test_batched_states_and_results_equal_one_by_one(generators, which):
     assert evaluate_batch(gen, INDICES, rollouts=30, seed=7, chunk_rows=10_000) == one_by_one
 
 
+
+def test_chunks_are_bounded_in_bytes(generators, monkeypatch):
+    """A chunk holds at most ``CHUNK_BYTES`` of states and noise (whole trajectories; an
+    instance is never split): here 2 instances of 30 rows x 61 steps, with the same results."""
+    from spectrl_dsl.generator import batched
+
+    gen = generators["two edges, genrl"]
+    expected = evaluate_batch(gen, INDICES, rollouts=30, seed=7)
+    row_bytes = 8 * (61 * 2 + 60 * 2)   # car2d: 2-D states, 2-D noise, test_horizon 60
+    monkeypatch.setattr(batched, "CHUNK_BYTES", 2 * 30 * row_bytes + 7)
+    sizes = []
+    run = batched._run_chunk
+    monkeypatch.setattr(batched, "_run_chunk",
+                        lambda generator, jobs, *a, **k: (sizes.append(len(jobs)),
+                                                          run(generator, jobs, *a, **k)))
+    assert evaluate_batch(gen, INDICES, rollouts=30, seed=7) == expected
+    assert max(sizes) == 2 and sum(sizes) == len(set(INDICES))
+
 def test_two_edge_policies_differ_per_instance(generators):
     gen = generators["two edges, genrl"]
     assert any(not np.array_equal(gen.edge_params(key, 0), gen.edge_params(key, 5))
