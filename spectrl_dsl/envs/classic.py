@@ -114,11 +114,19 @@ class Pendulum(BuiltinEnv):
 
     def observe(self, states, params: Params | None = None):
         s = np.asarray(states, dtype=np.float64)
-        return np.stack([np.cos(s[..., 0]), np.sin(s[..., 0]), s[..., 1]], axis=-1)
+        out = np.empty(s.shape[:-1] + (3,))
+        np.cos(s[..., 0], out=out[..., 0])
+        np.sin(s[..., 0], out=out[..., 1])
+        out[..., 2] = s[..., 1]
+        return out
 
     def quantities(self, states, params: Params | None = None):
         s = np.asarray(states, dtype=np.float64)
-        return {"angle": s[..., 0], "obs": self.observe(s)}
+        return self.quantities_from_obs(s, self.observe(s), params)
+
+    def quantities_from_obs(self, states, obs, params: Params | None = None):
+        """:meth:`quantities` of ``states`` whose observations ``obs`` are already known."""
+        return {"angle": np.asarray(states, dtype=np.float64)[..., 0], "obs": obs}
 
 
 def acrobot_torque(a: np.ndarray) -> np.ndarray:
@@ -167,8 +175,10 @@ class Acrobot(BuiltinEnv):
                 m2 * l1 * lc2, m2 * lc2**2 + I2)                # ddtheta2
 
     @staticmethod
-    def _dsdt(s, a, c, out):
-        """``d s / dt`` into ``out (B, 4)``; ``c``: :meth:`_constants`. The book dynamics:
+    def _dsdt(y, a, c):
+        """``d y / dt`` of states laid out by component, ``y (4, B)`` -> ``(4, B)``
+        (contiguous rows: every operation below reads and writes unit-stride arrays);
+        ``c``: :meth:`_constants`. The book dynamics:
 
             d1 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos t2) + I1 + I2
             d2 = m2 (lc2^2 + l1 lc2 cos t2) + I2
@@ -177,10 +187,12 @@ class Acrobot(BuiltinEnv):
                    + (m1 lc1 + m2 l1) g cos(t1 - pi/2) + phi2
             ddt2 = (a + d2/d1 phi1 - m2 l1 lc2 dt1^2 sin t2 - phi2) / (m2 lc2^2 + I2 - d2^2/d1)
             ddt1 = -(d2 ddt2 + phi1) / d1
-        """
+
+        Each value is computed with the operations, in the order, of these formulas read
+        left to right (the same bits as gymnasium's expressions, which the tests check)."""
         (m1_lc1sq, l1sq_lc2sq, two_l1_lc2, m2, I1, I2, lc2sq, l1_lc2, m2_lc2_g,
          neg_m2_l1_lc2, two_m2_l1_lc2, m1lc1_m2l1_g, m2_l1_lc2, m2_lc2sq_I2) = c
-        theta1, theta2, dtheta1, dtheta2 = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+        theta1, theta2, dtheta1, dtheta2 = y
         cos_t2, sin_t2 = np.cos(theta2), np.sin(theta2)
         d1 = m1_lc1sq + m2 * (l1sq_lc2sq + two_l1_lc2 * cos_t2) + I1 + I2
         d2 = m2 * (lc2sq + l1_lc2 * cos_t2) + I2
@@ -189,12 +201,12 @@ class Acrobot(BuiltinEnv):
                 - two_m2_l1_lc2 * dtheta2 * dtheta1 * sin_t2
                 + m1lc1_m2l1_g * np.cos(theta1 - np.pi / 2)
                 + phi2)
-        ddtheta2 = (a + d2 / d1 * phi1 - m2_l1_lc2 * dtheta1**2 * sin_t2 - phi2) / (
-            m2_lc2sq_I2 - d2**2 / d1)
-        out[:, 0] = dtheta1
-        out[:, 1] = dtheta2
-        out[:, 3] = ddtheta2
-        np.divide(-(d2 * ddtheta2 + phi1), d1, out=out[:, 2])
+        out = np.empty_like(y)
+        ddtheta2 = np.divide(a + d2 / d1 * phi1 - m2_l1_lc2 * dtheta1**2 * sin_t2 - phi2,
+                             m2_lc2sq_I2 - d2**2 / d1, out=out[3])
+        out[0] = dtheta1
+        out[1] = dtheta2
+        np.divide(-(d2 * ddtheta2 + phi1), d1, out=out[2])
         return out
 
     def step(self, states, actions, rng=None, params: Params | None = None):
@@ -204,24 +216,37 @@ class Acrobot(BuiltinEnv):
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         dt = ACROBOT_DT
         dt2 = dt / 2.0
-        y0 = np.asarray(states, dtype=np.float64)
-        k1 = self._dsdt(y0, torque, c, np.empty((n, 4)))
-        k2 = self._dsdt(y0 + dt2 * k1, torque, c, np.empty((n, 4)))
-        k3 = self._dsdt(y0 + dt2 * k2, torque, c, np.empty((n, 4)))
-        k4 = self._dsdt(y0 + dt * k3, torque, c, np.empty((n, 4)))
+        y0 = np.asarray(states, dtype=np.float64).T.copy()   # (4, n): a row per component
+        k1 = self._dsdt(y0, torque, c)
+        k2 = self._dsdt(y0 + dt2 * k1, torque, c)
+        k3 = self._dsdt(y0 + dt2 * k2, torque, c)
+        k4 = self._dsdt(y0 + dt * k3, torque, c)
         ns = y0 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        ns[:, 0] = _wrap(ns[:, 0], -np.pi, np.pi)
-        ns[:, 1] = _wrap(ns[:, 1], -np.pi, np.pi)
-        ns[:, 2] = np.clip(ns[:, 2], -_ACROBOT_MAX_VEL_1, _ACROBOT_MAX_VEL_1)
-        ns[:, 3] = np.clip(ns[:, 3], -_ACROBOT_MAX_VEL_2, _ACROBOT_MAX_VEL_2)
-        return ns
+        ns[0] = _wrap(ns[0], -np.pi, np.pi)
+        ns[1] = _wrap(ns[1], -np.pi, np.pi)
+        np.clip(ns[2], -_ACROBOT_MAX_VEL_1, _ACROBOT_MAX_VEL_1, out=ns[2])
+        np.clip(ns[3], -_ACROBOT_MAX_VEL_2, _ACROBOT_MAX_VEL_2, out=ns[3])
+        return ns.T
 
     def observe(self, states, params: Params | None = None):
         s = np.asarray(states, dtype=np.float64)
-        return np.stack([np.cos(s[..., 0]), np.sin(s[..., 0]), np.cos(s[..., 1]),
-                         np.sin(s[..., 1]), s[..., 2], s[..., 3]], axis=-1)
+        out = np.empty(s.shape[:-1] + (6,))
+        np.cos(s[..., 0], out=out[..., 0])
+        np.sin(s[..., 0], out=out[..., 1])
+        np.cos(s[..., 1], out=out[..., 2])
+        np.sin(s[..., 1], out=out[..., 3])
+        out[..., 4:] = s[..., 2:]
+        return out
 
     def quantities(self, states, params: Params | None = None):
         s = np.asarray(states, dtype=np.float64)
-        tip = -np.cos(s[..., 0]) - np.cos(s[..., 1] + s[..., 0])
-        return {"tip_height": tip, "obs": self.observe(s)}
+        return self.quantities_from_obs(s, self.observe(s), params)
+
+    def quantities_from_obs(self, states, obs, params: Params | None = None):
+        """:meth:`quantities` of ``states`` whose observations ``obs`` (:meth:`observe`) are
+        already known: ``cos t1`` is the first (the same value: float64 ``cos`` is libm's
+        on every layout)."""
+        s = np.asarray(states, dtype=np.float64)
+        tip = np.negative(obs[..., 0])
+        tip -= np.cos(s[..., 1] + s[..., 0])
+        return {"tip_height": tip, "obs": obs}

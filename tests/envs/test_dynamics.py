@@ -92,6 +92,69 @@ def test_acrobot_tip_height_and_cartpole_quantities():
     assert q["pole_angle"][0] == 0.3 and q["obs"].shape == (1, 4)
 
 
+
+def _acrobot_reference_step(s, torque, m1, m2):
+    """gymnasium's Acrobot-v1 ``_dsdt``/``rk4``/wrap/clip, per row, written plainly (the
+    expressions as gymnasium's source has them; only ``a`` and the masses are arrays)."""
+    l1, lc1, lc2, I1, I2, g, dt = 1.0, 0.5, 0.5, 1.0, 1.0, 9.8, 0.2
+
+    def dsdt(y):
+        theta1, theta2, dtheta1, dtheta2 = y[:, 0], y[:, 1], y[:, 2], y[:, 3]
+        d1 = m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * np.cos(theta2)) + I1 + I2
+        d2 = m2 * (lc2**2 + l1 * lc2 * np.cos(theta2)) + I2
+        phi2 = m2 * lc2 * g * np.cos(theta1 + theta2 - np.pi / 2.0)
+        phi1 = (-m2 * l1 * lc2 * dtheta2**2 * np.sin(theta2)
+                - 2 * m2 * l1 * lc2 * dtheta2 * dtheta1 * np.sin(theta2)
+                + (m1 * lc1 + m2 * l1) * g * np.cos(theta1 - np.pi / 2) + phi2)
+        ddtheta2 = (torque + d2 / d1 * phi1 - m2 * l1 * lc2 * dtheta1**2 * np.sin(theta2)
+                    - phi2) / (m2 * lc2**2 + I2 - d2**2 / d1)
+        ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
+        return np.stack([dtheta1, dtheta2, ddtheta1, ddtheta2], axis=1)
+
+    k1 = dsdt(s)
+    k2 = dsdt(s + dt / 2.0 * k1)
+    k3 = dsdt(s + dt / 2.0 * k2)
+    k4 = dsdt(s + dt * k3)
+    ns = s + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    for j in (0, 1):
+        while np.any(ns[:, j] > np.pi):
+            ns[:, j] = np.where(ns[:, j] > np.pi, ns[:, j] - 2 * np.pi, ns[:, j])
+        while np.any(ns[:, j] < -np.pi):
+            ns[:, j] = np.where(ns[:, j] < -np.pi, ns[:, j] + 2 * np.pi, ns[:, j])
+    ns[:, 2] = np.clip(ns[:, 2], -4 * np.pi, 4 * np.pi)
+    ns[:, 3] = np.clip(ns[:, 3], -9 * np.pi, 9 * np.pi)
+    return ns
+
+
+def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
+    """The batched acrobot (parameter-only parts once per step, components as rows)
+    computes every value with gymnasium's operations in gymnasium's order: the same bits,
+    per-row masses included; its quantities read ``cos t1`` off the observations."""
+    rng = np.random.default_rng(7)
+    env = make_env("acrobot")
+    n = 500
+    m1, m2 = rng.uniform(0.2, 1.5, n), rng.uniform(0.2, 1.5, n)
+    states = env.reset(rng, n=n)
+    trajectory = [states]
+    for _ in range(150):
+        actions = rng.uniform(-1, 1, (n, 1))
+        want = _acrobot_reference_step(states.copy(), np.round(1.5 * actions[:, 0]), m1, m2)
+        states = env.step(states, actions, rng, {"link_mass_1": m1, "link_mass_2": m2})
+        assert np.array_equal(np.asarray(states).view(np.int64), want.view(np.int64))
+        trajectory.append(want)
+    s = np.stack(trajectory, axis=1)          # (n, 151, 4)
+    obs = env.observe(s)
+    want = np.stack([np.cos(s[..., 0]), np.sin(s[..., 0]), np.cos(s[..., 1]),
+                     np.sin(s[..., 1]), s[..., 2], s[..., 3]], axis=-1)
+    assert np.array_equal(obs.view(np.int64), want.view(np.int64))
+    tip = -np.cos(s[..., 0]) - np.cos(s[..., 1] + s[..., 0])
+    for q in (env.quantities(s), env.quantities_from_obs(s, obs)):
+        assert np.array_equal(q["tip_height"].view(np.int64), tip.view(np.int64))
+        assert np.array_equal(q["obs"], want)
+    # observed step by step (a rollout's layout), then judged at once
+    steps = np.stack([env.observe(s[:, t]) for t in range(s.shape[1])], axis=1)
+    assert np.array_equal(steps.view(np.int64), want.view(np.int64))
+
 def test_arm_kinematics_hand_poses():
     l1, l2 = 10.0, 5.0
     cases = {(0.0, 0.0): (l1 + l2, 0.0), (np.pi / 2, 0.0): (0.0, l1 + l2),
