@@ -105,12 +105,19 @@ class Pendulum(BuiltinEnv):
         p = self.resolve(params, n)
         g, m, l, dt = p["g"], p["m"], p["l"], p["dt"]
         max_torque, max_speed = p["max_torque"], p["max_speed"]
-        u = np.clip(max_torque * self._actions(actions, n, 1)[:, 0], -max_torque, max_torque)
+        # gymnasium's expressions in its order (np.clip as maximum, then minimum: the same
+        # values without the wrapper's cost), written into one array
+        u = np.minimum(np.maximum(max_torque * self._actions(actions, n, 1)[:, 0], -max_torque),
+                       max_torque)
         th, thdot = states[:, 0], states[:, 1]
-        newthdot = thdot + (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt
-        newthdot = np.clip(newthdot, -max_speed, max_speed)
-        newth = th + newthdot * dt
-        return np.stack([newth, newthdot], axis=1)
+        out = np.empty((2, n))
+        newthdot = out[1]
+        np.add(thdot, (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt, out=newthdot)
+        np.maximum(newthdot, -max_speed, out=newthdot)
+        np.minimum(newthdot, max_speed, out=newthdot)
+        np.multiply(newthdot, dt, out=out[0])
+        out[0] += th     # th + newthdot * dt
+        return out.T
 
     def observe(self, states, params: Params | None = None):
         s = np.asarray(states, dtype=np.float64)

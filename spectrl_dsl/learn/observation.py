@@ -258,18 +258,10 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
 
 def _hits(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Whether the segment ``a -> b`` passes through the open box ``(lo, hi)``
-    (slab test, broadcast over leading axes; a NaN box is never hit). Written on
-    the two components: reductions over an axis of length 2 cost more."""
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        dx = b[..., 0] - a[..., 0]
-        dy = b[..., 1] - a[..., 1]
-        x1 = (lo[..., 0] - a[..., 0]) / dx
-        x2 = (hi[..., 0] - a[..., 0]) / dx
-        y1 = (lo[..., 1] - a[..., 1]) / dy
-        y2 = (hi[..., 1] - a[..., 1]) / dy
-        near = np.maximum(np.minimum(x1, x2), np.minimum(y1, y2))
-        far = np.minimum(np.maximum(x1, x2), np.maximum(y1, y2))
-        return (near < far) & (far > 0) & (near < 1)
+    (slab test, broadcast over leading axes; a NaN box is never hit):
+    :func:`_segment_hits` of the components."""
+    return _segment_hits(a[..., 0], a[..., 1], b[..., 0], b[..., 1],
+                         lo[..., 0], lo[..., 1], hi[..., 0], hi[..., 1])
 
 
 def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -403,7 +395,10 @@ def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 
 
 def _segment_hits(ax, ay, bx, by, lx, ly, hx, hy) -> np.ndarray:
-    """:func:`_hits` on components (each argument broadcast against the others)."""
+    """Whether the segments ``(ax, ay) -> (bx, by)`` pass through the open boxes
+    ``(lx, ly)..(hx, hy)`` (slab test; each argument broadcast against the others; a NaN
+    box is never hit). Written on the components: reductions over an axis of length 2
+    cost more."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         dx, dy = bx - ax, by - ay
         x1, x2 = (lx - ax) / dx, (hx - ax) / dx

@@ -155,6 +155,26 @@ def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
     steps = np.stack([env.observe(s[:, t]) for t in range(s.shape[1])], axis=1)
     assert np.array_equal(steps.view(np.int64), want.view(np.int64))
 
+
+def test_pendulum_is_gymnasiums_formulas_bit_for_bit():
+    rng = np.random.default_rng(3)
+    env = make_env("pendulum")
+    n = 500
+    for params in (None, {"m": rng.uniform(0.5, 2.0, n), "l": rng.uniform(0.5, 2.0, n)}):
+        states = env.reset(rng, n=n)
+        p = env.resolve(params, n)
+        g, m, l, dt = p["g"], p["m"], p["l"], p["dt"]
+        for _ in range(100):
+            actions = rng.uniform(-1.5, 1.5, (n, 1))     # beyond [-1, 1]: clipped
+            u = np.clip(p["max_torque"] * np.clip(actions[:, 0], -1, 1), -p["max_torque"],
+                        p["max_torque"])
+            th, thdot = states[:, 0], states[:, 1]
+            newthdot = np.clip(thdot + (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt,
+                               -p["max_speed"], p["max_speed"])
+            want = np.stack([th + newthdot * dt, newthdot], axis=1)
+            states = env.step(states, actions, rng, params)
+            assert np.array_equal(np.asarray(states).view(np.int64), want.view(np.int64))
+
 def test_arm_kinematics_hand_poses():
     l1, l2 = 10.0, 5.0
     cases = {(0.0, 0.0): (l1 + l2, 0.0), (np.pi / 2, 0.0): (0.0, l1 + l2),
