@@ -251,8 +251,9 @@ class Acrobot(BuiltinEnv):
 
     def quantities_from_obs(self, states, obs, params: Params | None = None):
         """:meth:`quantities` of ``states`` whose observations ``obs`` (:meth:`observe`) are
-        already known: ``cos t1`` is the first (the same value: float64 ``cos`` is libm's
-        on every layout)."""
+        already known: ``cos t1`` is the first.  The same bits as computing it again, since
+        numpy's float64 ``cos`` does not depend on the array's layout
+        (``tests/envs/test_dynamics.py`` checks a rollout's step-by-step observations)."""
         s = np.asarray(states, dtype=np.float64)
         tip = np.negative(obs[..., 0])
         tip -= np.cos(s[..., 1] + s[..., 0])
