@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-__all__ = ["evaluate_batch", "evaluate_many", "can_batch", "CHUNK_ROWS", "BLOCK"]
+__all__ = ["evaluate_batch", "evaluate_many", "eval_workers", "can_batch", "CHUNK_ROWS",
+           "BLOCK"]
 
 #: Rows (instances x rollouts) rolled out together at most: with car2d's 2-D states, 61 steps
 #: and a (30, 30) policy about 60 MB of arrays per chunk.
@@ -244,26 +245,32 @@ def _worker_block(task):
                           chunk_rows, bound=bound)
 
 
+def eval_workers(workers: int | None) -> int:
+    """Evaluation processes: ``workers``, else ``$SPECTRL_EVAL_WORKERS``, else one per
+    usable CPU; one inside a daemonic pool worker (it may not fork)."""
+    if workers is not None:
+        return max(1, int(workers))
+    from spectrl_dsl.learn.parallel import usable_cpus
+
+    if multiprocessing.current_process().daemon:
+        return 1
+    return int(os.environ.get("SPECTRL_EVAL_WORKERS") or 0) or usable_cpus()
+
+
 def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None,
                   seed: int | None = None, horizon: int | None = None,
                   threshold: float | None = None, chunk_rows: int = CHUNK_ROWS,
-                  workers: int | None = None, bound: bool = True) -> Iterator:
+                  workers: int | None = None, bound: bool = True,
+                  block: int = BLOCK) -> Iterator:
     """:func:`evaluate_batch` of ``indices``, yielded in order, spread over ``workers``
-    processes (default: ``$SPECTRL_EVAL_WORKERS``, else one per usable CPU) when there
-    are at least two blocks of
-    ``BLOCK`` instances; each worker evaluates whole blocks in increasing index order
-    (so kappa unrolls forward).  The results do not depend on the number of workers:
-    every instance has its own random stream."""
+    processes (:func:`eval_workers`) when there are at least two blocks of ``block``
+    instances; each worker evaluates whole blocks in increasing index order (so kappa
+    unrolls forward).  The results do not depend on the number of workers: every
+    instance has its own random stream.  Closing the iterator early stops the workers."""
     indices = [int(i) for i in indices]
-    blocks = [indices[k:k + BLOCK] for k in range(0, len(indices), BLOCK)]
-    if workers is None:
-        # $SPECTRL_EVAL_WORKERS, else one process per usable CPU; one inside a daemonic
-        # pool worker (it may not fork)
-        from spectrl_dsl.learn.parallel import usable_cpus
-
-        workers = int(os.environ.get("SPECTRL_EVAL_WORKERS") or 0) or usable_cpus()
-        if multiprocessing.current_process().daemon:
-            workers = 1
+    block = max(1, int(block))
+    blocks = [indices[k:k + block] for k in range(0, len(indices), block)]
+    workers = eval_workers(workers)
     if not can_batch(generator):
         workers = 1
     workers = max(1, min(int(workers), len(blocks)))

@@ -674,6 +674,24 @@ def open_block(last: int, failures: int, max_failures: int, rollouts: int) -> in
     return max(needed, min(BLOCK, max(floor, 2 * last)))
 
 
+#: A few instances are spread over the evaluation's worker processes (rather than left in
+#: one block of ``batched.BLOCK``) when they hold at least this many transitions (rows x
+#: test_horizon): acrobot's 5 instances of 1000 x 500 (seconds of work) are, car2d's of
+#: 1000 x 60 stay together, where starting a pool would cost more than it saves.
+PARALLEL_TRANSITIONS = 2_000_000
+
+
+def _spread(generator, count: int, rollouts: int, processes: int) -> int | None:
+    """The block size that spreads ``count`` instances over ``processes`` workers, or None
+    where they are too few transitions to be worth it (see ``PARALLEL_TRANSITIONS``)."""
+    from spectrl_dsl.generator.batched import BLOCK
+
+    if processes < 2 or count < 2 or \
+            count * rollouts * int(generator.settings["test_horizon"]) < PARALLEL_TRANSITIONS:
+        return None
+    return min(BLOCK, -(-count // processes))
+
+
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
                        rollouts: int | None = None, seed: int | None = None,
                        max_failures: int | None = None, progress=None,
@@ -698,10 +716,14 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     rolls every instance out, with the same results.
     """
     from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-    from spectrl_dsl.generator.batched import can_batch, evaluate_batch, evaluate_many
+    from spectrl_dsl.generator.batched import (BLOCK, can_batch, eval_workers, evaluate_batch,
+                                               evaluate_many)
 
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
+    batched = can_batch(generator)
+    per_instance = int(rollouts or generator.settings["rollouts"]) if batched else 1
+    processes = eval_workers(workers) if batched else 1
     seen: set[int] = set()
     for start, stop in requested:
         if stop is not None:
@@ -710,11 +732,11 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                 if i not in seen:
                     seen.add(i)
                     todo.append(i)
-            yield from evaluate_many(generator, todo, rollouts, seed, workers=workers, bound=bound)
+            spread = _spread(generator, len(todo), per_instance, processes)
+            yield from evaluate_many(generator, todo, rollouts, seed, workers=processes,
+                                     bound=bound, block=spread or BLOCK)
             continue
         failures, i, tried = 0, start, 0
-        batched = can_batch(generator)
-        per_instance = int(rollouts or generator.settings["rollouts"]) if batched else 1
         size = 0  # the last block's length while every instance passes, else 0
         while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
             # one by one (not batched): nothing evaluated ahead
@@ -725,18 +747,29 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     block.append(j)
                 j += 1
             ended, all_passed = False, True
-            for result in evaluate_batch(generator, block, rollouts, seed, bound=bound):
-                seen.add(result.index)
-                tried += 1
-                yield result
-                if result.error is not None:
-                    ended = True
-                    break
-                all_passed &= result.passed
-                failures = 0 if result.passed else failures + 1
-                if failures >= max_failures or tried >= max_open:
-                    ended = True
-                    break
+            spread = _spread(generator, len(block), per_instance, processes)
+            if spread is not None:
+                results = evaluate_many(generator, block, rollouts, seed, workers=processes,
+                                        bound=bound, block=spread)
+            else:
+                results = iter(evaluate_batch(generator, block, rollouts, seed, bound=bound))
+            try:
+                for result in results:
+                    seen.add(result.index)
+                    tried += 1
+                    yield result
+                    if result.error is not None:
+                        ended = True
+                        break
+                    all_passed &= result.passed
+                    failures = 0 if result.passed else failures + 1
+                    if failures >= max_failures or tried >= max_open:
+                        ended = True
+                        break
+            finally:
+                close = getattr(results, "close", None)
+                if close is not None:
+                    close()   # the pool's workers stop (an early end, or the caller's)
             if ended:
                 break
             size = size if all_passed else 0

@@ -113,3 +113,26 @@ def test_evaluate_instances_is_the_one_by_one_protocol(generators):
         failures = 0 if r.passed else failures + 1
         i += 1
     assert got == expected
+
+
+def test_few_costly_instances_are_spread_over_workers(generators, monkeypatch):
+    """A range of few instances with many transitions each (acrobot's) is split over the
+    worker processes instead of staying in one block; the results do not change."""
+    from spectrl_dsl.generator import batched
+    from spectrl_dsl.generator import generator as module
+
+    gen = generators["two edges, genrl"]
+    requested = [(0, 2), (3, None)]
+    serial = list(evaluate_instances(gen, requested, rollouts=10, seed=3, workers=1))
+    monkeypatch.setattr(module, "PARALLEL_TRANSITIONS", 1)   # every instance is costly
+    calls = []
+    many = batched.evaluate_many
+
+    def spy(generator, indices, *args, **kwargs):
+        calls.append((list(indices), kwargs.get("workers"), kwargs.get("block")))
+        return many(generator, indices, *args, **kwargs)
+
+    monkeypatch.setattr(batched, "evaluate_many", spy)
+    assert list(evaluate_instances(gen, requested, rollouts=10, seed=3, workers=2)) == serial
+    assert calls[0] == ([0, 1, 2], 2, 2)                 # the closed range, in blocks of 2
+    assert calls[1] == (list(range(3, 67)), 2, 32)       # the open range's first block

@@ -149,7 +149,7 @@ def test_open_range_rolls_out_nothing_past_its_end(monkeypatch):
     monkeypatch.setattr(batched, "evaluate_batch", fake_batch)
     monkeypatch.setattr(batched, "can_batch", lambda generator: True)
     stub = _Stub(passing)
-    stub.settings = {"max_failures": 5, "rollouts": 1000}
+    stub.settings = {"max_failures": 5, "rollouts": 1000, "test_horizon": 60}
     results = list(evaluate_instances(stub, [(0, None)]))
     assert [r.index for r in results] == list(range(19))    # 14..18: five failures
     assert blocks == [list(range(5)), list(range(5, 15)), list(range(15, 19))]
