@@ -5,8 +5,8 @@ evaluation's rollouts, 1000 by default) through ``T`` steps (``test_horizon``), 
 step's numpy and torch calls see 1000 rows and their fixed costs dominate.
 :func:`evaluate_batch` groups the instances asked for by their path (the guards' choice:
 the same sequence of edges), and rolls out up to ``chunk_rows`` rows of one group at once
-(and ``CHUNK_BYTES`` of states), ``K`` instances, ``B = K * R`` rows; row ``b`` belongs to instance
-``b // R`` of the chunk, which selects
+(and ``CHUNK_BYTES`` of states), ``K`` instances, ``B = K * R`` rows; row ``b`` belongs to
+instance ``b // R`` of the chunk, which selects
 
 * its edge policies (per edge and instance: the same vector repeated where kappa is off,
   each multiplied with its own instance's rows, as in the one-by-one path);

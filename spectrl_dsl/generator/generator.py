@@ -716,8 +716,7 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     rolls every instance out, with the same results.
     """
     from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-    from spectrl_dsl.generator.batched import (BLOCK, can_batch, eval_workers, evaluate_batch,
-                                               evaluate_many)
+    from spectrl_dsl.generator.batched import BLOCK, can_batch, eval_workers, evaluate_many
 
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
@@ -747,12 +746,11 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     block.append(j)
                 j += 1
             ended, all_passed = False, True
+            # in this process, or spread over the workers where the block is costly
             spread = _spread(generator, len(block), per_instance, processes)
-            if spread is not None:
-                results = evaluate_many(generator, block, rollouts, seed, workers=processes,
-                                        bound=bound, block=spread)
-            else:
-                results = iter(evaluate_batch(generator, block, rollouts, seed, bound=bound))
+            results = evaluate_many(generator, block, rollouts, seed,
+                                    workers=processes if spread else 1, bound=bound,
+                                    block=spread or BLOCK)
             try:
                 for result in results:
                     seen.add(result.index)
@@ -767,9 +765,7 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                         ended = True
                         break
             finally:
-                close = getattr(results, "close", None)
-                if close is not None:
-                    close()   # the pool's workers stop (an early end, or the caller's)
+                results.close()   # the pool's workers stop (an early end, or the caller's)
             if ended:
                 break
             size = size if all_passed else 0

@@ -594,7 +594,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             if L == 1:
                 actions = env.native_actions(s, out[0], observed[0], seen[0][1])
             else:
-                actions = np.empty((B, env.env.action_dim), dtype=np.float64)
+                actions = np.empty((B, env.action_dim), dtype=np.float64)
                 for z in range(L):
                     rows = acting == z
                     if rows.any():

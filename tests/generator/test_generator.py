@@ -141,7 +141,7 @@ def test_open_range_rolls_out_nothing_past_its_end(monkeypatch):
     passing = set(range(12)) | {13}       # 12 fails, 13 passes, 14.. fail
     blocks = []
 
-    def fake_batch(generator, indices, rollouts=None, seed=None, bound=True):
+    def fake_batch(generator, indices, *args, **kwargs):
         blocks.append(list(indices))
         return [Evaluation(i, ("v0", "v1"), float(i in passing), 1000, i in passing, False)
                 for i in indices]
