@@ -344,54 +344,86 @@ def waypoints(pos: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     itself). Returns ``goal`` where the straight segment is clear or no detour
     exists, else the first corner of the shortest detour. ``graph``:
     :func:`detour_graph` of the same goal and boxes, when the caller keeps it.
-    The part that depends on ``pos`` runs once per step of a rollout, so it is
-    written on the two components, a box at a time.
+    The same as ``DetourPlan(pos.shape[:-1], goal, lo, hi, margin, graph).next(pos)``;
+    a rollout, which asks at every step with the same goal and boxes, keeps the plan.
     """
     pos = np.asarray(pos, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
-    k = lo.shape[-2]
-    if k == 0:
+    if lo.shape[-2] == 0:
         return np.broadcast_to(goal, pos.shape)
-    corners, dist = detour_graph(goal, lo, hi, margin) if graph is None else graph
-    lead = np.broadcast_shapes(pos.shape[:-1], goal.shape[:-1], lo.shape[:-2], hi.shape[:-2],
-                               corners.shape[:-2], dist.shape[:-1])
-    pos, goal = np.broadcast_to(pos, lead + (2,)), np.broadcast_to(goal, lead + (2,))
-    lo, hi = np.broadcast_to(lo, lead + lo.shape[-2:]), np.broadcast_to(hi, lead + hi.shape[-2:])
-    px, py = pos[..., 0], pos[..., 1]
-    # First the straight segment to the goal, then, only on the rows it does not clear,
-    # the corners (each row's result depends on its own numbers only).
-    direct = np.ones(lead, dtype=bool)
-    kept = []
-    for j in range(k):
-        lx, ly, hx, hy = lo[..., j, 0], lo[..., j, 1], hi[..., j, 0], hi[..., j, 1]
-        hlx, hly, hhx, hhy = lx - margin / 2, ly - margin / 2, hx + margin / 2, hy + margin / 2
-        inside = (px > hlx) & (px < hhx) & (py > hly) & (py < hhy)
-        box = (np.where(inside, lx, hlx), np.where(inside, ly, hly),
-               np.where(inside, hx, hhx), np.where(inside, hy, hhy))
-        direct &= ~_segment_hits(px, py, goal[..., 0], goal[..., 1], *box)
-        kept.append(box)
-    out = np.array(goal)
-    rows = ~direct
-    if not rows.any():
+    return DetourPlan(pos.shape[:-1], goal, lo, hi, margin, graph).next(pos)
+
+
+class DetourPlan:
+    """The part of :func:`waypoints` that does not depend on the position, laid out once
+    for rows of shape ``lead``: the goal's and the boxes' components (the boxes also grown
+    by ``margin / 2``) and the detour graph's corners and distances, each a contiguous
+    array over the rows. :meth:`next` is then the per-step part, written on the two
+    components a box at a time: the same operations on the same numbers as before the
+    plan was kept, so the same bits."""
+
+    __slots__ = ("lead", "goal", "gx", "gy", "boxes", "cx", "cy", "dist")
+
+    def __init__(self, lead: tuple[int, ...], goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 margin: float, graph: tuple[np.ndarray, np.ndarray] | None = None):
+        goal = np.asarray(goal, dtype=np.float64)
+        corners, dist = detour_graph(goal, lo, hi, margin) if graph is None else graph
+        lead = np.broadcast_shapes(tuple(lead), goal.shape[:-1], lo.shape[:-2], hi.shape[:-2],
+                                   corners.shape[:-2], dist.shape[:-1])
+
+        def rows(a, tail=()):   # a contiguous copy (ascontiguousarray would make 0-d 1-d)
+            return np.broadcast_to(a, lead + tail).copy()
+
+        self.lead = lead
+        self.goal = rows(goal, (2,))
+        self.gx, self.gy = self.goal[..., 0].copy(), self.goal[..., 1].copy()
+        boxes = []
+        for j in range(lo.shape[-2]):
+            lx, ly, hx, hy = (rows(a) for a in (lo[..., j, 0], lo[..., j, 1],
+                                                hi[..., j, 0], hi[..., j, 1]))
+            boxes.append((lx, ly, hx, hy,
+                          lx - margin / 2, ly - margin / 2, hx + margin / 2, hy + margin / 2))
+        self.boxes = tuple(boxes)
+        m = corners.shape[-2]
+        self.cx, self.cy = rows(corners[..., 0], (m,)), rows(corners[..., 1], (m,))
+        self.dist = rows(dist, (m,))
+
+    def next(self, pos: np.ndarray) -> np.ndarray:
+        """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows)."""
+        pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
+        px, py = pos[..., 0], pos[..., 1]
+        # First the straight segment to the goal, then, only on the rows it does not clear,
+        # the corners (each row's result depends on its own numbers only).
+        direct = np.ones(self.lead, dtype=bool)
+        kept = []
+        for lx, ly, hx, hy, hlx, hly, hhx, hhy in self.boxes:
+            inside = (px > hlx) & (px < hhx) & (py > hly) & (py < hhy)
+            box = (np.where(inside, lx, hlx), np.where(inside, ly, hly),
+                   np.where(inside, hx, hhx), np.where(inside, hy, hhy))
+            direct &= ~_segment_hits(px, py, self.gx, self.gy, *box)
+            kept.append(box)
+        out = self.goal.copy()
+        if direct.all():
+            return out
+        rows = np.flatnonzero(~direct.reshape(-1))          # the N rows that detour
+        flat = out.reshape(-1, 2)
+        m = self.cx.shape[-1]
+        cx, cy = self.cx.reshape(-1, m)[rows], self.cy.reshape(-1, m)[rows]     # (N, M)
+        dist = self.dist.reshape(-1, m)[rows]
+        px, py = px.reshape(-1)[rows][:, None], py.reshape(-1)[rows][:, None]
+        seen = np.ones(cx.shape, dtype=bool)
+        for box in kept:
+            seen &= ~_segment_hits(px, py, cx, cy, *(b.reshape(-1)[rows][:, None] for b in box))
+        with np.errstate(invalid="ignore"):
+            ex, ey = cx - px, cy - py
+            via = np.where(seen, np.sqrt(ex * ex + ey * ey) + dist, np.inf)
+        via = np.where(np.isnan(via), np.inf, via)
+        best = np.argmin(via, axis=-1)[:, None]
+        corner = np.stack([np.take_along_axis(cx, best, axis=-1)[:, 0],
+                           np.take_along_axis(cy, best, axis=-1)[:, 0]], axis=-1)
+        usable = np.isfinite(np.take_along_axis(via, best, axis=-1)[:, 0])
+        flat[rows] = np.where(usable[:, None], corner, flat[rows])
         return out
-    corners = np.broadcast_to(corners, lead + corners.shape[-2:])[rows]   # (N, M, 2)
-    dist = np.broadcast_to(dist, lead + dist.shape[-1:])[rows]
-    px, py = px[rows], py[rows]
-    cx, cy = corners[..., 0], corners[..., 1]            # (N, M)
-    seen = np.ones(cx.shape, dtype=bool)
-    for blx, bly, bhx, bhy in kept:
-        seen &= ~_segment_hits(px[:, None], py[:, None], cx, cy, blx[rows][:, None],
-                               bly[rows][:, None], bhx[rows][:, None], bhy[rows][:, None])
-    with np.errstate(invalid="ignore"):
-        ex, ey = cx - px[:, None], cy - py[:, None]
-        via = np.where(seen, np.sqrt(ex * ex + ey * ey) + dist, np.inf)
-    via = np.where(np.isnan(via), np.inf, via)
-    best = np.argmin(via, axis=-1)[:, None]
-    corner = np.stack([np.take_along_axis(cx, best, axis=-1)[:, 0],
-                       np.take_along_axis(cy, best, axis=-1)[:, 0]], axis=-1)
-    usable = np.isfinite(np.take_along_axis(via, best, axis=-1)[:, 0])
-    out[rows] = np.where(usable[:, None], corner, out[rows])
-    return out
 
 
 def _segment_hits(ax, ay, bx, by, lx, ly, hx, hy) -> np.ndarray:
@@ -463,8 +495,9 @@ class ObservedEnv(InputEnv):
                 else (np.zeros(shape), np.zeros(shape)))
 
     def _constants(self, params, states: np.ndarray):
-        """The goal ``(..., 2)``, the boxes ``(..., K, 2)``, the clip ``(..., 1)`` and the
-        detour graph of ``params`` against ``states``: none of them depends on the
+        """The goal ``(..., 2)``, the boxes ``(..., K, 2)``, the clip ``(..., 1)``, the
+        detour graph and its :class:`DetourPlan` (or None) of ``params`` against
+        ``states``: none of them depends on the
         states' values, so they are kept per mapping and shape (a few at a time; a
         rollout passes the same mapping at every step, a path rollout one per edge)."""
         key = (id(params), states.shape[:-1])
@@ -477,9 +510,13 @@ class ObservedEnv(InputEnv):
         clip = self._value(params, CLIP, states)
         graph = (_distinct_detour_graph(goal, lo, hi, self.layout.detour)
                  if self.layout.detour and lo.shape[-2] else None)
+        # A rollout step (one state per row) keeps the waypoints' plan too; it is laid out
+        # over the rows, so it is not made for a whole trajectory's states.
+        plan = (DetourPlan(states.shape[:-1], goal, lo, hi, self.layout.detour, graph)
+                if graph is not None and states.ndim == 2 else None)
         if len(self._graphs) >= 16:
             self._graphs.pop(next(iter(self._graphs)))
-        values = (goal, lo, hi, clip, graph)
+        values = (goal, lo, hi, clip, graph, plan)
         self._graphs[key] = (params, current, values)
         return values
 
@@ -494,8 +531,10 @@ class ObservedEnv(InputEnv):
                 return last[2]
         pos = np.asarray(self.env.quantities(states, self._strip(params))["position"],
                          dtype=np.float64)
-        goal, lo, hi, clip, graph = self._constants(params, states)
-        if graph is not None:
+        goal, lo, hi, clip, graph, plan = self._constants(params, states)
+        if plan is not None:
+            goal = plan.next(pos)
+        elif graph is not None:
             goal = waypoints(pos, goal, lo, hi, self.layout.detour, graph)
         vector = goal - pos
         vx, vy = vector[..., 0], vector[..., 1]

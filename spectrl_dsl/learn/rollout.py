@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
@@ -340,12 +340,19 @@ class StartPool:
         return self.states[self.offsets[k]:self.offsets[k + 1]]
 
 
+#: Row layouts a :class:`RowParams` keeps the mapping of (``rows``).
+_KEPT_ROW_LAYOUTS = 4
+
+
 @dataclass(frozen=True)
 class RowParams:
     """Environment parameters of ``n`` instances: the names that vary, as ``(n,)`` arrays."""
 
     names: tuple[str, ...]
     values: np.ndarray      # (n, len(names))
+    # rows() by the row layout's bytes (a few layouts: an edge's ARS asks for the same one
+    # at every iteration)
+    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_instances(cls, params: Sequence[Mapping[str, float]]) -> "RowParams":
@@ -356,7 +363,23 @@ class RowParams:
                                    dtype=np.float64).reshape(len(params), len(names)))
 
     def rows(self, row_instance: np.ndarray) -> dict[str, np.ndarray]:
-        return {name: self.values[row_instance, k] for k, name in enumerate(self.names)}
+        """Per name, the ``(B,)`` values of the rows' instances (read-only). The same layout
+        (equal ``row_instance``) gives the same mapping object, so what an environment keeps
+        per mapping (``ObservedEnv``: the goals, boxes and detour graph of the rows) is
+        made once per edge's ARS run, not once per iteration."""
+        row_instance = np.asarray(row_instance, dtype=np.int64)
+        key = (row_instance.shape, row_instance.tobytes())
+        kept = self._rows.get(key)
+        if kept is not None:
+            return kept
+        out = {}
+        for k, name in enumerate(self.names):
+            out[name] = values = self.values[row_instance, k]
+            values.flags.writeable = False
+        if len(self._rows) >= _KEPT_ROW_LAYOUTS:
+            self._rows.pop(next(iter(self._rows)))
+        self._rows[key] = out
+        return out
 
 
 # --------------------------------------------------------------------------- edge rollouts

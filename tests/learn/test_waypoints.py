@@ -8,8 +8,8 @@ import pytest
 
 from spectrl_dsl.envs import make_env
 from spectrl_dsl.ir.instantiate import instantiate
-from spectrl_dsl.learn.observation import (ObservationLayout, ObservedEnv, edge_features,
-                                           plan_layout, waypoints)
+from spectrl_dsl.learn.observation import (DetourPlan, ObservationLayout, ObservedEnv,
+                                           detour_graph, edge_features, plan_layout, waypoints)
 from spectrl_dsl.pipeline import compile_source
 
 BOX_LO = np.array([[1.0, 3.0]])
@@ -82,6 +82,91 @@ def test_waypoints_broadcast_over_rows_and_time():
     hi = np.broadcast_to(BOX_HI, (3, 4, 1, 2))
     out = waypoints(pos, goal, lo, hi, 0.5)
     assert out.shape == (3, 4, 2) and np.allclose(out, [0.5, 5.5])
+
+
+def _segment_hits_box(a, b, lo, hi):
+    """The slab test of one segment and one open box, in Python floats."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x1, x2 = np.float64(lo[0] - a[0]) / dx, np.float64(hi[0] - a[0]) / dx
+        y1, y2 = np.float64(lo[1] - a[1]) / dy, np.float64(hi[1] - a[1]) / dy
+    near = np.maximum(np.minimum(x1, x2), np.minimum(y1, y2))
+    far = np.minimum(np.maximum(x1, x2), np.maximum(y1, y2))
+    return bool(near < far and far > 0 and near < 1)
+
+
+def _reference_waypoint(pos, goal, lo, hi, margin):
+    """waypoints() for one row, written out plainly (the detour graph given)."""
+    corners, dist = detour_graph(goal, lo, hi, margin)
+    boxes = []
+    for k in range(len(lo)):
+        if np.isnan(lo[k]).any():
+            continue   # an absent box is never hit
+        half_lo, half_hi = lo[k] - margin / 2, hi[k] + margin / 2
+        inside = all(half_lo[d] < pos[d] < half_hi[d] for d in range(2))
+        boxes.append((lo[k], hi[k]) if inside else (half_lo, half_hi))
+    if not any(_segment_hits_box(pos, goal, *box) for box in boxes):
+        return goal
+    best, best_via = None, np.inf
+    for m, corner in enumerate(corners):
+        if np.isnan(corner).any() or any(_segment_hits_box(pos, corner, *box) for box in boxes):
+            continue
+        ex, ey = corner[0] - pos[0], corner[1] - pos[1]
+        via = np.sqrt(ex * ex + ey * ey) + dist[m]
+        if via < best_via:
+            best, best_via = corner, via
+    return goal if best is None else best
+
+
+def test_a_kept_plan_gives_each_row_the_bits_of_a_plain_one_row_reference():
+    """DetourPlan (what a rollout keeps for its rows) against the algorithm written out for
+    one row at a time, bit for bit: rows with and without detours, an absent box, a start
+    inside a grown box, repeated steps."""
+    rng = np.random.default_rng(3)
+    rows = 64
+    lo = rng.uniform(-4, 4, size=(rows, 2, 2))
+    hi = lo + rng.uniform(0.5, 3, size=(rows, 2, 2))
+    lo[::5, 1] = hi[::5, 1] = np.nan
+    goal = rng.uniform(-8, 8, size=(rows, 2))
+    plan = DetourPlan((rows,), goal, lo, hi, 0.5, detour_graph(goal, lo, hi, 0.5))
+    detoured = 0
+    for step in range(3):
+        pos = rng.uniform(-8, 8, size=(rows, 2))
+        if step == 2:
+            pos[:8] = hi[:8, 0] + 0.1   # inside box 0 grown by the half margin
+        out = plan.next(pos)
+        assert out.shape == (rows, 2)
+        for r in range(rows):
+            alone = _reference_waypoint(pos[r], goal[r], lo[r], hi[r], 0.5)
+            assert out[r].tobytes() == np.asarray(alone, dtype=np.float64).tobytes(), (step, r)
+            detoured += not np.array_equal(alone, goal[r])
+    assert detoured > 20   # the corners' part was exercised, not only the straight one
+    # waypoints() of the whole batch is the plan's result
+    assert waypoints(pos, goal, lo, hi, 0.5).tobytes() == out.tobytes()
+
+
+def test_observed_env_reuses_its_constants_for_the_same_row_mapping():
+    """A rollout passes one row mapping at every step (RowParams.rows gives the same one
+    for the same rows): the kept constants then give the observations of a fresh env."""
+    from spectrl_dsl.learn.rollout import RowParams
+
+    ir, env, layout, observed = _observed()
+    insts = [instantiate(ir, i) for i in range(3)]
+    table = [edge_features(layout, inst.edge("v0", "v1"), clip=float("inf")) for inst in insts]
+    names = tuple(table[0])
+    row_params = RowParams(names, np.array([[row[n] for n in names] for row in table]))
+    layout_rows = np.repeat(np.arange(3), 4)
+    mapping = row_params.rows(layout_rows)
+    assert row_params.rows(layout_rows.copy()) is mapping
+    assert row_params.rows(layout_rows[::-1].copy()) is not mapping
+    assert not any(v.flags.writeable for v in mapping.values())
+    rng = np.random.default_rng(0)
+    for _step in range(3):
+        states = rng.uniform(-2, 8, size=(12, 2))
+        kept = observed.observe_frame(states, mapping)
+        fresh = ObservedEnv(env, layout).observe_frame(states, dict(mapping))
+        assert kept[0].tobytes() == fresh[0].tobytes()
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(kept[1], fresh[1]))
 
 
 def test_car2d_position_action_moves_by_the_displacement():
