@@ -190,8 +190,9 @@ def _train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tens
         C = candidates.shape[0]
         before = norm.copy()
         mean, std = (t.numpy() for t in before.frozen())
-        flat = candidates.to(torch.float32).repeat_interleave(m, dim=0)   # candidate-major
-        out = problem.run(flat, np.tile(positions, C), rollouts, rng, mean, std, share_starts=C)
+        # candidate-major: each candidate on every position's rows (one policy, m groups)
+        out = problem.run(candidates.to(torch.float32), np.tile(positions, C), rollouts, rng,
+                          mean, std, share_starts=C, groups=m)
         norm.update(torch.from_numpy(out.observations))
         rewards = torch.from_numpy(_mean_over(out.reward, C * m, rollouts).reshape(C, m))
         centre = float(aggregate(rewards[-1:])[0])

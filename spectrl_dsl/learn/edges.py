@@ -43,13 +43,15 @@ class EdgeProblem:
         return self.instances.index(i)
 
     def run(self, params: torch.Tensor, positions: np.ndarray, rollouts: int, rng: np.random.Generator,
-            mean: np.ndarray, std: np.ndarray, share_starts: int = 1):
+            mean: np.ndarray, std: np.ndarray, share_starts: int = 1, groups: int = 1):
         """Roll out ``params (C, P)``, row group ``c`` on instance position ``positions[c]``.
 
         ``share_starts``: groups ``c`` and ``c + G`` (``G = C / share_starts``)
         use the same start states (common random numbers across ARS candidates).
+        ``groups = m``: ``params`` holds ``C / m`` policies, each for ``m`` consecutive row
+        groups (``rollout_edge``): the results of ``params.repeat_interleave(m, 0)``.
         """
-        C = params.shape[0]
+        C = params.shape[0] * groups
         G = C // share_starts
         group_rows = np.repeat(np.asarray(positions[:G], dtype=np.int64), rollouts)
         starts = self.pool.sample(group_rows, rng).reshape(G, rollouts, -1)
@@ -57,7 +59,7 @@ class EdgeProblem:
         row_instance = np.repeat(np.asarray(positions, dtype=np.int64), rollouts)
         return rollout_edge(self.env, self.shape, params, starts, row_instance, self.target,
                             self.safety, self.row_params, self.horizon, rng, mean, std,
-                            self.allow_start, self.safety_penalty)
+                            self.allow_start, self.safety_penalty, groups)
 
 
 def _mean_over_rollouts(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:

@@ -175,17 +175,25 @@ class PolicyShape:
         """
         return self.prepare(params)(obs)
 
-    def prepare(self, params: torch.Tensor) -> "PreparedPolicy":
+    def prepare(self, params: torch.Tensor, groups: int = 1) -> "PreparedPolicy":
         """``params (K, P)`` (or ``(P,)``) cut into the layer tensors :meth:`forward` multiplies
         by, once, for a caller that evaluates the same parameters on many batches (a
-        rollout, step after step); see :class:`PreparedPolicy`."""
+        rollout, step after step); see :class:`PreparedPolicy`.
+
+        ``groups = m > 1``: policy ``k`` acts on ``m`` groups of rows, as ``K * m`` policies
+        (each repeated ``m`` times, ``params.repeat_interleave(m, 0)``) would, each on its own
+        group: the prepared policy takes ``obs (K, m * R, obs_dim)`` and returns, bit for bit,
+        what the repeated policies give on ``obs.reshape(K * m, R, obs_dim)`` (a softmin over
+        instances evaluates one candidate on every instance's rows)."""
         single = params.dim() == 1
         if single:
             params = params.unsqueeze(0)
         if params.dim() != 2:
             raise ValueError(f"params must be (K, P) or (P,), got {tuple(params.shape)}")
+        if int(groups) != groups or groups < 1 or (single and groups > 1):
+            raise ValueError(f"groups must be a positive integer (1 for one policy), got {groups!r}")
         self._check_params(params)
-        return PreparedPolicy(self, params, single)
+        return PreparedPolicy(self, params, single, int(groups))
 
     # -- plain data ---------------------------------------------------------------------
 
@@ -235,6 +243,13 @@ _ELEMENTWISE_FAN_IN = 2
 #: takes another path for one of the layouts and the last bits can differ).
 _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
 
+#: Grouped evaluation (``PolicyShape.prepare(groups=m)``) multiplies a layer by BLAS over all of
+#: a policy's groups at once where the rows' product gives the bits of each group's own: a
+#: contiguous ``W^T`` and a fan-in of at least 2 (checked on 3,636 random shapes, 1 to 366
+#: policies, 2 to 12 groups of 2 to 100 rows, fan-in 2 to 40, fan-out 12 to 64, with and
+#: without biases; with fan-in 1 and one policy torch takes another path for one of them).
+_GROUPED_FAN_IN_MIN = 2
+
 #: ``-0.0`` as float32 bits read as an int32.
 _NEGATIVE_ZERO_BITS = -2 ** 31
 
@@ -268,10 +283,12 @@ class PreparedPolicy:
     ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
     """
 
-    __slots__ = ("shape", "k", "single", "params", "views", "biases", "_plans", "_tensors")
+    __slots__ = ("shape", "k", "single", "groups", "params", "views", "biases", "_plans",
+                 "_tensors", "_repeated")
 
-    def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool):
-        self.shape, self.params, self.single = shape, params, single
+    def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool, groups: int = 1):
+        self.shape, self.params, self.single, self.groups = shape, params, single, groups
+        self._repeated: PreparedPolicy | None = None   # the K * groups policies, when needed
         k = self.k = params.shape[0]
         views, biases = [], []
         for offset, fan_out, fan_in in shape.layers:
@@ -298,16 +315,24 @@ class PreparedPolicy:
                 self._tensors[key] = tuple(view[:, j:j + 1, :].contiguous() for j in range(fan_in))
         return self._tensors[key]
 
+    def _kind(self, index: int, rows: int) -> str:
+        """How layer ``index`` multiplies ``rows`` rows per policy: ``contiguous`` or ``view``
+        (BLAS on that layout of ``W^T``), ``loop`` (torch's scalar loop) or ``elementwise``."""
+        view = self.views[index]
+        fan_in, fan_out = view.shape[1], view.shape[2]
+        if fan_in * rows * fan_out >= _SCALAR_LOOP_BELOW:
+            return ("contiguous" if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
+                                     and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
+                                     and rows >= _CONTIGUOUS_ROWS_MIN) else "view")
+        return "loop" if fan_in > _ELEMENTWISE_FAN_IN else "elementwise"
+
     def _product(self, index: int, rows: int):
         """Layer ``index``'s ``h -> h @ W^T + b`` for ``rows`` rows per policy."""
         view, b = self.views[index], self.biases[index]
-        fan_in, fan_out = view.shape[1], view.shape[2]
-        if fan_in * rows * fan_out >= _SCALAR_LOOP_BELOW:
-            w = (self._layout(index, "contiguous") if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
-                                                       and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
-                                                       and rows >= _CONTIGUOUS_ROWS_MIN) else view)
-        elif fan_in > _ELEMENTWISE_FAN_IN:
-            w = view
+        fan_in = view.shape[1]
+        kind = self._kind(index, rows)
+        if kind != "elementwise":
+            w = self._layout(index, "contiguous") if kind == "contiguous" else view
         else:
             w_rows = self._layout(index, "rows")
             # The loop starts from +0, so its sum is never -0 and is the sum from the first
@@ -328,10 +353,29 @@ class PreparedPolicy:
         return lambda h: torch.baddbmm(b, h, w)
 
     def _plan(self, rows: int) -> tuple:
+        """The products of every layer for ``rows`` rows per policy (grouped: per group)."""
         plan = self._plans.get(rows)
         if plan is None:
-            plan = self._plans[rows] = tuple(self._product(i, rows) for i in range(len(self.views)))
+            if self.groups == 1:
+                plan = tuple(self._product(i, rows) for i in range(len(self.views)))
+            else:
+                plan = tuple(self._grouped_product(i, rows) for i in range(len(self.views)))
+            self._plans[rows] = plan
         return plan
+
+    def _grouped_product(self, index: int, rows: int):
+        """Layer ``index`` on ``(K, groups * rows, in)`` with the bits of each group's own
+        product: on all the rows at once where that is the same (elementwise, or BLAS within
+        ``_GROUPED_FAN_IN_MIN``), else group by group by the repeated policies."""
+        kind = self._kind(index, rows)
+        if kind == "elementwise" or (kind == "contiguous"
+                                     and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN):
+            return self._product(index, rows)
+        if self._repeated is None:
+            self._repeated = PreparedPolicy(self.shape, self.params.repeat_interleave(self.groups, 0),
+                                            False)
+        product, k, m = self._repeated._product(index, rows), self.k, self.groups
+        return lambda h: product(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         shape, k = self.shape, self.k
@@ -345,6 +389,17 @@ class PreparedPolicy:
             raise ValueError(
                 f"obs must be (K={k}, B, obs_dim={shape.obs_dim}), got {tuple(obs.shape)}")
         h = obs.to(self.params.dtype)
+        rows = h.shape[1]
+        if self.groups > 1:
+            if rows % self.groups:
+                raise ValueError(f"{rows} rows per policy are not {self.groups} groups of equal size")
+            rows //= self.groups
+            if shape.family == "odd_relu":   # its [h, -h] rows are per group: run the groups as policies
+                if self._repeated is None:
+                    self._repeated = PreparedPolicy(
+                        shape, self.params.repeat_interleave(self.groups, 0), False)
+                out = self._repeated(h.reshape(k * self.groups, rows, -1))
+                return out.reshape(k, self.groups * rows, -1)
         if shape.family == "odd_relu":
             n = h.shape[1]
             h = torch.cat([h, -h], dim=1)
@@ -354,7 +409,7 @@ class PreparedPolicy:
             h = last(h)
             h = torch.tanh(h[:, :n] - h[:, n:])
             return h[0] if self.single else h
-        *hidden_layers, last = self._plan(h.shape[1])
+        *hidden_layers, last = self._plan(rows)
         hidden = torch.relu_ if shape.has_biases else torch.tanh_   # on the products' own outputs
         for product in hidden_layers:
             h = hidden(product(h))

@@ -458,19 +458,26 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
                  row_instance: np.ndarray, target: StackedPred, safety: StackedPred,
                  row_params: RowParams, horizon: int, rng: np.random.Generator,
                  norm_mean: np.ndarray, norm_std: np.ndarray, allow_start: bool = False,
-                 safety_penalty: float = 0.0) -> EdgeRollouts:
+                 safety_penalty: float = 0.0, groups: int = 1) -> EdgeRollouts:
     """Roll out ``C`` policies ``params (C, P)`` from ``starts (C, R, state_dim)``.
 
     ``row_instance (C * R,)``: the instance position of every row (selects
     predicates and environment parameters); ``norm_mean``/``norm_std``
     ``(obs_dim,)`` or ``(C, obs_dim)``: the frozen observation normalisation.
+    ``groups = m``: ``params`` holds ``C / m`` policies, each run from ``m`` consecutive
+    start-state groups, as ``params.repeat_interleave(m, 0)`` (the same results; the
+    normalisation is then shared, ``(obs_dim,)``).
     """
     C, R, sd = starts.shape
-    if params.shape[0] != C:
-        raise ValueError(f"{params.shape[0]} parameter vectors for {C} start-state groups")
+    if params.shape[0] * groups != C:
+        raise ValueError(f"{params.shape[0]} parameter vectors x {groups} groups for {C} "
+                         f"start-state groups")
     B = C * R
     env_params = row_params.rows(row_instance) or None
-    mean, std = _per_policy(norm_mean, C, shape.obs_dim), _per_policy(norm_std, C, shape.obs_dim)
+    if groups > 1 and not (np.shape(norm_mean) == np.shape(norm_std) == (shape.obs_dim,)):
+        raise ValueError("grouped rollouts share one normalisation (obs_dim,)")
+    K = params.shape[0]
+    mean, std = _per_policy(norm_mean, K, shape.obs_dim), _per_policy(norm_std, K, shape.obs_dim)
     states = np.empty((B, horizon + 1, sd), dtype=np.float64)
     states[:, 0] = starts.reshape(B, sd)
     obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
@@ -479,7 +486,7 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     frame = getattr(env, "observe_frame", None) if getattr(env, "transforms_actions", False) \
         else None
     with torch.no_grad():
-        policy = shape.prepare(params)  # the layer tensors, once for every step
+        policy = shape.prepare(params, groups)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
             s = states[:, t]
             if frame is None:
@@ -487,7 +494,7 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
             else:
                 obs, axes = frame(s, env_params)
             obs_all[:, t] = obs
-            actions = _act(policy, obs.reshape(C, R, -1), mean, std).reshape(B, -1)
+            actions = _act(policy, obs.reshape(K, groups * R, -1), mean, std).reshape(B, -1)
             if frame is None:
                 states[:, t + 1] = env.step(s, actions, rng, env_params)
             else:

@@ -173,3 +173,31 @@ def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family,
                  else torch.bmm(obs, w.transpose(1, 2)))
         got = prepared._plan(rows)[0](obs)
         assert torch.equal(got.view(torch.int32), first.view(torch.int32))
+
+
+@pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
+@pytest.mark.parametrize("obs_dim", [1, 2, 3, 6])
+@pytest.mark.parametrize("rows", [1, 2, 5, 20])
+def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_dim, rows):
+    """``prepare(params, groups=m)`` on ``(K, m * R)`` rows gives the bits of the ``K * m``
+    repeated policies on their own groups of ``R`` rows (what a softmin over instances
+    evaluated before): every layer kind (elementwise, contiguous BLAS over all groups,
+    torch's scalar loop and the transposed view group by group), with zeros and -0."""
+    g = torch.Generator().manual_seed(obs_dim * 100 + rows)
+    for (hidden, action_dim, k), groups in itertools.product(
+            (((30, 30), 2, 61), ((16, 64), 1, 3), ((30, 30), 3, 1)), (2, 6)):
+        shape = PolicyShape(obs_dim, action_dim, hidden, family=family)
+        params = torch.randn(k, shape.num_params, generator=g)
+        params[(params > 0.05) & (params < 0.2)] = -0.0
+        obs = torch.randn(k, groups * rows, obs_dim, generator=g) * 2
+        obs[obs.abs() < 0.3] = 0.0
+        repeated = shape.prepare(params.repeat_interleave(groups, 0))
+        expected = repeated(obs.reshape(k * groups, rows, obs_dim))
+        grouped = shape.prepare(params, groups=groups)
+        for _ in range(2):
+            got = grouped(obs).reshape(k * groups, rows, action_dim)
+            assert torch.equal(got.view(torch.int32), expected.view(torch.int32))
+    with pytest.raises(ValueError, match="groups"):
+        shape.prepare(params, groups=0)
+    with pytest.raises(ValueError, match="groups of equal size"):
+        shape.prepare(params, groups=groups)(obs[:, :-1])
