@@ -60,7 +60,7 @@ from spectrl_dsl.ir.instantiate import Instance, instantiate
 from spectrl_dsl.learn.ars import ARSConfig, IterationRecord
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_base_policy, train_kappa
 from spectrl_dsl.learn.features import feature_names, instance_features
-from spectrl_dsl.learn.guards import Guard, learn_guards
+from spectrl_dsl.learn.guards import Guard, import_learner, learn_guards
 from spectrl_dsl.learn.kappa import KappaTemplate, structured_template
 from spectrl_dsl.learn.parallel import train_edges
 from spectrl_dsl.learn.paths import (PathTable, best_path, empty_table, guard_datasets,
@@ -517,6 +517,9 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
     unreachable: dict[str, tuple[int, ...]] = {}
 
     trained: dict[Key, EdgeResult] = {}   # this run's, as they finish
+    # Guards (a decision tree per branching vertex) are learned once every edge is; with
+    # worker processes, this process imports their learner while it waits for the workers.
+    prefetch = import_learner if any(len(table.out_edges(u)) > 1 for u in table.order) else None
     try:
         for level in vertex_levels(table.order, graph):
             # The level's vertices need only earlier levels' edges: visit them all, then
@@ -529,8 +532,9 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
                 for key in outs:
                     jobs.append((key, method.problem(ir, instances, reachable, key, pools[u],
                                                      horizon), reachable))
-            train_edges(method, [(k, p) for k, p, _ in jobs if k not in done], seed, report,
-                        workers, trained)
+            if train_edges(method, [(k, p) for k, p, _ in jobs if k not in done], seed, report,
+                           workers, trained, idle=prefetch):
+                prefetch = None
             for key, problem, reachable in jobs:   # each edge with its own vertex's instances
                 result = done[key] if key in done else trained[key]
                 results[key] = result

@@ -28,7 +28,7 @@ import numpy as np
 
 from spectrl_dsl.learn.paths import GuardDataset
 
-__all__ = ["Guard", "learn_guard", "learn_guards", "edge_label", "route"]
+__all__ = ["Guard", "learn_guard", "learn_guards", "import_learner", "edge_label", "route"]
 
 Node = Hashable
 Edge = tuple[Node, Node]
@@ -196,6 +196,12 @@ def learn_guard(dataset: GuardDataset, max_depth: int | None = None, random_stat
                  threshold=tuple(float(x) for x in t.threshold),
                  value=tuple(tuple(float(x) for x in row) for row in weights),
                  n_samples=len(dataset.instances))
+
+
+def import_learner() -> None:
+    """Import the decision-tree learner (scikit-learn: 1-2 s) ahead of :func:`learn_guard`,
+    for a caller that is idle meanwhile (training waits for its worker processes)."""
+    import sklearn.tree  # noqa: F401
 
 
 def learn_guards(datasets: Mapping[Node, GuardDataset], max_depth: int | None = None,

@@ -57,21 +57,26 @@ def usable_cpus() -> int:
 
 
 def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, workers: int,
-                finished: MutableMapping) -> None:
+                finished: MutableMapping, idle: Callable[[], None] | None = None) -> bool:
     """Train ``jobs`` (``(key, problem)`` pairs, in canonical order) with ``method``,
     storing each result in ``finished[key]``; in up to ``workers`` processes when there
-    are two jobs or more and the method allows it (see the module docstring)."""
+    are two jobs or more and the method allows it (see the module docstring).
+
+    ``idle``: work this process does once the workers have started (it would otherwise
+    only wait), e.g. an import it needs later; it runs in this thread, before any result is
+    read, and never in the workers. Returns whether it ran (not when training in-process)."""
     workers = min(int(workers), len(jobs))
     if (workers <= 1 or not getattr(method, "parallel", False)
             or "fork" not in multiprocessing.get_all_start_methods()
             or multiprocessing.current_process().daemon):
         for key, problem in jobs:
             finished[key] = method.train_edge(problem, key, seed, report)
-        return
-    _run(method, jobs, seed, report, workers, finished)
+        return False
+    _run(method, jobs, seed, report, workers, finished, idle)
+    return idle is not None
 
 
-def _run(method, jobs, seed, report, workers, finished) -> None:
+def _run(method, jobs, seed, report, workers, finished, idle=None) -> None:
     from spectrl_dsl import interrupts
 
     ctx = multiprocessing.get_context("fork")
@@ -87,6 +92,9 @@ def _run(method, jobs, seed, report, workers, finished) -> None:
                 with interrupts.forking():
                     process.start()
                     running[index] = process
+            if idle is not None:
+                idle, prepare = None, idle
+                prepare()
             try:
                 kind, index, payload = messages.get(timeout=_POLL)
             except queue_module.Empty:

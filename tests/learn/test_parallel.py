@@ -64,6 +64,30 @@ def test_workers_give_the_same_artifact_and_events(tmp_path, method):
     assert ends == ["v0->v1", "v0->v2", "v1->v3", "v2->v3"]
 
 
+def test_the_guard_learner_is_imported_while_the_first_workers_train(monkeypatch):
+    """With workers, this process imports scikit-learn (guards) while it waits for the first
+    level's edges, once, and never in a worker; in-process training leaves it for the guards."""
+    import os
+
+    from spectrl_dsl.learn import parallel
+
+    calls = []
+    monkeypatch.setattr(genrl, "import_learner", lambda: calls.append(os.getpid()))
+    started = []
+    original = parallel._run
+
+    def run(method, jobs, seed, report, workers, finished, idle=None):
+        started.append([key for key, _ in jobs])
+        return original(method, jobs, seed, report, workers, finished, idle)
+
+    monkeypatch.setattr(parallel, "_run", run)
+    genrl.train(_ir(), seed=3, method="genrl-ir", workers=2)
+    assert calls == [os.getpid()] and len(started) == 2   # two levels, one import
+    calls.clear()
+    genrl.train(_ir(), seed=3, method="genrl-ir", workers=1)
+    assert calls == []
+
+
 def test_interrupt_stops_the_workers_and_keeps_finished_edges(tmp_path):
     def progress(event):
         if event.kind == "end" and event.phase == "edge" and event.label == "v0->v2":
