@@ -363,6 +363,13 @@ class PreparedPolicy:
             self._plans[rows] = plan
         return plan
 
+    def _repeated_policies(self) -> "PreparedPolicy":
+        """The ``K * groups`` policies the grouped ones stand for (made on first use)."""
+        if self._repeated is None:
+            self._repeated = PreparedPolicy(self.shape, self.params.repeat_interleave(self.groups, 0),
+                                            False)
+        return self._repeated
+
     def _grouped_product(self, index: int, rows: int):
         """Layer ``index`` on ``(K, groups * rows, in)`` with the bits of each group's own
         product: on all the rows at once where that is the same (elementwise, or BLAS within
@@ -371,10 +378,7 @@ class PreparedPolicy:
         if kind == "elementwise" or (kind == "contiguous"
                                      and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN):
             return self._product(index, rows)
-        if self._repeated is None:
-            self._repeated = PreparedPolicy(self.shape, self.params.repeat_interleave(self.groups, 0),
-                                            False)
-        product, k, m = self._repeated._product(index, rows), self.k, self.groups
+        product, k, m = self._repeated_policies()._product(index, rows), self.k, self.groups
         return lambda h: product(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
@@ -395,10 +399,7 @@ class PreparedPolicy:
                 raise ValueError(f"{rows} rows per policy are not {self.groups} groups of equal size")
             rows //= self.groups
             if shape.family == "odd_relu":   # its [h, -h] rows are per group: run the groups as policies
-                if self._repeated is None:
-                    self._repeated = PreparedPolicy(
-                        shape, self.params.repeat_interleave(self.groups, 0), False)
-                out = self._repeated(h.reshape(k * self.groups, rows, -1))
+                out = self._repeated_policies()(h.reshape(k * self.groups, rows, -1))
                 return out.reshape(k, self.groups * rows, -1)
         if shape.family == "odd_relu":
             n = h.shape[1]
