@@ -10,8 +10,11 @@
 # `length` (gymnasium's half pole length) is 0.4 (i + 1), as in examples/cartpole.spec,
 # where it is written `update_env length += 0.4`; here the env line says it directly.
 # A longer pole falls more slowly, so it is not harder to hold; the pole starts within
-# 0.05 of upright.  How many instances a generator solves has not been measured for this
-# file.
+# 0.05 of upright.
+#
+# Measured (spectrl bench --methods genrl-ir --seeds 5, the default method at its default
+# settings): no instance is solved, train 0/5 and unseen 0 on every seed; holding the pole
+# within 0.2 rad for the whole episode is not learned here yet.
 
 env cartpole(length = 0.4 + 0.4 * i)
 
