@@ -2,10 +2,11 @@
 
     train(ir, overrides=None, seed=None, progress=None, completed=None) -> Training
 
-Phase 1 visits the vertices of the abstract graph in canonical topological
-order (``learn/paths.py``), level by level (:func:`vertex_levels`: a level's
-vertices need only earlier levels' edges, so the out-edges of a whole level are
-learned at once, in worker processes with ``workers > 1``: ``learn/parallel.py``).
+Phase 1 visits each vertex of the abstract graph once all the edges into it are
+learned and measured (the initial vertex first), and learns its out-edges from then
+on: with ``workers > 1`` in worker processes, while other edges still train
+(``learn/parallel.py``); with one, one edge after the other by :func:`vertex_levels`,
+the vertices level by level in canonical topological order (``learn/paths.py``).
 At vertex ``u``:
 
 1. ``P(u, i)`` and ``bestIn(u, i)`` from the measured success of ``u``'s
@@ -396,9 +397,9 @@ def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = 
     """Algorithm 1 (see the module docstring) with ``method`` learning the edges
     (:class:`GenRL`, the default, or ``"genrl-ir"``, ...; :func:`edge_method`).
     Raises :class:`TrainingError` or :class:`TrainingInterrupted`. Runs with one torch
-    thread (``rollout.torch_threads``). ``workers``: processes that learn the edges of
-    one level at once (``learn/parallel.py``; default ``$SPECTRL_TRAIN_WORKERS``, else 1);
-    the result is the same for any number."""
+    thread (``rollout.torch_threads``). ``workers``: processes that learn edges at
+    once, each as soon as its start states exist (``learn/parallel.py``; default
+    ``$SPECTRL_TRAIN_WORKERS``, else 1); the result is the same for any number."""
     from spectrl_dsl.learn.parallel import default_workers
 
     workers = default_workers() if workers is None else max(1, int(workers))
@@ -520,43 +521,63 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
     # Guards (a decision tree per branching vertex) are learned once every edge is; with
     # worker processes, this process imports their learner while it waits for the workers.
     prefetch = import_learner if any(len(table.out_edges(u)) > 1 for u in table.order) else None
+    # A vertex is visited once every edge into it is learned and measured, and its out-edges
+    # are learned from then on (learn/parallel.py), whatever else still trains. The waiting
+    # edges start, and the records below are kept, in the order of the vertices' levels.
+    levels = vertex_levels(table.order, graph)
+    visits = [u for level in levels for u in level]
+    rank = {key: r for r, key in enumerate(key for u in visits for key in table.out_edges(u))}
+    unmeasured = {u: graph.in_degree(u) for u in graph}
+    problems: dict[Key, tuple[EdgeProblem, tuple[int, ...]]] = {}
+
+    def visit(u: str) -> list[tuple[Key, EdgeProblem]]:
+        """Visit ``u``; its out-edges to learn (a resumed one is measured at once)."""
+        reachable = visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
+                                 unreachable, pool_size, horizon)
+        jobs = []
+        for key in table.out_edges(u):
+            problems[key] = (method.problem(ir, instances, reachable, key, pools[u], horizon),
+                             reachable)
+            jobs.extend(measure(key) if key in done else [(key, problems[key][0])])
+        return jobs
+
+    def measure(key: Key) -> list[tuple[Key, EdgeProblem]]:
+        """Measure the learned edge ``key`` (each instance of its vertex on its own policy);
+        then visit its target if that was the last edge into it."""
+        problem, reachable = problems[key]
+        result = done[key] if key in done else trained[key]
+        results[key] = result
+        report(ProgressEvent("start", "measure", edge_id(key), total=1))
+        params = method.instance_params(result, reachable)
+        rng, _ = _generators(seed, f"measure:{edge_id(key)}")
+        estimate = estimate_success(problem, params, result.norm, pool_size, rng)
+        edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
+        edge_steps[key] = {i: estimate.steps.get(i, float(horizon)) for i in train_ids}
+        edge_score[key] = {i: _score(edge_success[key][i], edge_steps[key][i], horizon)
+                           for i in train_ids}
+        reached[key] = estimate.reached
+        report(ProgressEvent("end", "measure", edge_id(key),
+                             info={"success": dict(edge_success[key])}))
+        report(ProgressEvent("end", "edge", edge_id(key),
+                             info={"success": dict(edge_success[key]), "dropped": result.dropped}))
+        unmeasured[key[1]] -= 1
+        return visit(key[1]) if unmeasured[key[1]] == 0 else []
+
     try:
-        for level in vertex_levels(table.order, graph):
-            # The level's vertices need only earlier levels' edges: visit them all, then
-            # learn all their out-edges at once (learn/parallel.py), then measure them.
-            jobs = []
-            for u in level:
-                outs = table.out_edges(u)
-                reachable = visit_vertex(ir, table, u, train_ids, pools, reached, edge_score,
-                                         unreachable, pool_size, horizon)
-                for key in outs:
-                    jobs.append((key, method.problem(ir, instances, reachable, key, pools[u],
-                                                     horizon), reachable))
-            if train_edges(method, [(k, p) for k, p, _ in jobs if k not in done], seed, report,
-                           workers, trained, idle=prefetch):
-                prefetch = None
-            for key, problem, reachable in jobs:   # each edge with its own vertex's instances
-                result = done[key] if key in done else trained[key]
-                results[key] = result
-                report(ProgressEvent("start", "measure", edge_id(key), total=1))
-                params = method.instance_params(result, reachable)
-                rng, _ = _generators(seed, f"measure:{edge_id(key)}")
-                estimate = estimate_success(problem, params, result.norm, pool_size, rng)
-                edge_success[key] = {i: estimate.success.get(i, 0.0) for i in train_ids}
-                edge_steps[key] = {i: estimate.steps.get(i, float(horizon)) for i in train_ids}
-                edge_score[key] = {i: _score(edge_success[key][i], edge_steps[key][i], horizon)
-                                   for i in train_ids}
-                reached[key] = estimate.reached
-                report(ProgressEvent("end", "measure", edge_id(key),
-                                     info={"success": dict(edge_success[key])}))
-                report(ProgressEvent("end", "edge", edge_id(key),
-                                     info={"success": dict(edge_success[key]),
-                                           "dropped": result.dropped}))
+        first = [job for u in (levels[0] if levels else ()) for job in visit(u)]
+        train_edges(method, first, seed, report, workers, trained, idle=prefetch, more=measure,
+                    rank=rank.__getitem__)
     except KeyboardInterrupt:
         merged = dict(done)
         merged.update(results)
         merged.update(trained)
         raise TrainingInterrupted(merged) from None
+    # the records in the order of the levels (the order they had when levels were learned
+    # one after the other), whatever order the edges finished in
+    for records, order in ((edge_success, rank), (edge_steps, rank), (edge_score, rank),
+                           (unreachable, visits), (table.prob, visits), (table.best_in, visits)):
+        kept = [(k, records.pop(k)) for k in order if k in records]
+        records.update(kept)
 
     canonical = [key for u in table.order for key in table.out_edges(u)]
     results = {key: results[key] for key in canonical if key in results}

@@ -1,28 +1,31 @@
-"""The edges of one level of Algorithm 1, trained at once in worker processes.
+"""The edges of Algorithm 1, trained in worker processes as soon as their start states exist.
 
-    results = train_edges(method, jobs, seed, report, workers, finished)
+    results = train_edges(method, jobs, seed, report, workers, finished, more=more, rank=rank)
 
 Algorithm 1 (``learn/genrl.py``) learns an edge from the start states at its source
-vertex, and those come only from the edges into that vertex. So the vertices of one
-*level* (one more than the deepest level among their predecessors; the initial vertex is
-level 0) depend only on earlier levels, and their out-edges can be learned at the same
-time: choice's ``v0->v1`` and ``v0->v2``, then ``v1->v3`` and ``v2->v3``. An edge's result
-depends only on the seed, the settings and its start states (``genrl``'s determinism),
-never on what else runs, so the artifact is the same for any number of workers
-(``tests/learn/test_parallel.py`` compares the bytes).
+vertex, and those come only from the edges into that vertex: once they are all learned
+and measured, the vertex is visited and its out-edges can be learned, whatever else is
+still training. ``more(key)``, called in this process as each edge's result arrives, does
+that (measure the edge, visit the vertex it completes) and returns the edges that can start
+now; on choice, ``v1->v3`` starts as soon as ``v0->v1`` is measured, while ``v0->v2`` still
+trains. An edge's result depends only on the seed, the settings and its start states
+(``genrl``'s determinism), never on what else runs or when, so the artifact is the same for
+any number of workers (``tests/learn/test_parallel.py`` compares the bytes).
 
 Workers are forked (they inherit the problems: start pools, stacked predicates, the
-method), one process per edge, at most ``workers`` at a time; each sends its progress
-events and finally its pickled :class:`~spectrl_dsl.learn.genrl.EdgeResult` through one
-queue, which this process reads, forwarding the events to ``report`` (progress bars,
-``--log-dir``) as they come. A worker ignores Ctrl-C (the terminal sends it to the whole
-process group; this process handles it) and dies quietly on SIGTERM: on an interrupt here,
-the running workers are terminated, ``finished`` holds the edges done so far (they go into
-the checkpoint), and the interrupt goes on. An error in a worker is raised here.
+method), one process per edge, at most ``workers`` at a time, the waiting edges started
+in ``rank`` order (an edge that would run alone, as on a chain, is trained here); each sends its progress events and finally its pickled
+:class:`~spectrl_dsl.learn.genrl.EdgeResult` through one queue, which this process reads,
+forwarding the events to ``report`` (progress bars, ``--log-dir``) as they come. A worker
+ignores Ctrl-C (the terminal sends it to the whole process group; this process handles it)
+and dies quietly on SIGTERM: on an interrupt here, the running workers are terminated,
+``finished`` holds the edges done so far (they go into the checkpoint), and the interrupt
+goes on. An error in a worker, or in ``more``, is raised here.
 
 Only methods whose ``train_edge`` returns everything it learns in the result
 (``EdgeMethod.parallel``) are run this way; the others (the baselines keep per-edge
-records on the learner object) are trained one edge after the other, as with one worker.
+records on the learner object) are trained one edge after the other in this process, in
+``rank`` order, as with one worker.
 """
 
 from __future__ import annotations
@@ -57,37 +60,53 @@ def usable_cpus() -> int:
 
 
 def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, workers: int,
-                finished: MutableMapping, idle: Callable[[], None] | None = None) -> bool:
-    """Train ``jobs`` (``(key, problem)`` pairs, in canonical order) with ``method``,
-    storing each result in ``finished[key]``; in up to ``workers`` processes when there
-    are two jobs or more and the method allows it (see the module docstring).
+                finished: MutableMapping, idle: Callable[[], None] | None = None,
+                more: Callable[[object], Sequence[tuple]] | None = None,
+                rank: Callable[[object], int] | None = None) -> bool:
+    """Train ``jobs`` (``(key, problem)`` pairs) with ``method``, storing each result in
+    ``finished[key]``, and then the jobs that ``more(key)`` returns after each one (see
+    the module docstring); the waiting jobs go first by ``rank(key)`` (default: as given).
+    In up to ``workers`` processes when the method allows it, else here, one after the other.
 
-    ``idle``: work this process does once the workers have started (it would otherwise
+    ``idle``: work this process does once the first workers have started (it would otherwise
     only wait), e.g. an import it needs later; it runs in this thread, before any result is
     read, and never in the workers. Returns whether it ran (not when training in-process)."""
-    workers = min(int(workers), len(jobs))
-    if (workers <= 1 or not getattr(method, "parallel", False)
+    more = more or (lambda key: ())
+    waiting = list(jobs)
+    if (int(workers) <= 1 or not getattr(method, "parallel", False)
             or "fork" not in multiprocessing.get_all_start_methods()
             or multiprocessing.current_process().daemon):
-        for key, problem in jobs:
+        while waiting:
+            if rank is not None:
+                waiting.sort(key=lambda job: rank(job[0]))
+            key, problem = waiting.pop(0)
             finished[key] = method.train_edge(problem, key, seed, report)
+            waiting.extend(more(key))
         return False
-    _run(method, jobs, seed, report, workers, finished, idle)
+    _run(method, waiting, seed, report, int(workers), finished, idle, more, rank)
     return idle is not None
 
 
-def _run(method, jobs, seed, report, workers, finished, idle=None) -> None:
+def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> None:
     from spectrl_dsl import interrupts
 
     ctx = multiprocessing.get_context("fork")
     messages = ctx.Queue()
-    _STATE.update(method=method, jobs=list(jobs), seed=seed, queue=messages)
-    waiting = list(range(len(jobs)))
+    jobs: list = []   # every job started, by index (a forked worker finds its own here)
+    _STATE.update(method=method, jobs=jobs, seed=seed, queue=messages)
     running: dict[int, multiprocessing.Process] = {}
     try:
         while waiting or running:
+            if rank is not None:
+                waiting.sort(key=lambda job: rank(job[0]))
+            if len(waiting) == 1 and not running:   # alone: nothing could start beside it
+                key, problem = waiting.pop(0)
+                finished[key] = method.train_edge(problem, key, seed, report)
+                waiting.extend(more(key))
+                continue
             while waiting and len(running) < workers:
-                index = waiting.pop(0)
+                jobs.append(waiting.pop(0))
+                index = len(jobs) - 1
                 process = ctx.Process(target=_work, args=(index,), daemon=True)
                 with interrupts.forking():
                     process.start()
@@ -106,6 +125,7 @@ def _run(method, jobs, seed, report, workers, finished, idle=None) -> None:
                 key = jobs[index][0]
                 finished[key] = pickle.loads(payload)
                 running.pop(index).join()
+                waiting.extend(more(key))
             else:  # "error": the worker's exception (or its text, if it does not pickle)
                 running.pop(index).join()
                 raise payload if isinstance(payload, BaseException) else RuntimeError(payload)

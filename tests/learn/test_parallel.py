@@ -1,10 +1,12 @@
-"""Edges of one level learned at once in worker processes (``learn/parallel.py``): the same
-artifact, bit for bit, for any number of workers; progress, interrupts, errors and resume.
+"""Edges learned in worker processes as soon as their start states exist
+(``learn/parallel.py``): the same artifact, bit for bit, for any number of workers;
+progress, interrupts, errors and resume.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import time
 
 import networkx as nx
 import pytest
@@ -60,13 +62,49 @@ def test_workers_give_the_same_artifact_and_events(tmp_path, method):
     def key(e):
         return (e.kind, e.phase, e.label, repr(sorted(e.info.items())))
     assert sorted(map(key, events[2])) == sorted(map(key, events[1]))
-    ends = [e.label for e in events[2] if e.kind == "end" and e.phase == "edge"]
-    assert ends == ["v0->v1", "v0->v2", "v1->v3", "v2->v3"]
+    ends = {w: [e.label for e in events[w] if e.kind == "end" and e.phase == "edge"]
+            for w in (1, 2)}
+    assert ends[1] == ["v0->v1", "v0->v2", "v1->v3", "v2->v3"]   # one worker: level by level
+    # with two, an edge ends after the edge into its source, in whatever order they finish
+    assert sorted(ends[2]) == ends[1]
+    assert ends[2].index("v0->v1") < ends[2].index("v1->v3")
+    assert ends[2].index("v0->v2") < ends[2].index("v2->v3")
+
+
+class _Gated(genrl.GenRL):
+    """GenRL whose ``v0->v2`` waits (at most 20 s) for ``v1->v3`` to start: it can only
+    see that if ``v1->v3`` starts while ``v0->v2`` still trains."""
+
+    def __init__(self, folder):
+        super().__init__()
+        self.folder = folder
+
+    def train_edge(self, problem, key, seed, report):
+        if key == ("v1", "v3"):
+            (self.folder / "v1-v3 started").touch()
+        if key == ("v0", "v2"):
+            deadline = time.monotonic() + 20
+            while not (self.folder / "v1-v3 started").exists() and time.monotonic() < deadline:
+                time.sleep(0.02)
+            if (self.folder / "v1-v3 started").exists():
+                (self.folder / "v0-v2 saw it").touch()
+        return super().train_edge(problem, key, seed, report)
+
+
+def test_an_edge_starts_once_its_source_is_measured_while_others_still_train(tmp_path):
+    gated = genrl.train(_ir(), seed=3, method=_Gated(tmp_path), workers=2)
+    assert (tmp_path / "v0-v2 saw it").exists()
+    # and the result is the one without any waiting
+    plain = genrl.train(_ir(), seed=3, method="genrl", workers=1)
+    assert gated.edge_success == plain.edge_success
+    assert list(gated.edge_success) == list(plain.edge_success) == [
+        ("v0", "v1"), ("v0", "v2"), ("v1", "v3"), ("v2", "v3")]
+    assert all(bool((gated.edges[k].base == plain.edges[k].base).all()) for k in plain.edges)
 
 
 def test_the_guard_learner_is_imported_while_the_first_workers_train(monkeypatch):
     """With workers, this process imports scikit-learn (guards) while it waits for the first
-    level's edges, once, and never in a worker; in-process training leaves it for the guards."""
+    edges, once, and never in a worker; in-process training leaves it for the guards."""
     import os
 
     from spectrl_dsl.learn import parallel
@@ -76,27 +114,31 @@ def test_the_guard_learner_is_imported_while_the_first_workers_train(monkeypatch
     started = []
     original = parallel._run
 
-    def run(method, jobs, seed, report, workers, finished, idle=None):
+    def run(method, jobs, *args):
         started.append([key for key, _ in jobs])
-        return original(method, jobs, seed, report, workers, finished, idle)
+        return original(method, jobs, *args)
 
     monkeypatch.setattr(parallel, "_run", run)
     genrl.train(_ir(), seed=3, method="genrl-ir", workers=2)
-    assert calls == [os.getpid()] and len(started) == 2   # two levels, one import
+    assert calls == [os.getpid()] and started == [[("v0", "v1"), ("v0", "v2")]]   # one import
     calls.clear()
     genrl.train(_ir(), seed=3, method="genrl-ir", workers=1)
     assert calls == []
 
 
 def test_interrupt_stops_the_workers_and_keeps_finished_edges(tmp_path):
-    def progress(event):
-        if event.kind == "end" and event.phase == "edge" and event.label == "v0->v2":
+    ended = []
+
+    def progress(event):   # Ctrl-C as the first edge ends (the other one still trains)
+        if event.kind == "end" and event.phase == "edge":
+            ended.append(tuple(event.label.split("->")))
             raise KeyboardInterrupt
 
     path = tmp_path / "g.genrl"
     with pytest.raises(TrainingInterrupted) as info:
         train_to_artifact(_ir(), path, seed=3, method="genrl-ir", workers=2, progress=progress)
-    assert set(info.value.completed) >= {("v0", "v1"), ("v0", "v2")}
+    assert ended[0] in info.value.completed and ended[0][0] == "v0"
+    assert len(info.value.completed) < 4
     assert multiprocessing.active_children() == []
     assert checkpoint_path(path).exists()
     # resuming a genrl-ir checkpoint (bias-free "odd" policies) gives the uninterrupted result
