@@ -14,7 +14,8 @@ any number of workers (``tests/learn/test_parallel.py`` compares the bytes).
 
 Workers are forked (they inherit the problems: start pools, stacked predicates, the
 method), one process per edge, at most ``workers`` at a time, the waiting edges started
-in ``rank`` order (an edge that would run alone, as on a chain, is trained here); each sends its progress events and finally its pickled
+in ``rank`` order (an edge that would run alone, as on a chain, is trained here); each
+sends its progress events and finally its pickled
 :class:`~spectrl_dsl.learn.genrl.EdgeResult` through one queue, which this process reads,
 forwarding the events to ``report`` (progress bars, ``--log-dir``) as they come. A worker
 ignores Ctrl-C (the terminal sends it to the whole process group; this process handles it)
@@ -77,14 +78,24 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
             or "fork" not in multiprocessing.get_all_start_methods()
             or multiprocessing.current_process().daemon):
         while waiting:
-            if rank is not None:
-                waiting.sort(key=lambda job: rank(job[0]))
-            key, problem = waiting.pop(0)
-            finished[key] = method.train_edge(problem, key, seed, report)
-            waiting.extend(more(key))
+            _train_here(method, _next(waiting, rank), seed, report, finished, more, waiting)
         return False
     _run(method, waiting, seed, report, int(workers), finished, idle, more, rank)
     return idle is not None
+
+
+def _next(waiting: list, rank) -> tuple:
+    """The first waiting job by ``rank`` (removed from ``waiting``)."""
+    if rank is not None:
+        waiting.sort(key=lambda job: rank(job[0]))
+    return waiting.pop(0)
+
+
+def _train_here(method, job, seed, report, finished, more, waiting) -> None:
+    """Train ``job`` in this process; what it lets start goes to ``waiting``."""
+    key, problem = job
+    finished[key] = method.train_edge(problem, key, seed, report)
+    waiting.extend(more(key))
 
 
 def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> None:
@@ -97,15 +108,11 @@ def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> 
     running: dict[int, multiprocessing.Process] = {}
     try:
         while waiting or running:
-            if rank is not None:
-                waiting.sort(key=lambda job: rank(job[0]))
             if len(waiting) == 1 and not running:   # alone: nothing could start beside it
-                key, problem = waiting.pop(0)
-                finished[key] = method.train_edge(problem, key, seed, report)
-                waiting.extend(more(key))
+                _train_here(method, waiting.pop(), seed, report, finished, more, waiting)
                 continue
             while waiting and len(running) < workers:
-                jobs.append(waiting.pop(0))
+                jobs.append(_next(waiting, rank))
                 index = len(jobs) - 1
                 process = ctx.Process(target=_work, args=(index,), daemon=True)
                 with interrupts.forking():
