@@ -228,7 +228,10 @@ class InputEnv:
     def __getattr__(self, name):
         if name == "env":
             raise AttributeError(name)
-        return getattr(self.env, name)
+        inner = getattr(self.env, name)
+        if name == "step_noise":   # present exactly when the wrapped one has it
+            return lambda rng, n, steps, params=None: inner(rng, n, steps, self._strip(params))
+        return inner
 
     def _strip(self, params):
         if not params:

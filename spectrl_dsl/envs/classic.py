@@ -34,6 +34,8 @@ ACROBOT_DT = 0.2
 _ACROBOT_G = 9.8
 _ACROBOT_MAX_VEL_1 = 4 * np.pi
 _ACROBOT_MAX_VEL_2 = 9 * np.pi
+_ACROBOT_MAX_VEL = np.array([[_ACROBOT_MAX_VEL_1], [_ACROBOT_MAX_VEL_2]])   # per velocity row
+_ACROBOT_MIN_VEL = -_ACROBOT_MAX_VEL
 
 
 class CartPole(BuiltinEnv):
@@ -138,16 +140,20 @@ class Pendulum(BuiltinEnv):
 
 def acrobot_torque(a: np.ndarray) -> np.ndarray:
     """Acrobot's torque in {-1, 0, +1} for actions ``a`` in [-1, 1]: the thirds of the range."""
-    return np.round(1.5 * np.asarray(a, dtype=np.float64))
+    return np.rint(1.5 * np.asarray(a, dtype=np.float64))   # = np.round(x), without its wrapper
 
 
 def _wrap(x, m, M):
-    """gymnasium's acrobot ``wrap`` (repeated shifts by M - m), vectorised exactly."""
+    """gymnasium's acrobot ``wrap`` (repeated shifts by M - m), vectorised exactly, in place
+    on ``x``: every entry above ``M`` shifted down, as long as one is, then every entry
+    below ``m`` shifted up (the rows that need no shift cost one comparison)."""
     diff = M - m
-    while np.any(x > M):
-        x = np.where(x > M, x - diff, x)
-    while np.any(x < m):
-        x = np.where(x < m, x + diff, x)
+    for above, shift in ((True, np.subtract), (False, np.add)):
+        while True:
+            mask = np.greater(x, M) if above else np.less(x, m)
+            if not mask.any():
+                break
+            shift(x, diff, out=x, where=mask)
     return x
 
 
@@ -182,10 +188,11 @@ class Acrobot(BuiltinEnv):
                 m2 * l1 * lc2, m2 * lc2**2 + I2)                # ddtheta2
 
     @staticmethod
-    def _dsdt(y, a, c):
-        """``d y / dt`` of states laid out by component, ``y (4, B)`` -> ``(4, B)``
+    def _dsdt(y, a, c, work=None):
+        """``d y / dt`` of states laid out by component, ``y (4, B)`` -> a new ``(4, B)``
         (contiguous rows: every operation below reads and writes unit-stride arrays);
-        ``c``: :meth:`_constants`. The book dynamics:
+        ``c``: :meth:`_constants`; ``work``: a ``(7, B)`` scratch array (made if None).
+        The book dynamics:
 
             d1 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos t2) + I1 + I2
             d2 = m2 (lc2^2 + l1 lc2 cos t2) + I2
@@ -196,43 +203,114 @@ class Acrobot(BuiltinEnv):
             ddt1 = -(d2 ddt2 + phi1) / d1
 
         Each value is computed with the operations, in the order, of these formulas read
-        left to right (the same bits as gymnasium's expressions, which the tests check)."""
+        left to right (the same bits as gymnasium's expressions, which the tests check),
+        in place: ``x op= v`` stands for ``v op x`` only where ``op`` is ``+`` or ``*``,
+        which IEEE arithmetic makes commutative bit for bit."""
         (m1_lc1sq, l1sq_lc2sq, two_l1_lc2, m2, I1, I2, lc2sq, l1_lc2, m2_lc2_g,
          neg_m2_l1_lc2, two_m2_l1_lc2, m1lc1_m2l1_g, m2_l1_lc2, m2_lc2sq_I2) = c
         theta1, theta2, dtheta1, dtheta2 = y
-        cos_t2, sin_t2 = np.cos(theta2), np.sin(theta2)
-        d1 = m1_lc1sq + m2 * (l1sq_lc2sq + two_l1_lc2 * cos_t2) + I1 + I2
-        d2 = m2 * (lc2sq + l1_lc2 * cos_t2) + I2
-        phi2 = m2_lc2_g * np.cos(theta1 + theta2 - np.pi / 2.0)
-        phi1 = (neg_m2_l1_lc2 * dtheta2**2 * sin_t2
-                - two_m2_l1_lc2 * dtheta2 * dtheta1 * sin_t2
-                + m1lc1_m2l1_g * np.cos(theta1 - np.pi / 2)
-                + phi2)
+        if work is None:
+            work = np.empty((7, y.shape[1]))
+        cos_t2, sin_t2, d1, d2, phi2, phi1, tmp = work
+        np.cos(theta2, out=cos_t2)
+        np.sin(theta2, out=sin_t2)
+        np.multiply(cos_t2, two_l1_lc2, out=d1)         # d1
+        d1 += l1sq_lc2sq
+        d1 *= m2
+        d1 += m1_lc1sq
+        d1 += I1
+        d1 += I2
+        np.multiply(cos_t2, l1_lc2, out=d2)             # d2
+        d2 += lc2sq
+        d2 *= m2
+        d2 += I2
+        np.add(theta1, theta2, out=phi2)                # phi2
+        phi2 -= np.pi / 2.0
+        np.cos(phi2, out=phi2)
+        phi2 *= m2_lc2_g
+        np.square(dtheta2, out=phi1)                    # phi1 (x**2 is np.square: x * x)
+        phi1 *= neg_m2_l1_lc2
+        phi1 *= sin_t2
+        np.multiply(dtheta2, two_m2_l1_lc2, out=tmp)
+        tmp *= dtheta1
+        tmp *= sin_t2
+        phi1 -= tmp
+        np.subtract(theta1, np.pi / 2, out=tmp)
+        np.cos(tmp, out=tmp)
+        tmp *= m1lc1_m2l1_g
+        phi1 += tmp
+        phi1 += phi2
         out = np.empty_like(y)
-        ddtheta2 = np.divide(a + d2 / d1 * phi1 - m2_l1_lc2 * dtheta1**2 * sin_t2 - phi2,
-                             m2_lc2sq_I2 - d2**2 / d1, out=out[3])
+        ddtheta2 = out[3]
+        np.divide(d2, d1, out=ddtheta2)                 # ddtheta2's numerator
+        ddtheta2 *= phi1
+        ddtheta2 += a
+        np.square(dtheta1, out=tmp)
+        tmp *= m2_l1_lc2
+        tmp *= sin_t2
+        ddtheta2 -= tmp
+        ddtheta2 -= phi2
+        np.square(d2, out=tmp)                          # its denominator
+        tmp /= d1
+        np.subtract(m2_lc2sq_I2, tmp, out=tmp)
+        ddtheta2 /= tmp
+        ddtheta1 = out[2]
+        np.multiply(d2, ddtheta2, out=ddtheta1)
+        ddtheta1 += phi1
+        np.negative(ddtheta1, out=ddtheta1)
+        ddtheta1 /= d1
         out[0] = dtheta1
         out[1] = dtheta2
-        np.divide(-(d2 * ddtheta2 + phi1), d1, out=out[2])
         return out
+
+    def _step_constants(self, params: Params | None, n: int) -> tuple:
+        """:meth:`_constants` of ``params`` for ``n`` rows, kept for the last mapping seen
+        while it holds the same values (training steps one mapping of read-only per-row
+        arrays, ``RowParams.rows``, for a whole rollout); a mapping with a writable array
+        is computed afresh each time."""
+        values = tuple(params.values()) if params else ()
+        if any(isinstance(v, np.ndarray) and v.flags.writeable for v in values):
+            return self._constants(self.resolve(params, n))
+        key = (n, tuple(self.params.items()), tuple(params) if params else (),
+               tuple(map(id, values)))
+        kept = getattr(self, "_kept_constants", None)
+        if kept is not None and kept[0] == key:
+            return kept[2]
+        c = self._constants(self.resolve(params, n))
+        self._kept_constants = (key, values, c)   # the values held: their ids stay theirs
+        return c
 
     def step(self, states, actions, rng=None, params: Params | None = None):
         n = states.shape[0]
-        p = self.resolve(params, n)
-        c = self._constants(p)
+        c = self._step_constants(params, n)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         dt = ACROBOT_DT
         dt2 = dt / 2.0
         y0 = np.asarray(states, dtype=np.float64).T.copy()   # (4, n): a row per component
-        k1 = self._dsdt(y0, torque, c)
-        k2 = self._dsdt(y0 + dt2 * k1, torque, c)
-        k3 = self._dsdt(y0 + dt2 * k2, torque, c)
-        k4 = self._dsdt(y0 + dt * k3, torque, c)
-        ns = y0 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        ns[0] = _wrap(ns[0], -np.pi, np.pi)
-        ns[1] = _wrap(ns[1], -np.pi, np.pi)
-        np.clip(ns[2], -_ACROBOT_MAX_VEL_1, _ACROBOT_MAX_VEL_1, out=ns[2])
-        np.clip(ns[3], -_ACROBOT_MAX_VEL_2, _ACROBOT_MAX_VEL_2, out=ns[3])
+        work = np.empty((7, n))
+        y = np.empty_like(y0)
+        k1 = self._dsdt(y0, torque, c, work)
+        np.multiply(k1, dt2, out=y)                          # y0 + dt2 * k1
+        y += y0
+        k2 = self._dsdt(y, torque, c, work)
+        np.multiply(k2, dt2, out=y)
+        y += y0
+        k3 = self._dsdt(y, torque, c, work)
+        np.multiply(k3, dt, out=y)
+        y += y0
+        k4 = self._dsdt(y, torque, c, work)
+        ns = k2                                              # y0 + dt/6 (k1 + 2 k2 + 2 k3 + k4)
+        ns *= 2
+        ns += k1
+        k3 *= 2
+        ns += k3
+        ns += k4
+        ns *= dt / 6.0
+        ns += y0
+        _wrap(ns[:2], -np.pi, np.pi)        # both angles, each entry on its own
+        velocities = ns[2:]                  # = np.clip per row, without its wrapper
+        np.maximum(velocities, _ACROBOT_MIN_VEL, out=velocities)
+        np.minimum(velocities, _ACROBOT_MAX_VEL, out=velocities)
         return ns.T
 
     def observe(self, states, params: Params | None = None):

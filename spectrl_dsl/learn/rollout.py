@@ -485,10 +485,15 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     # computation of the vector, nothing kept between the two calls).
     frame = getattr(env, "observe_frame", None) if getattr(env, "transforms_actions", False) \
         else None
+    # The dynamics' random numbers for the whole horizon in one draw (car2d: the rejection
+    # sampler's rounds run over every step at once; docs/algorithm.md, "Random numbers").
+    noise = env.step_noise(rng, B, horizon, env_params) \
+        if rng is not None and hasattr(env, "step_noise") else None
     with torch.no_grad():
         policy = shape.prepare(params, groups)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
             s = states[:, t]
+            step_rng = rng if noise is None else PreDrawnNoise(noise[t])
             if frame is None:
                 obs = env.observe(s, env_params)
             else:
@@ -496,10 +501,10 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
             obs_all[:, t] = obs
             actions = _act(policy, obs.reshape(K, groups * R, -1), mean, std).reshape(B, -1)
             if frame is None:
-                states[:, t + 1] = env.step(s, actions, rng, env_params)
+                states[:, t + 1] = env.step(s, actions, step_rng, env_params)
             else:
                 states[:, t + 1] = env.step_native(
-                    s, env.native_actions(s, actions, env_params, axes), rng, env_params)
+                    s, env.native_actions(s, actions, env_params, axes), step_rng, env_params)
     obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
     q = _quantities(env, states, obs_all, env_params)
     cache: dict = {}   # the safety's atoms are usually among the target's

@@ -156,6 +156,32 @@ def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
     assert np.array_equal(steps.view(np.int64), want.view(np.int64))
 
 
+def test_acrobot_keeps_its_constants_only_for_read_only_parameters():
+    """The parameter-only parts are kept for the last mapping of read-only arrays (a
+    training rollout's ``RowParams.rows``); a writable array changed in place, or another
+    mapping, gives the dynamics of the new values, as a fresh environment computes them."""
+    rng = np.random.default_rng(11)
+    n = 64
+    states, actions = make_env("acrobot").reset(rng, n=n), rng.uniform(-1, 1, (n, 1))
+
+    def fresh(m):
+        return make_env("acrobot").step(states, actions, None, {"link_mass_1": m.copy(),
+                                                                "link_mass_2": m.copy()})
+
+    env = make_env("acrobot")
+    light, heavy = np.full(n, 0.3), np.full(n, 1.2)
+    for m in (light, heavy):
+        m.flags.writeable = False
+    for m in (light, light, heavy, light):
+        assert np.array_equal(env.step(states, actions, None, {"link_mass_1": m,
+                                                               "link_mass_2": m}), fresh(m))
+    writable = light.copy()
+    mapping = {"link_mass_1": writable, "link_mass_2": writable}
+    assert np.array_equal(env.step(states, actions, None, mapping), fresh(light))
+    writable[:] = 1.2
+    assert np.array_equal(env.step(states, actions, None, mapping), fresh(heavy))
+
+
 def test_pendulum_is_gymnasiums_formulas_bit_for_bit():
     rng = np.random.default_rng(3)
     env = make_env("pendulum")

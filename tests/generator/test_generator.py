@@ -187,8 +187,8 @@ def test_a_retrained_base_policy_survives_interrupt_and_resume(tmp_path):
     import json
     import zipfile
 
-    settings = {"iterations": 4}  # with seed 5, v0->v1's first base policy fails instance 0
-    _, whole = train_to_artifact(_ir(), tmp_path / "whole.genrl", settings, seed=5)
+    settings = {"iterations": 4}  # with seed 2, v0->v1's first base policy fails instance 0
+    _, whole = train_to_artifact(_ir(), tmp_path / "whole.genrl", settings, seed=2)
     edges = json.loads(zipfile.ZipFile(whole).read("manifest.json"))["edges"]
     fallback = {e["id"]: e["training"]["safety_fallback"] for e in edges}["v0->v1"]
     assert fallback and fallback["kept"] == "dirl"
@@ -199,6 +199,6 @@ def test_a_retrained_base_policy_survives_interrupt_and_resume(tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(TrainingInterrupted):
-        train_to_artifact(_ir(), target, settings, seed=5, progress=stop_after_first_edge)
-    train_to_artifact(_ir(), target, settings, seed=5, resume=True)
+        train_to_artifact(_ir(), target, settings, seed=2, progress=stop_after_first_edge)
+    train_to_artifact(_ir(), target, settings, seed=2, resume=True)
     assert target.read_bytes() == whole.read_bytes()

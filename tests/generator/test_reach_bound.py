@@ -144,5 +144,6 @@ def test_eval_worker_processes_end_without_a_word(far):
                           capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""
-    # (past instance 578 the kappa unroll leaves the finite range: no policy, no rollouts)
-    assert json.loads(done.stdout)["summary"]["out_of_reach"] == 579 - 7
+    # (instances 0..6 are within reach; the kappa unroll stays finite up to instance 891,
+    # so every other one of the 641 is decided out of reach without rollouts)
+    assert json.loads(done.stdout)["summary"]["out_of_reach"] == 641 - 7

@@ -93,6 +93,62 @@ def test_edge_rollouts_read_the_arms_quantities_off_their_observations():
         assert np.array_equal(getattr(outs[0], name), getattr(outs[1], name)), name
 
 
+def test_edge_rollouts_draw_the_horizons_noise_in_one_call():
+    """Issue 14: car2d's noise for a whole edge rollout is ``env.step_noise(rng, B,
+    horizon)``, drawn before the first step (one rejection sampler over every step); step
+    ``t`` adds row ``t`` of it. A rollout that drew per step (the stream before) differs."""
+    from spectrl_dsl.envs.base import PreDrawnNoise
+    from spectrl_dsl.learn.rollout import RowParams, _act, rollout_edge
+
+    ir = compile_file("examples/choice.spec")
+    instances = [instantiate(ir, i) for i in range(2)]
+    edges = [inst.edge(*ir.edges[0].key) for inst in instances]
+    env = make_env(ir.env.name, instances[0].params)
+    assert float(env.params["noise"]) > 0
+    shape = PolicyShape(env.obs_dim, env.action_dim, (8,))
+    params = shape.init_params(torch.Generator().manual_seed(1)).repeat(4, 1)
+    params += 0.1 * torch.randn(params.shape, generator=torch.Generator().manual_seed(2))
+    rows = np.repeat(np.tile(np.arange(2), 2), 3)
+    starts = env.reset(np.random.default_rng(0), instances[0].init, n=12).reshape(4, 3, -1)
+    row_params = RowParams.from_instances([i.params for i in instances])
+    horizon, mean, std = 7, np.zeros(env.obs_dim), np.ones(env.obs_dim)
+    out = rollout_edge(env, shape, params, starts, rows, StackedPred([e.target for e in edges]),
+                       StackedPred([e.safety for e in edges]), row_params, horizon,
+                       np.random.default_rng(5), mean, std, True, 3.0)
+    env_params = row_params.rows(rows) or None
+    noise = env.step_noise(np.random.default_rng(5), 12, horizon, env_params)
+    policy = shape.prepare(params)
+    by_row, per_step = starts.reshape(12, -1).copy(), starts.reshape(12, -1).copy()
+    step_rng = np.random.default_rng(5)
+    for t in range(horizon):
+        for s, draw in ((by_row, PreDrawnNoise(noise[t])), (per_step, step_rng)):
+            a = _act(policy, env.observe(s, env_params).reshape(4, 3, -1), mean, std)
+            s[...] = env.step(s, a.reshape(12, -1), draw, env_params)
+        assert np.array_equal(out.observations[:, t + 1], env.observe(by_row, env_params))
+    assert not np.array_equal(by_row, per_step)
+
+
+def test_wrappers_forward_step_noise_only_where_the_environment_has_it():
+    """An ``InputEnv`` strips its own parameters before the wrapped ``step_noise``, and has
+    no ``step_noise`` where the wrapped environment has none (its rollouts then draw step
+    by step from the generator, as before)."""
+    from spectrl_dsl.envs.base import InputEnv
+
+    car = make_env("car2d", {"noise": 0.2})
+    wrapped = InputEnv(car, ["index"], car.obs_dim + 1)
+    per_row = {"index": np.arange(3.0), "noise": np.array([0.1, 0.2, 0.3])}
+    got = wrapped.step_noise(np.random.default_rng(3), 3, 4, per_row)
+    want = car.step_noise(np.random.default_rng(3), 3, 4, {"noise": per_row["noise"]})
+    assert got.shape == (4, 3, 2) and np.array_equal(got, want)
+    assert wrapped.step_noise(np.random.default_rng(3), 3, 4, {"index": np.arange(3.0),
+                                                              "noise": np.zeros(3)}) is None
+
+    class NoNoise:
+        obs_dim = 2
+
+    assert not hasattr(InputEnv(NoNoise(), ["index"], 3), "step_noise")
+
+
 def test_edge_reward_freezes_on_success_and_penalises_unsafe_steps():
     r = np.array([[-3.0, -2.0, 0.5, 2.0],     # reached at t = 2, then frozen at 0.5
                   [-3.0, -2.0, -1.5, -0.5],   # never reached, safe
