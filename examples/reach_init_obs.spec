@@ -21,8 +21,8 @@
 # 54 through instance 115.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 122 (123, 122, 121, 123,
-# 122); genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 10;
+# counts in parentheses): genrl-ir, the default method, All / 122 (123, 118, 123, 122,
+# 120); genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 10;
 # genrl, the paper's algorithm at its default settings (run at 09df955), All / 3; genrl
 # with kappa_template = io_biases and kappa_noise = 0.2 All / 0 (3, 0, 0, 0, 0).
 

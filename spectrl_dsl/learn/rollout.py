@@ -427,9 +427,18 @@ def _policy_actions(shape: PolicyShape, params: torch.Tensor, obs: np.ndarray,
 
 def _act(policy: PreparedPolicy, obs: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """Actions of prepared policies on ``obs (C, R, obs_dim)``, normalised by ``mean``,
-    ``std`` ``(C, 1, obs_dim)`` or ``(obs_dim,)`` (in float64, then float32 for the network)."""
-    x = ((obs - mean) / std).astype(np.float32)
-    return policy(torch.from_numpy(x)).numpy().astype(np.float64)
+    ``std`` ``(C, 1, obs_dim)``, ``(obs_dim,)`` or ``obs``'s own shape (:func:`_spread`; in
+    float64, then float32 for the network)."""
+    x = np.subtract(obs, mean)
+    x /= std
+    return policy(torch.from_numpy(x.astype(np.float32))).numpy().astype(np.float64)
+
+
+def _spread(values: np.ndarray, shape: tuple) -> np.ndarray:
+    """A normalisation that broadcasts against observations of ``shape`` laid out at their
+    full shape (contiguous): numpy then subtracts and divides in one loop over the rows
+    instead of one loop of ``obs_dim`` (2-6) per row, 3-5x faster, the same numbers."""
+    return np.ascontiguousarray(np.broadcast_to(values, shape))
 
 
 def _per_policy(values, C: int, obs_dim: int) -> np.ndarray:
@@ -478,9 +487,12 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
         raise ValueError("grouped rollouts share one normalisation (obs_dim,)")
     K = params.shape[0]
     mean, std = _per_policy(norm_mean, K, shape.obs_dim), _per_policy(norm_std, K, shape.obs_dim)
-    states = np.empty((B, horizon + 1, sd), dtype=np.float64)
-    states[:, 0] = starts.reshape(B, sd)
-    obs_all = np.empty((B, horizon + 1, shape.obs_dim), dtype=np.float64)
+    # Time-major while it runs (each step reads and writes one contiguous block; a row-major
+    # step slice is B rows far apart, 64 against 5 us per acrobot step of 1,220 rows), then
+    # one row-major copy each for the predicates, the reward and the normaliser.
+    steps = np.empty((horizon + 1, B, sd), dtype=np.float64)
+    steps[0] = starts.reshape(B, sd)
+    seen = np.empty((horizon + 1, B, shape.obs_dim), dtype=np.float64)
     # In the goal frame the observation hands its axes to the native actions (no second
     # computation of the vector, nothing kept between the two calls).
     frame = getattr(env, "observe_frame", None) if getattr(env, "transforms_actions", False) \
@@ -489,23 +501,28 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     # sampler's rounds run over every step at once; docs/algorithm.md, "Random numbers").
     noise = env.step_noise(rng, B, horizon, env_params) \
         if rng is not None and hasattr(env, "step_noise") else None
+    mean, std = (_spread(v, (K, groups * R, shape.obs_dim)) for v in (mean, std))
     with torch.no_grad():
         policy = shape.prepare(params, groups)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
-            s = states[:, t]
+            s = steps[t]
             step_rng = rng if noise is None else PreDrawnNoise(noise[t])
             if frame is None:
                 obs = env.observe(s, env_params)
             else:
                 obs, axes = frame(s, env_params)
-            obs_all[:, t] = obs
+            seen[t] = obs
             actions = _act(policy, obs.reshape(K, groups * R, -1), mean, std).reshape(B, -1)
             if frame is None:
-                states[:, t + 1] = env.step(s, actions, step_rng, env_params)
+                steps[t + 1] = env.step(s, actions, step_rng, env_params)
             else:
-                states[:, t + 1] = env.step_native(
+                steps[t + 1] = env.step_native(
                     s, env.native_actions(s, actions, env_params, axes), step_rng, env_params)
-    obs_all[:, horizon] = env.observe(states[:, horizon], env_params)
+    seen[horizon] = env.observe(steps[horizon], env_params)
+    states = np.ascontiguousarray(steps.transpose(1, 0, 2))      # (B, horizon + 1, sd)
+    del steps
+    obs_all = np.ascontiguousarray(seen.transpose(1, 0, 2))
+    del seen
     q = _quantities(env, states, obs_all, env_params)
     cache: dict = {}   # the safety's atoms are usually among the target's
     r = target.robustness(q, row_instance, cache)
@@ -595,6 +612,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     current = np.zeros(B, dtype=np.int64)
     edge_index = np.empty((horizon, B), dtype=np.int64)
     every_row = np.arange(B)
+    mean, std = (_spread(v, (L * K, R, v.shape[-1])) for v in (mean, std))
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
         for t in range(horizon):
