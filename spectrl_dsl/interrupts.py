@@ -18,11 +18,14 @@ does nothing but count.
 
 from __future__ import annotations
 
+import atexit
+import os
 import signal
+import sys
 from contextlib import contextmanager
 
 __all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet", "forking",
-           "worker"]
+           "worker", "exit_after_interrupt"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -84,6 +87,28 @@ def quiet() -> None:
             signal.signal(sig, signal.SIG_IGN)
         except (ValueError, OSError):  # not the main thread
             pass
+
+
+def exit_after_interrupt(code: int):
+    """End the process with ``code`` once an interrupt has been handled and reported: flush
+    the standard streams, run the ``atexit`` functions (worker pools' clean-up, temporary
+    directories), then ``os._exit`` without the interpreter's finalization.
+
+    A :class:`KeyboardInterrupt` that ended a string ``exec``/``eval`` (how dataclasses and
+    named tuples build their methods, at import or at first use) sets CPython's sticky
+    "unhandled KeyboardInterrupt" flag although the CLI caught it, and ``python -m``
+    then kills itself with SIGINT at exit (status -2) instead of exiting 130
+    (``Py_RunMain`` in ``Modules/main.c``); the console scripts were not affected.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        os._exit(code)
 
 
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}

@@ -164,6 +164,8 @@ def main_shell(body: Callable[[], int]) -> None:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         except (OSError, ValueError):
             pass
+    if interrupts.received() is not None:
+        interrupts.exit_after_interrupt(code)
     sys.exit(code)
 
 

@@ -49,7 +49,7 @@ def _start(module: str) -> None:
     interrupts.quiet()
     sys.stderr.write("Interrupted.\n" if interrupts.exit_code() == 130
                      else "terminated (SIGTERM).\n")
-    sys.exit(interrupts.exit_code())
+    interrupts.exit_after_interrupt(interrupts.exit_code())
 
 
 def spectrl() -> None:

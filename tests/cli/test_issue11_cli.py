@@ -364,6 +364,41 @@ def test_issue11_ctrl_c_at_any_moment_prints_no_traceback(tmp_path, delay):
     assert "Traceback" not in err and ("Interrupted." in err or "checkpoint saved" in err), err
 
 
+_STRING_EXEC_BODY = """
+import sys
+from spectrl_dsl.cli.common import main_shell
+
+
+def body():
+    sys.stderr.write("ready\\n")
+    sys.stderr.flush()
+    exec("import time\\ntime.sleep(60)")   # a string exec, as dataclasses build methods
+    return 0
+
+
+main_shell(body)
+"""
+
+
+@pytest.mark.parametrize("module", [True, False])
+def test_ctrl_c_inside_a_string_exec_still_exits_130(tmp_path, module):
+    """A KeyboardInterrupt that ends a string ``exec`` sets CPython's sticky "unhandled
+    KeyboardInterrupt" flag although ``main_shell`` catches it; ``python -m`` used to kill
+    itself with SIGINT at exit (-2; the cause of the Ctrl-C test's rare -2), a script not.
+    Both exit 130 with one line."""
+    (tmp_path / "string_exec_probe.py").write_text(_STRING_EXEC_BODY)
+    command = ["-m", "string_exec_probe"] if module else [str(tmp_path / "string_exec_probe.py")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))
+    proc = subprocess.Popen([sys.executable, *command], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr.readline() == "ready\n"
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip() == "Interrupted.", err
+
+
 @pytest.mark.parametrize("first, code", [("KeyboardInterrupt", 130), ("SIGTERM", 143)])
 def test_issue11_an_interrupt_during_the_checkpoint_write_waits_for_it(tmp_path, monkeypatch,
                                                                        first, code):
