@@ -29,7 +29,7 @@
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
 # counts in parentheses): genrl-ir, the default method, All / 47 (47, 56, 47, 55, 47);
 # genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 24; genrl,
-# the paper's algorithm at its default settings (run at 09df955), All / 7; genrl with
+# the paper's algorithm at its default settings (run at 95d1505), All / 7; genrl with
 # kappa_template = io_biases and kappa_noise = 0.2 All / 3 (4, 3, 4, 1, 1).
 
 env car2d

@@ -26,7 +26,7 @@
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
 # counts in parentheses): genrl-ir, the default method, All / 200 (200, 200, 200, 200,
 # 200); genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 0;
-# genrl, the paper's algorithm at its default settings (run at 09df955), 1/6 / 0; genrl
+# genrl, the paper's algorithm at its default settings (run at 95d1505), 1/6 / 0; genrl
 # with kappa_template = io_biases and kappa_noise = 0.2 All / 0 (1:0, 0, 0, 0, 1:0).
 
 env car2d
