@@ -266,10 +266,11 @@ class Acrobot(BuiltinEnv):
     def _step_constants(self, params: Params | None, n: int) -> tuple:
         """:meth:`_constants` of ``params`` for ``n`` rows, kept for the last mapping seen
         while it holds the same values (training steps one mapping of read-only per-row
-        arrays, ``RowParams.rows``, for a whole rollout); a mapping with a writable array
-        is computed afresh each time."""
+        arrays, ``RowParams.rows``, for a whole rollout); a mapping with an array that could
+        change (writable, or a view of another array) is computed afresh each time."""
         values = tuple(params.values()) if params else ()
-        if any(isinstance(v, np.ndarray) and v.flags.writeable for v in values):
+        if any(isinstance(v, np.ndarray) and (v.flags.writeable or not v.flags.owndata)
+               for v in values):
             return self._constants(self.resolve(params, n))
         key = (n, tuple(self.params.items()), tuple(params) if params else (),
                tuple(map(id, values)))

@@ -180,6 +180,13 @@ def test_acrobot_keeps_its_constants_only_for_read_only_parameters():
     assert np.array_equal(env.step(states, actions, None, mapping), fresh(light))
     writable[:] = 1.2
     assert np.array_equal(env.step(states, actions, None, mapping), fresh(heavy))
+    base = np.full(n, 0.3)                      # a read-only view of an array that changes
+    view = base[:]
+    view.flags.writeable = False
+    mapping = {"link_mass_1": view, "link_mass_2": view}
+    assert np.array_equal(env.step(states, actions, None, mapping), fresh(light))
+    base[:] = 1.2
+    assert np.array_equal(env.step(states, actions, None, mapping), fresh(heavy))
 
 
 def test_pendulum_is_gymnasiums_formulas_bit_for_bit():
