@@ -188,10 +188,11 @@ class Acrobot(BuiltinEnv):
                 m2 * l1 * lc2, m2 * lc2**2 + I2)                # ddtheta2
 
     @staticmethod
-    def _dsdt(y, a, c, work=None):
+    def _dsdt(y, a, c, work=None, trig=None):
         """``d y / dt`` of states laid out by component, ``y (4, B)`` -> a new ``(4, B)``
         (contiguous rows: every operation below reads and writes unit-stride arrays);
-        ``c``: :meth:`_constants`; ``work``: a ``(7, B)`` scratch array (made if None).
+        ``c``: :meth:`_constants`; ``work``: a ``(7, B)`` scratch array (made if None);
+        ``trig``: ``(cos theta2, sin theta2)`` where the caller has them already.
         The book dynamics:
 
             d1 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos t2) + I1 + I2
@@ -212,8 +213,12 @@ class Acrobot(BuiltinEnv):
         if work is None:
             work = np.empty((7, y.shape[1]))
         cos_t2, sin_t2, d1, d2, phi2, phi1, tmp = work
-        np.cos(theta2, out=cos_t2)
-        np.sin(theta2, out=sin_t2)
+        if trig is None:
+            np.cos(theta2, out=cos_t2)
+            np.sin(theta2, out=sin_t2)
+        else:   # copied into the scratch rows: the formulas below read unit-stride arrays
+            np.copyto(cos_t2, trig[0])
+            np.copyto(sin_t2, trig[1])
         np.multiply(cos_t2, two_l1_lc2, out=d1)         # d1
         d1 += l1sq_lc2sq
         d1 *= m2
@@ -281,7 +286,16 @@ class Acrobot(BuiltinEnv):
         self._kept_constants = (key, values, c)   # the values held: their ids stay theirs
         return c
 
-    def step(self, states, actions, rng=None, params: Params | None = None):
+    #: :meth:`step` takes ``observed``, the observations of ``states`` (a rollout observes
+    #: every state before it steps it; looked up on the class, so a wrapper that observes
+    #: something else never passes its own).
+    steps_observed = True
+
+    def step(self, states, actions, rng=None, params: Params | None = None, observed=None):
+        """One RK4 step of 0.2 s. ``observed``: :meth:`observe` of ``states``, if the caller
+        has it: its ``cos t2`` and ``sin t2`` are those the first stage needs (numpy's
+        float64 ``cos`` and ``sin`` do not depend on the layout: the same bits), two of
+        the step's 16 transcendental calls."""
         n = states.shape[0]
         c = self._step_constants(params, n)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
@@ -290,7 +304,8 @@ class Acrobot(BuiltinEnv):
         y0 = np.asarray(states, dtype=np.float64).T.copy()   # (4, n): a row per component
         work = np.empty((7, n))
         y = np.empty_like(y0)
-        k1 = self._dsdt(y0, torque, c, work)
+        k1 = self._dsdt(y0, torque, c, work,
+                        None if observed is None else (observed[:, 2], observed[:, 3]))
         np.multiply(k1, dt2, out=y)                          # y0 + dt2 * k1
         y += y0
         k2 = self._dsdt(y, torque, c, work)

@@ -284,7 +284,7 @@ class PreparedPolicy:
     """
 
     __slots__ = ("shape", "k", "single", "groups", "params", "views", "biases", "_plans",
-                 "_tensors", "_repeated")
+                 "_tensors", "_repeated", "_forwards")
 
     def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool, groups: int = 1):
         self.shape, self.params, self.single, self.groups = shape, params, single, groups
@@ -301,6 +301,9 @@ class PreparedPolicy:
                 biases.append(None)
         self.views, self.biases = tuple(views), tuple(biases)
         self._plans: dict[int, tuple] = {}      # rows per policy -> one product per layer
+        # obs shapes checked once -> the whole forward (a rollout calls it every step with
+        # the same shape: the checks and the plan's lookup run on its first step only)
+        self._forwards: dict[torch.Size, object] = {}
         self._tensors: dict[tuple, object] = {}  # the layouts made so far, by layer
 
     def _layout(self, index: int, kind: str):
@@ -382,6 +385,9 @@ class PreparedPolicy:
         return lambda h: product(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        forward = self._forwards.get(obs.shape)
+        if forward is not None and obs.dtype == self.params.dtype:
+            return forward(obs)
         shape, k = self.shape, self.k
         if self.single:
             if obs.dim() != 2:
@@ -412,9 +418,14 @@ class PreparedPolicy:
             return h[0] if self.single else h
         *hidden_layers, last = self._plan(rows)
         hidden = torch.relu_ if shape.has_biases else torch.tanh_   # on the products' own outputs
-        for product in hidden_layers:
-            h = hidden(product(h))
-        h = torch.tanh_(last(h))
+
+        def forward(h):
+            for product in hidden_layers:
+                h = hidden(product(h))
+            return torch.tanh_(last(h))
+        if not self.single and self.groups == 1 and obs.dtype == self.params.dtype:
+            self._forwards[obs.shape] = forward
+        h = forward(h)
         return h[0] if self.single else h
 
 
@@ -452,15 +463,18 @@ class ObsNormalizer:
     def update(self, batch: torch.Tensor) -> None:
         """Merge the observations ``(..., dim)`` of a batch (non-finite rows are ignored)."""
         x = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.dim)
-        # A finite sum means every entry is finite (a NaN or an inf makes it NaN or inf):
-        # the usual batch is then used as it is, without the row mask and its copy.
-        if not math.isfinite(float(x.sum())):
+        # A finite mean means every entry is finite (a NaN or an inf makes its column's
+        # NaN or inf): the usual batch is then used as it is, without the row mask and its
+        # copy (a column whose sum overflows takes the masked path and keeps every row).
+        mean_b = x.mean(dim=0) if x.shape[0] else None
+        if mean_b is None or not bool(torch.isfinite(mean_b).all()):
             x = x[torch.isfinite(x).all(dim=1)]
+            if x.shape[0] == 0:
+                return
+            mean_b = x.mean(dim=0)
         n_b = x.shape[0]
-        if n_b == 0:
-            return
-        mean_b = x.mean(dim=0)
-        m2_b = ((x - mean_b) ** 2).sum(dim=0)
+        deviations = torch.sub(x, mean_b)          # (x - mean_b) ** 2, squared in place
+        m2_b = deviations.mul_(deviations).sum(dim=0)
         n_a = self.count
         n = n_a + n_b
         delta = mean_b - self.mean

@@ -403,17 +403,25 @@ def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool,
     See the module docstring for the definition; ``safety_penalty`` is ``c``.
     """
     B, N = target_r.shape
-    safe_so_far = np.logical_and.accumulate(safe, axis=1)
-    hit = (target_r > 0) & safe_so_far
+    # Where every state is safe (a task without obstacles) the prefix test is skipped.
+    unsafe = None if safe.all() else ~np.logical_and.accumulate(safe, axis=1)
+    hit = target_r > 0
+    if unsafe is not None:
+        hit &= ~unsafe
     if not allow_start:
         hit[:, 0] = False
     success = hit.any(axis=1)
     first = np.where(success, hit.argmax(axis=1), -1)
-    t = np.arange(N)[None, :]
-    frozen = target_r[np.arange(B), np.maximum(first, 0)][:, None]
-    after = success[:, None] & (t >= first[:, None])
-    values = np.where(after, frozen,
-                      np.where(safe_so_far, target_r, np.minimum(target_r, -1.0) - safety_penalty))
+    frozen = target_r[np.arange(B), np.maximum(first, 0)]
+    # Per step: the frozen value from the hit on, else the robustness while safe so far,
+    # else its penalised value; written over a copy (the same numbers as nested
+    # np.where, without computing every branch at every step).
+    values = np.array(target_r, order="C")
+    if unsafe is not None:
+        np.minimum(values, -1.0, out=values, where=unsafe)
+        np.subtract(values, safety_penalty, out=values, where=unsafe)
+    after = np.arange(N)[None, :] >= np.where(success, first, N)[:, None]
+    np.copyto(values, frozen[:, None], where=after)
     reward = values[:, 1:].mean(axis=1) if N > 1 else values[:, 0]
     return reward, success, first
 
@@ -463,6 +471,31 @@ def _quantities(env: BatchedEnv, states: np.ndarray, obs: np.ndarray, env_params
     return from_obs(env, states, obs, env_params)
 
 
+def _swap_leading(a: np.ndarray) -> np.ndarray:
+    """``a (T, B, d)`` as a new C-contiguous ``(B, T, d)``: the same copy as
+    ``a.transpose(1, 0, 2).copy()``, made as a 2-D transpose of ``d``-float records (one
+    memory block per entry instead of ``d`` strided elements: 1.6-2.2x faster for a
+    rollout's observations and states). ``a``'s last axis must be contiguous."""
+    T, B, d = a.shape
+    if d == 0 or a.strides[2] != a.itemsize or a.dtype.hasobject:
+        return a.transpose(1, 0, 2).copy()
+    records = a.view(np.dtype((np.void, d * a.itemsize)))[..., 0]   # (T, B)
+    return records.T.copy().view(a.dtype).reshape(B, T, d)
+
+
+def _no_kwargs(_obs) -> dict:
+    return {}
+
+
+def _observed_kwargs(env: BatchedEnv):
+    """``obs -> step's keyword arguments``: ``observed=obs`` for an environment whose class
+    steps from the observations it was given (``steps_observed``: the acrobot reuses their
+    trigonometry), else none. Looked up on the class: a wrapper's ``observe`` may differ."""
+    if getattr(type(env), "steps_observed", False):
+        return lambda obs: {"observed": obs}
+    return _no_kwargs
+
+
 def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, starts: np.ndarray,
                  row_instance: np.ndarray, target: StackedPred, safety: StackedPred,
                  row_params: RowParams, horizon: int, rng: np.random.Generator,
@@ -502,6 +535,7 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     noise = env.step_noise(rng, B, horizon, env_params) \
         if rng is not None and hasattr(env, "step_noise") else None
     mean, std = (_spread(v, (K, groups * R, shape.obs_dim)) for v in (mean, std))
+    observed = _observed_kwargs(env)
     with torch.no_grad():
         policy = shape.prepare(params, groups)  # the layer tensors, once for every step
         for t in range(horizon):  # the only loop: over time
@@ -514,14 +548,14 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
             seen[t] = obs
             actions = _act(policy, obs.reshape(K, groups * R, -1), mean, std).reshape(B, -1)
             if frame is None:
-                steps[t + 1] = env.step(s, actions, step_rng, env_params)
+                steps[t + 1] = env.step(s, actions, step_rng, env_params, **observed(obs))
             else:
                 steps[t + 1] = env.step_native(
                     s, env.native_actions(s, actions, env_params, axes), step_rng, env_params)
     seen[horizon] = env.observe(steps[horizon], env_params)
-    states = np.ascontiguousarray(steps.transpose(1, 0, 2))      # (B, horizon + 1, sd)
+    states = _swap_leading(steps)      # (B, horizon + 1, sd)
     del steps
-    obs_all = np.ascontiguousarray(seen.transpose(1, 0, 2))
+    obs_all = _swap_leading(seen)
     del seen
     q = _quantities(env, states, obs_all, env_params)
     cache: dict = {}   # the safety's atoms are usually among the target's
@@ -547,7 +581,7 @@ class PathRollouts:
 
     def rows(self, lo: int, hi: int) -> np.ndarray:
         """States ``(hi - lo, T + 1, state_dim)`` of rows ``lo..hi-1``."""
-        return self.steps[:, lo:hi].transpose(1, 0, 2).copy()
+        return _swap_leading(self.steps[:, lo:hi])
 
     @property
     def states(self) -> np.ndarray:
@@ -613,6 +647,7 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
     edge_index = np.empty((horizon, B), dtype=np.int64)
     every_row = np.arange(B)
     mean, std = (_spread(v, (L * K, R, v.shape[-1])) for v in (mean, std))
+    step_kwargs = _observed_kwargs(env)
     with torch.no_grad():
         policy = shape.prepare(params)  # the layer tensors, once for every step
         for t in range(horizon):
@@ -641,7 +676,8 @@ def rollout_path(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, targ
             step_rng = rng if noise is None else PreDrawnNoise(noise[t])
             if not native:
                 actions = out[0] if L == 1 else out[acting, every_row]
-                steps[t + 1] = env.step(s, actions, step_rng, env_params)
+                extra = step_kwargs(obs) if edge_params is None else {}
+                steps[t + 1] = env.step(s, actions, step_rng, env_params, **extra)
                 continue
             # Each edge's actions are relative to its own observation (the goal frame).
             if L == 1:
