@@ -190,11 +190,12 @@ def ars_step(theta: torch.Tensor, deltas: torch.Tensor, r_plus: torch.Tensor, r_
     rm = torch.as_tensor(r_minus, dtype=torch.float64)
     both = torch.cat([rp, rm])
     finite = torch.isfinite(both)
-    if not finite.any():
-        return theta.clone(), 0.0
-    worst = both[finite].min()
-    rp = torch.where(torch.isfinite(rp), rp, worst)
-    rm = torch.where(torch.isfinite(rm), rm, worst)
+    if not bool(finite.all()):   # (the usual case, every reward finite, needs no replacing)
+        if not finite.any():
+            return theta.clone(), 0.0
+        worst = both[finite].min()
+        rp = torch.where(torch.isfinite(rp), rp, worst)
+        rm = torch.where(torch.isfinite(rm), rm, worst)
     # Exactly `top` directions; ties broken by the lower direction index (stable sort).
     order = torch.sort(torch.maximum(rp, rm), descending=True, stable=True).indices[:top]
     kept_p, kept_m = rp[order], rm[order]

@@ -535,7 +535,12 @@ class ObsNormalizer:
         return norm
 
     def copy(self) -> "ObsNormalizer":
-        return ObsNormalizer.from_state_dict(self.state_dict(), self.min_var, self.centered)
+        """An independent copy (its own tensors; made directly, ARS copies one per
+        iteration)."""
+        other = object.__new__(ObsNormalizer)
+        other.dim, other.min_var, other.centered = self.dim, self.min_var, self.centered
+        other.count, other.mean, other.m2 = self.count.clone(), self.mean.clone(), self.m2.clone()
+        return other
 
 
 class EdgePolicy:
