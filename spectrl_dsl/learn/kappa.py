@@ -179,7 +179,8 @@ class KappaTemplate:
             if i > 0:
                 params = self.step(kappa, params)
                 # not finite, or out of range: |x| <= max_abs fails for NaN and inf too
-                bad = ~(params.abs() <= self.max_abs).all(dim=1)
+                # (the row's largest |x|: amax propagates NaN; one reduction, no bool table)
+                bad = ~(params.abs().amax(dim=1) <= self.max_abs)
                 if bool(bad.any()) or bool(diverged.any()):
                     diverged = diverged | bad
                     params = torch.where(diverged.unsqueeze(1), torch.zeros_like(params), params)
