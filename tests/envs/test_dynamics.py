@@ -139,8 +139,12 @@ def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
     for _ in range(150):
         actions = rng.uniform(-1, 1, (n, 1))
         want = _acrobot_reference_step(states.copy(), np.round(1.5 * actions[:, 0]), m1, m2)
-        states = env.step(states, actions, rng, {"link_mass_1": m1, "link_mass_2": m2})
+        params = {"link_mass_1": m1, "link_mass_2": m2}
+        # a rollout hands the step the observation it made (cos t2, sin t2 read off it)
+        observed = env.step(states, actions, rng, params, observed=env.observe(states))
+        states = env.step(states, actions, rng, params)
         assert np.array_equal(np.asarray(states).view(np.int64), want.view(np.int64))
+        assert np.array_equal(np.asarray(observed).view(np.int64), want.view(np.int64))
         trajectory.append(want)
     s = np.stack(trajectory, axis=1)          # (n, 151, 4)
     obs = env.observe(s)

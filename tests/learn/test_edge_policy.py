@@ -106,6 +106,66 @@ def test_normaliser_constant_dimension_and_empty():
     assert norm.count == 3
 
 
+def _chan_reference(norm, batch):
+    """Chan et al.'s merge written out (the rows of ``batch`` with a non-finite entry dropped)."""
+    x = batch.reshape(-1, norm.dim)
+    x = x[torch.isfinite(x).all(dim=1)]
+    if x.shape[0] == 0:
+        return norm.count, norm.mean, norm.m2
+    mean_b = x.mean(dim=0)
+    m2_b = ((x - mean_b) ** 2).sum(dim=0)
+    n = norm.count + x.shape[0]
+    delta = mean_b - norm.mean
+    return (n, norm.mean + delta * (x.shape[0] / n),
+            norm.m2 + m2_b + delta ** 2 * (norm.count * x.shape[0] / n))
+
+
+def test_normaliser_update_is_chans_merge_bit_for_bit():
+    """Batches with NaN and inf rows, empty ones, and a column whose sum overflows (every row
+    finite: all are kept): the statistics are the written-out merge's, bit for bit."""
+    rng = np.random.default_rng(4)
+    for trial in range(60):
+        dim = int(rng.integers(1, 7))
+        norm = ObsNormalizer(dim, centered=bool(trial % 2))
+        for _ in range(4):
+            n = int(rng.integers(0, 200))
+            x = rng.normal(rng.normal() * 10, rng.random() * 5 + 0.01, (n, dim))
+            if n and trial % 3 == 0:
+                x[rng.integers(0, n, size=3)] = np.nan
+            if n and trial % 5 == 0:
+                x[rng.integers(0, n), 0] = -np.inf
+            if n > 3 and trial % 7 == 0:
+                x[:, 0] = 1e308
+            batch = torch.from_numpy(x)
+            want = _chan_reference(norm, batch)
+            norm.update(batch)
+            for got, expected in zip((norm.count, norm.mean, norm.m2), want):
+                assert torch.as_tensor(got).numpy().tobytes() == \
+                    torch.as_tensor(expected).numpy().tobytes(), trial
+    copied = norm.copy()
+    assert torch.equal(copied.mean, norm.mean) and copied.mean is not norm.mean
+    copied.update(torch.ones(3, norm.dim))
+    assert not torch.equal(copied.count, norm.count)
+
+
+def test_prepared_policy_forward_kept_per_shape():
+    """A prepared policy reuses its forward for a shape it has seen; other shapes, dtypes,
+    a single policy and grouped rows go through the checks again: the same outputs."""
+    shape = PolicyShape(3, 2, (8, 8))
+    params = 0.5 * torch.randn(4, shape.num_params, generator=torch.Generator().manual_seed(0))
+    policy = shape.prepare(params)
+    for rows in (5, 5, 1, 5, 7):
+        obs = torch.randn(4, rows, 3, generator=torch.Generator().manual_seed(rows))
+        want = shape.prepare(params)(obs)   # a fresh one: checks, plan and forward anew
+        assert torch.equal(policy(obs), want)
+    with pytest.raises(ValueError):
+        policy(torch.randn(3, 5, 3))   # a shape never checked is refused, also after use
+    with pytest.raises(ValueError):
+        policy(torch.randn(4, 5, 2))
+    assert torch.equal(policy(torch.ones(4, 5, 3, dtype=torch.float64)),
+                       policy(torch.ones(4, 5, 3)))
+
+
 def test_edge_policy_applies_frozen_normalisation():
     shape = PolicyShape(2, 1, (4, 4))
     params = shape.init_params(torch.Generator().manual_seed(0), scale=2.0)

@@ -165,6 +165,58 @@ def test_edge_reward_freezes_on_success_and_penalises_unsafe_steps():
     assert reward[3] == pytest.approx(0.5)
 
 
+def _edge_reward_reference(target_r, safe, allow_start, safety_penalty=0.0):
+    """The definition written out with nested ``np.where`` (every branch at every step)."""
+    B, N = target_r.shape
+    safe_so_far = np.logical_and.accumulate(safe, axis=1)
+    hit = (target_r > 0) & safe_so_far
+    if not allow_start:
+        hit[:, 0] = False
+    success = hit.any(axis=1)
+    first = np.where(success, hit.argmax(axis=1), -1)
+    frozen = target_r[np.arange(B), np.maximum(first, 0)][:, None]
+    after = success[:, None] & (np.arange(N)[None, :] >= first[:, None])
+    values = np.where(after, frozen,
+                      np.where(safe_so_far, target_r, np.minimum(target_r, -1.0) - safety_penalty))
+    return (values[:, 1:].mean(axis=1) if N > 1 else values[:, 0]), success, first
+
+
+def test_edge_reward_is_its_definition_bit_for_bit():
+    """Random robustness (NaN, zeros, float32, Fortran order) and safety tables, every case
+    of ``allow_start`` and the penalty: the same rewards, successes and hit times, bits and
+    dtypes, as the nested-where definition, including all-safe tables (the fast path)."""
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        B, N = int(rng.integers(1, 30)), int(rng.integers(1, 25))
+        r = rng.normal(rng.normal(), 1.0, (B, N))
+        if trial % 3 == 0:
+            r[rng.random((B, N)) < 0.1] = np.nan
+        if trial % 4 == 0:
+            r[rng.random((B, N)) < 0.2] = 0.0
+        if trial % 5 == 0:
+            r = np.asfortranarray(r)
+        if trial % 7 == 0:
+            r = r.astype(np.float32)
+        safe = np.ones((B, N), bool) if trial % 2 else rng.random((B, N)) > 0.2 * rng.random()
+        allow, penalty = bool(trial % 4 < 2), float(trial % 3)
+        got = edge_reward(r, safe, allow, penalty)
+        want = _edge_reward_reference(r, safe, allow, penalty)
+        for g, w in zip(got, want):
+            assert g.dtype == w.dtype and g.shape == w.shape and g.tobytes() == w.tobytes(), trial
+
+
+def test_time_major_arrays_are_swapped_as_a_plain_transpose_copy():
+    from spectrl_dsl.learn.rollout import _swap_leading
+
+    rng = np.random.default_rng(0)
+    for shape in ((3, 4, 2), (1, 5, 1), (7, 1, 3), (16, 30, 6), (0, 3, 2), (3, 0, 2)):
+        a = rng.normal(size=shape)
+        for x in (a, a[:, 1:], a[:, ::2], a.astype(np.float32), a[..., ::2]):
+            got, want = _swap_leading(x), x.transpose(1, 0, 2).copy()
+            assert got.flags.c_contiguous and got.dtype == want.dtype
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
+
+
 def test_safety_penalty_is_charged_on_every_step_after_a_violation_only():
     r = np.array([[-3.0, 1.0, 2.0, 3.0],     # unsafe from t = 1 on
                   [-3.0, -2.0, 0.5, 2.0],    # safe and reached: the penalty never applies

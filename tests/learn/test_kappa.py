@@ -63,6 +63,19 @@ def test_identity_initialisation_reproduces_the_base_policy(degree):
         template.identity(noise=0.1)
 
 
+def test_nan_and_infinite_coefficients_count_as_diverged():
+    """One coordinate NaN, +inf or past the bound is enough; the others stay untouched."""
+    template = KappaTemplate(1, 3, max_abs=10.0)
+    base = torch.ones(3)
+    kappas = template.identity().repeat(4, 1, 1)
+    kappas[0, 0, 1] = float("nan")
+    kappas[1, 0, 2] = float("inf")
+    kappas[2, 0, 0] = 20.0          # 1 + 20 > 10 at step 1
+    out = template.unroll(base, kappas, [0, 1, 2])
+    assert out.diverged.tolist() == [[False, True, True]] * 3 + [[False, False, False]]
+    assert torch.isfinite(out.params).all()
+
+
 def test_divergence_is_flagged_never_nan():
     template = KappaTemplate(2, 3, max_abs=1e6)
     base = torch.full((3,), 2.0)
