@@ -82,7 +82,7 @@ def per_row(value: ParamValue, states: np.ndarray) -> ParamValue:
     Scalars stay scalars; a (B,) array gets trailing axes for the extra
     leading dimensions of ``states`` (e.g. the time axis of a trajectory).
     """
-    if np.ndim(value) == 0:
+    if type(value) is float or np.ndim(value) == 0:   # (a Python float: no numpy call)
         return value
     extra = states.ndim - 2
     return np.reshape(value, np.shape(value) + (1,) * extra) if extra > 0 else value
