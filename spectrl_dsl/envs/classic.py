@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params
+from spectrl_dsl.envs.jit import kernels
 
 __all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
 
@@ -141,6 +142,20 @@ class Pendulum(BuiltinEnv):
 def acrobot_torque(a: np.ndarray) -> np.ndarray:
     """Acrobot's torque in {-1, 0, +1} for actions ``a`` in [-1, 1]: the thirds of the range."""
     return np.rint(1.5 * np.asarray(a, dtype=np.float64))   # = np.round(x), without its wrapper
+
+
+def _stack_constants(c: tuple, n: int) -> np.ndarray:
+    """The acrobot's constants as the kernel reads them: ``(14, n)``, or ``(14, 1)`` where
+    every one is a scalar (the same float64 values)."""
+    rows = n if any(np.ndim(v) for v in c) else 1
+    out = np.empty((len(c), rows))
+    for k, v in enumerate(c):
+        out[k] = v
+    return out
+
+
+#: ``observed`` for the kernel when the caller has no observations (it computes them).
+_NOT_OBSERVED = np.empty((0, 6))
 
 
 def _wrap(x, m, M):
@@ -268,23 +283,30 @@ class Acrobot(BuiltinEnv):
         out[1] = dtheta2
         return out
 
-    def _step_constants(self, params: Params | None, n: int) -> tuple:
+    def _step_constants(self, params: Params | None, n: int, stacked: bool = False):
         """:meth:`_constants` of ``params`` for ``n`` rows, kept for the last mapping seen
         while it holds the same values (training steps one mapping of read-only per-row
         arrays, ``RowParams.rows``, for a whole rollout); a mapping with an array that could
-        change (writable, or a view of another array) is computed afresh each time."""
+        change (writable, or a view of another array) is computed afresh each time.
+        ``stacked``: as the compiled kernel reads them, one row per constant, ``(14, n)``
+        (``(14, 1)`` where every one is a scalar), kept with them."""
         values = tuple(params.values()) if params else ()
         if any(isinstance(v, np.ndarray) and (v.flags.writeable or not v.flags.owndata)
                for v in values):
-            return self._constants(self.resolve(params, n))
+            c = self._constants(self.resolve(params, n))
+            return _stack_constants(c, n) if stacked else c
         key = (n, tuple(self.params.items()), tuple(params) if params else (),
                tuple(map(id, values)))
         kept = getattr(self, "_kept_constants", None)
-        if kept is not None and kept[0] == key:
+        if kept is None or kept[0] != key:
+            c = self._constants(self.resolve(params, n))
+            kept = [key, values, c, None]   # the values held: their ids stay theirs
+            self._kept_constants = kept
+        if not stacked:
             return kept[2]
-        c = self._constants(self.resolve(params, n))
-        self._kept_constants = (key, values, c)   # the values held: their ids stay theirs
-        return c
+        if kept[3] is None:
+            kept[3] = _stack_constants(kept[2], n)
+        return kept[3]
 
     #: :meth:`step` takes ``observed``, the observations of ``states`` (a rollout observes
     #: every state before it steps it; looked up on the class, so a wrapper that observes
@@ -295,7 +317,26 @@ class Acrobot(BuiltinEnv):
         """One RK4 step of 0.2 s. ``observed``: :meth:`observe` of ``states``, if the caller
         has it: its ``cos t2`` and ``sin t2`` are those the first stage needs (numpy's
         float64 ``cos`` and ``sin`` do not depend on the layout: the same bits), two of
-        the step's 16 transcendental calls."""
+        the step's 16 transcendental calls.
+
+        Runs the compiled kernel of ``envs/jit.py`` where there is one (the same bits, one
+        pass over the rows instead of about 150 numpy calls), else :meth:`step_arrays`."""
+        jit = kernels()
+        if jit is None:
+            return self.step_arrays(states, actions, rng, params, observed)
+        n = states.shape[0]
+        kept = self._step_constants(params, n, stacked=True)
+        torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
+        out = np.empty((n, 4))
+        seen = _NOT_OBSERVED if observed is None else np.ascontiguousarray(observed,
+                                                                           dtype=np.float64)
+        jit.acrobot_rk4(np.ascontiguousarray(states, dtype=np.float64), torque, kept, seen, out)
+        return out
+
+    def step_arrays(self, states, actions, rng=None, params: Params | None = None,
+                    observed=None):
+        """:meth:`step` as numpy array operations on the components (the reference the
+        compiled kernel is checked against, and what runs without it)."""
         n = states.shape[0]
         c = self._step_constants(params, n)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])

@@ -126,12 +126,15 @@ def _acrobot_reference_step(s, torque, m1, m2):
     return ns
 
 
-def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
-    """The batched acrobot (parameter-only parts once per step, components as rows)
-    computes every value with gymnasium's operations in gymnasium's order: the same bits,
-    per-row masses included; its quantities read ``cos t1`` off the observations."""
+@pytest.mark.parametrize("method", ["step", "step_arrays"])
+def test_acrobot_is_gymnasiums_formulas_bit_for_bit(method):
+    """The batched acrobot (parameter-only parts once per step, components as rows; the
+    compiled kernel of ``envs/jit.py`` by default) computes every value with gymnasium's
+    operations in gymnasium's order: the same bits, per-row masses included; its
+    quantities read ``cos t1`` off the observations."""
     rng = np.random.default_rng(7)
     env = make_env("acrobot")
+    step = getattr(env, method)
     n = 500
     m1, m2 = rng.uniform(0.2, 1.5, n), rng.uniform(0.2, 1.5, n)
     states = env.reset(rng, n=n)
@@ -141,8 +144,8 @@ def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
         want = _acrobot_reference_step(states.copy(), np.round(1.5 * actions[:, 0]), m1, m2)
         params = {"link_mass_1": m1, "link_mass_2": m2}
         # a rollout hands the step the observation it made (cos t2, sin t2 read off it)
-        observed = env.step(states, actions, rng, params, observed=env.observe(states))
-        states = env.step(states, actions, rng, params)
+        observed = step(states, actions, rng, params, observed=env.observe(states))
+        states = step(states, actions, rng, params)
         assert np.array_equal(np.asarray(states).view(np.int64), want.view(np.int64))
         assert np.array_equal(np.asarray(observed).view(np.int64), want.view(np.int64))
         trajectory.append(want)

@@ -1,0 +1,162 @@
+"""Compiled per-row kernels (numba) for dynamics that numpy runs as many small array passes.
+
+The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a few
+thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
+here runs the same formulas one row at a time in one compiled loop, with the same
+operations in the same order, so its results are the same bits as the numpy form it
+replaces (``tests/envs/test_jit.py`` compares them on random states):
+
+* no ``fastmath``: LLVM may not reassociate, contract to FMA or use reciprocals;
+* ``math.cos``/``math.sin`` call the C library's ``cos``/``sin``, which numpy's float64
+  loops call too on this platform; a kernel is used only where that holds (checked once,
+  :func:`kernels`), and never with Intel's SVML (numba would use its vector functions).
+
+Only a NaN's payload may differ (numpy and LLVM choose different NaNs for ``inf - inf``);
+every NaN stays a NaN.
+
+``kernels()`` is ``None`` where numba is missing, where the checks above fail, or with
+``SPECTRL_JIT=0`` in the environment; the callers then run their numpy form, which stays
+the reference.  A kernel is compiled on its first call in a process (about a second);
+nothing is cached on disk, so no file is ever loaded as code.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from types import SimpleNamespace
+
+import numpy as np
+
+__all__ = ["kernels", "ACROBOT_CONSTANTS"]
+
+#: The acrobot's per-step constants (``Acrobot._constants``), in the rows of the
+#: ``(14, B)`` (or ``(14, 1)``) array the kernel reads.
+ACROBOT_CONSTANTS = 14
+
+_state: dict = {}
+
+
+def kernels():
+    """The compiled kernels (a namespace of functions), or ``None`` to use numpy."""
+    if "kernels" not in _state:
+        _state["kernels"] = _load()
+    return _state["kernels"]
+
+
+def _libm_matches_numpy() -> bool:
+    """numpy's float64 ``cos``/``sin`` give the C library's bits (``math.cos`` is that
+    library's): the condition for a kernel's trigonometry to be numpy's."""
+    x = np.random.default_rng(0).uniform(-40.0, 40.0, 4096)
+    x[:8] = (0.0, -0.0, np.pi, -np.pi / 2, 1e-300, 1e6, 1e300, np.nan)
+    for np_fn, c_fn in ((np.cos, math.cos), (np.sin, math.sin)):
+        want = np_fn(x)
+        got = np.array([c_fn(v) for v in x])
+        if not np.array_equal(want, got, equal_nan=True):
+            return False
+    return True
+
+
+def _load():
+    if os.environ.get("SPECTRL_JIT", "1").strip().lower() in ("0", "false", "no", "off"):
+        return None
+    # SVML's vector cos/sin are not the C library's: never let numba use them.
+    os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
+    try:
+        import numba
+    except Exception:  # noqa: BLE001 - numba missing or broken: numpy runs instead
+        return None
+    if getattr(numba.config, "USING_SVML", False) or not _libm_matches_numpy():
+        return None
+    return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba))
+
+
+def _acrobot_kernel(numba):
+    half_pi = np.pi / 2.0
+    lo, hi = -np.pi, np.pi
+    diff = hi - lo
+    max_vel_1, max_vel_2 = 4 * np.pi, 9 * np.pi
+    dt = 0.2
+    dt2 = dt / 2.0
+    sixth = dt / 6.0
+
+    @numba.njit(inline="always", nogil=True)
+    def dsdt(t1, t2, w1, w2, a, c, j, cos_t2, sin_t2):
+        # Acrobot._dsdt's operations in its order, on one row (c[k, j]: its constants)
+        d1 = cos_t2 * c[2, j]
+        d1 = d1 + c[1, j]
+        d1 = d1 * c[3, j]
+        d1 = d1 + c[0, j]
+        d1 = d1 + c[4, j]
+        d1 = d1 + c[5, j]
+        d2 = cos_t2 * c[7, j]
+        d2 = d2 + c[6, j]
+        d2 = d2 * c[3, j]
+        d2 = d2 + c[5, j]
+        phi2 = math.cos((t1 + t2) - half_pi) * c[8, j]
+        phi1 = (w2 * w2) * c[9, j]
+        phi1 = phi1 * sin_t2
+        tmp = ((w2 * c[10, j]) * w1) * sin_t2
+        phi1 = phi1 - tmp
+        phi1 = phi1 + math.cos(t1 - half_pi) * c[11, j]
+        phi1 = phi1 + phi2
+        dd2 = (d2 / d1) * phi1
+        dd2 = dd2 + a
+        dd2 = dd2 - ((w1 * w1) * c[12, j]) * sin_t2
+        dd2 = dd2 - phi2
+        dd2 = dd2 / (c[13, j] - (d2 * d2) / d1)
+        dd1 = -((d2 * dd2) + phi1) / d1
+        return w1, w2, dd1, dd2
+
+    @numba.njit(nogil=True)
+    def acrobot_rk4(states, torque, c, observed, out):
+        """``out[i]``: one RK4 step of row ``i`` (``Acrobot.step``); ``c (14, B)`` or
+        ``(14, 1)``; ``observed (B, 6)``: the rows' observations (their ``cos t2``, ``sin t2``
+        for the first stage), or ``(0, 6)`` to compute them."""
+        per_row = c.shape[1] > 1
+        given = observed.shape[0] > 0
+        for i in range(states.shape[0]):
+            j = i if per_row else 0
+            a = torque[i]
+            y0, y1, y2, y3 = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
+            if given:
+                cos_t2, sin_t2 = observed[i, 2], observed[i, 3]
+            else:
+                cos_t2, sin_t2 = math.cos(y1), math.sin(y1)
+            k10, k11, k12, k13 = dsdt(y0, y1, y2, y3, a, c, j, cos_t2, sin_t2)
+            z0, z1, z2, z3 = k10 * dt2 + y0, k11 * dt2 + y1, k12 * dt2 + y2, k13 * dt2 + y3
+            k20, k21, k22, k23 = dsdt(z0, z1, z2, z3, a, c, j, math.cos(z1), math.sin(z1))
+            z0, z1, z2, z3 = k20 * dt2 + y0, k21 * dt2 + y1, k22 * dt2 + y2, k23 * dt2 + y3
+            k30, k31, k32, k33 = dsdt(z0, z1, z2, z3, a, c, j, math.cos(z1), math.sin(z1))
+            z0, z1, z2, z3 = k30 * dt + y0, k31 * dt + y1, k32 * dt + y2, k33 * dt + y3
+            k40, k41, k42, k43 = dsdt(z0, z1, z2, z3, a, c, j, math.cos(z1), math.sin(z1))
+            # y0 + dt/6 (k1 + 2 k2 + 2 k3 + k4), summed as Acrobot.step sums it
+            n0 = ((((k20 * 2.0) + k10) + k30 * 2.0) + k40) * sixth + y0
+            n1 = ((((k21 * 2.0) + k11) + k31 * 2.0) + k41) * sixth + y1
+            n2 = ((((k22 * 2.0) + k12) + k32 * 2.0) + k42) * sixth + y2
+            n3 = ((((k23 * 2.0) + k13) + k33 * 2.0) + k43) * sixth + y3
+            # gymnasium's wrap: shifted down while above, then up while below (an infinite
+            # angle, which no step makes from finite states, is left as it is: its shifts
+            # would never end)
+            if not math.isinf(n0):
+                while n0 > hi:
+                    n0 = n0 - diff
+                while n0 < lo:
+                    n0 = n0 + diff
+            if not math.isinf(n1):
+                while n1 > hi:
+                    n1 = n1 - diff
+                while n1 < lo:
+                    n1 = n1 + diff
+            # np.maximum then np.minimum (a NaN stays NaN)
+            if n2 < -max_vel_1:
+                n2 = -max_vel_1
+            if n2 > max_vel_1:
+                n2 = max_vel_1
+            if n3 < -max_vel_2:
+                n3 = -max_vel_2
+            if n3 > max_vel_2:
+                n3 = max_vel_2
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = n0, n1, n2, n3
+
+    return acrobot_rk4

@@ -1,0 +1,83 @@
+"""The compiled kernels (``envs/jit.py``) give their numpy forms' bits."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from spectrl_dsl.envs import jit, make_env
+
+pytest.importorskip("numba")
+pytestmark = pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0",
+                                reason="SPECTRL_JIT=0 turns the kernels off")
+
+
+def _same(a, b):
+    """The same bits, except that a NaN may be any NaN (numpy and LLVM pick different ones)."""
+    a, b = np.asarray(a), np.asarray(b)
+    nan = np.isnan(a)
+    return (a.shape == b.shape and np.array_equal(nan, np.isnan(b))
+            and np.array_equal(a[~nan].view(np.int64), b[~nan].view(np.int64)))
+
+
+def test_the_kernels_load_where_numba_is_installed():
+    assert jit.kernels() is not None
+
+
+@pytest.mark.parametrize("per_row", [False, True])
+@pytest.mark.parametrize("observed", [False, True])
+def test_acrobot_kernel_is_the_numpy_step_bit_for_bit(per_row, observed):
+    """Far outside the physical range as well (several wraps, clipped velocities), with
+    NaN rows, per-row or scalar parameters, the observation given or not."""
+    rng = np.random.default_rng(3 + 2 * per_row + observed)
+    env = make_env("acrobot", {"link_mass_1": 0.7, "link_com_pos_2": 0.4})
+    scale = np.array([np.pi, np.pi, 4 * np.pi, 9 * np.pi])
+    for trial in range(40):
+        n = int(rng.integers(1, 700))
+        states = rng.uniform(-1, 1, (n, 4)) * scale * rng.uniform(0.01, 4)
+        actions = rng.uniform(-1.3, 1.3, (n, 1))
+        if trial % 5 == 0:
+            states[rng.integers(0, n, 3), rng.integers(0, 4, 3)] = np.nan
+            actions[rng.integers(0, n, 2)] = np.nan
+        params = None
+        if per_row:
+            m = rng.uniform(0.1, 2.0, n)
+            m.flags.writeable = bool(trial % 2)
+            params = {"link_mass_2": m, "link_length_1": rng.uniform(0.5, 1.5, n)}
+        extra = {"observed": env.observe(states)} if observed else {}
+        want = env.step_arrays(states, actions, None, params, **extra)
+        got = env.step(states, actions, None, params, **extra)
+        assert got.flags.c_contiguous and got.dtype == np.float64
+        assert _same(got, want), trial
+
+
+def test_acrobot_kernel_follows_a_whole_rollout():
+    """500 closed-loop steps (the actions depend on the states): any difference would
+    grow."""
+    rng = np.random.default_rng(5)
+    env = make_env("acrobot")
+    m = np.repeat(np.linspace(0.2, 1.4, 7), 40)
+    m.flags.writeable = False
+    params = {"link_mass_1": m, "link_mass_2": m}
+    a = b = env.reset(rng, n=m.size)
+    for t in range(500):
+        a = env.step(a, np.sin(3 * a[:, 2:3] + t), None, params, observed=env.observe(a))
+        b = env.step_arrays(b, np.sin(3 * b[:, 2:3] + t), None, params)
+    assert _same(a, b) and np.isfinite(a).all()
+
+
+def test_acrobot_kernel_leaves_an_infinite_angle_instead_of_wrapping_forever():
+    env = make_env("acrobot")
+    states = np.array([[np.inf, 0.0, 0.0, 0.0], [0.0, -np.inf, 1.0, 1.0], [0.1, 0.2, 0.3, 0.4]])
+    out = env.step(states, np.zeros((3, 1)))
+    assert np.isnan(out[0, 0]) or np.isinf(out[0, 0])
+    assert _same(out[2], env.step_arrays(states[2:], np.zeros((1, 1)))[0])
+
+
+def test_spectrl_jit_0_runs_the_numpy_form():
+    code = ("from spectrl_dsl.envs import jit; import sys; "
+            "sys.exit(0 if jit.kernels() is None else 1)")
+    env = dict(os.environ, SPECTRL_JIT="0")
+    assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 0
