@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, per_row
+from spectrl_dsl.envs.jit import kernels, row_values
 
 __all__ = ["Arm2Link", "forward_kinematics", "inverse_kinematics"]
 
@@ -73,9 +74,17 @@ class Arm2Link(BuiltinEnv):
 
     def _observation(self, states, params) -> np.ndarray:
         """``(x, y, t1, t2)`` per state: :func:`forward_kinematics` written into one array
-        (the same operations in the same order, ``t1 + t2`` once, no stacking copies)."""
+        (the same operations in the same order, ``t1 + t2`` once, no stacking copies); for a
+        batch ``(B, 2)``, the compiled kernel of ``envs/jit.py`` where there is one (the
+        same bits)."""
         s = np.asarray(states, dtype=np.float64)
         p = self.resolve(params, s.shape[0])
+        jit = kernels() if s.ndim == 2 else None   # a batch of states (a rollout's step)
+        if jit is not None:
+            out = np.empty((s.shape[0], 4))
+            jit.arm_observe(np.ascontiguousarray(s), row_values(p["l1"]), row_values(p["l2"]),
+                            out)
+            return out
         l1, l2 = per_row(p["l1"], s), per_row(p["l2"], s)
         t1, t2 = s[..., 0], s[..., 1]
         t12 = t1 + t2

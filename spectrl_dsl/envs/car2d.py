@@ -18,10 +18,12 @@ import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
 from spectrl_dsl.envs.distributions import truncated_standard_normal
+from spectrl_dsl.envs.jit import kernels, row_values
 
 __all__ = ["Car2D"]
 
 _START_STD = 0.3
+_NO_NOISE = np.empty((0, 2))   # the kernel's ``z`` where no noise is added
 
 
 class Car2D(BuiltinEnv):
@@ -35,6 +37,36 @@ class Car2D(BuiltinEnv):
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
+        """One step (the module's formulas); the compiled kernel of ``envs/jit.py`` where
+        there is one (the same bits), else :meth:`step_arrays`."""
+        jit = kernels()
+        if jit is None:
+            return self.step_arrays(states, actions, rng, params)
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        noise = p["noise"]
+        z = _NO_NOISE
+        if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
+            z = np.ascontiguousarray(self._noise(rng, n), dtype=np.float64)
+        out = np.empty((n, 2))
+        jit.car2d_step(np.ascontiguousarray(states, dtype=np.float64),
+                       np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
+                       row_values(p["max_speed"]), row_values(noise), z, out)
+        return out
+
+    @staticmethod
+    def _noise(rng, n: int) -> np.ndarray:
+        """This step's truncated normals ``(n, 2)``: drawn beforehand, or from ``rng``."""
+        if rng is None:
+            raise ValueError("car2d with noise > 0 needs a random generator")
+        return rng.z if isinstance(rng, PreDrawnNoise) else \
+            truncated_standard_normal((n, 2), 1.0, rng)
+
+    def step_arrays(self, states: np.ndarray, actions: np.ndarray,
+                    rng: np.random.Generator | None = None,
+                    params: Params | None = None) -> np.ndarray:
+        """:meth:`step` as numpy array operations (the reference the kernel is checked
+        against, and what runs without it)."""
         n = states.shape[0]
         p = self.resolve(params, n)
         a = self._actions(actions, n, 2)
@@ -45,11 +77,7 @@ class Car2D(BuiltinEnv):
         out[:, 1] = states[:, 1] + speed * np.sin(heading)
         noise = p["noise"]
         if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
-            if rng is None:
-                raise ValueError("car2d with noise > 0 needs a random generator")
-            z = rng.z if isinstance(rng, PreDrawnNoise) else \
-                truncated_standard_normal((n, 2), 1.0, rng)
-            out += (noise[:, None] if np.ndim(noise) else noise) * z
+            out += (noise[:, None] if np.ndim(noise) else noise) * self._noise(rng, n)
         return out
 
     def step_noise(self, rng, n, steps, params=None):

@@ -28,7 +28,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["kernels", "ACROBOT_CONSTANTS"]
+__all__ = ["kernels", "row_values", "ACROBOT_CONSTANTS"]
 
 #: The acrobot's per-step constants (``Acrobot._constants``), in the rows of the
 #: ``(14, B)`` (or ``(14, 1)``) array the kernel reads.
@@ -42,6 +42,12 @@ def kernels():
     if "kernels" not in _state:
         _state["kernels"] = _load()
     return _state["kernels"]
+
+
+def row_values(value) -> np.ndarray:
+    """A parameter as a kernel reads it: a new float64 array ``(B,)``, or ``(1,)`` for a
+    scalar (always a writable copy, so that every call has the same numba types)."""
+    return np.array(value, dtype=np.float64).reshape(-1)
 
 
 def _libm_matches_numpy() -> bool:
@@ -68,7 +74,58 @@ def _load():
         return None
     if getattr(numba.config, "USING_SVML", False) or not _libm_matches_numpy():
         return None
-    return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba))
+    return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba), car2d_step=_car2d_kernel(numba),
+                           arm_observe=_arm_kernel(numba))
+
+
+def _car2d_kernel(numba):
+    pi = np.pi
+
+    @numba.njit(nogil=True)
+    def car2d_step(states, actions, max_speed, noise, z, out):
+        """``Car2D.step`` per row: ``max_speed``, ``noise`` ``(B,)`` or ``(1,)``; ``z (B, 2)``
+        the truncated normals, or ``(0, 2)`` where no noise is added."""
+        speed_per_row, noise_per_row, noisy = max_speed.shape[0] > 1, noise.shape[0] > 1, \
+            z.shape[0] > 0
+        for i in range(states.shape[0]):
+            a0, a1 = actions[i, 0], actions[i, 1]
+            # np.clip's maximum, then minimum (a NaN stays NaN, -0 stays -0)
+            if a0 < -1.0:
+                a0 = -1.0
+            if a0 > 1.0:
+                a0 = 1.0
+            if a1 < -1.0:
+                a1 = -1.0
+            if a1 > 1.0:
+                a1 = 1.0
+            speed = max_speed[i if speed_per_row else 0] * (0.5 * a0 + 0.5)
+            heading = pi * a1
+            x = states[i, 0] + speed * math.cos(heading)
+            y = states[i, 1] + speed * math.sin(heading)
+            if noisy:
+                w = noise[i if noise_per_row else 0]
+                x = x + w * z[i, 0]
+                y = y + w * z[i, 1]
+            out[i, 0], out[i, 1] = x, y
+
+    return car2d_step
+
+
+def _arm_kernel(numba):
+    @numba.njit(nogil=True)
+    def arm_observe(states, l1, l2, out):
+        """``Arm2Link._observation`` of states ``(B, 2)``: ``(x, y, t1, t2)`` per row;
+        ``l1``, ``l2`` ``(B,)`` or ``(1,)``."""
+        per_row_1, per_row_2 = l1.shape[0] > 1, l2.shape[0] > 1
+        for i in range(states.shape[0]):
+            t1, t2 = states[i, 0], states[i, 1]
+            t12 = t1 + t2
+            a, b = l1[i if per_row_1 else 0], l2[i if per_row_2 else 0]
+            out[i, 0] = a * math.cos(t1) + b * math.cos(t12)
+            out[i, 1] = a * math.sin(t1) + b * math.sin(t12)
+            out[i, 2], out[i, 3] = t1, t2
+
+    return arm_observe
 
 
 def _acrobot_kernel(numba):

@@ -81,3 +81,48 @@ def test_spectrl_jit_0_runs_the_numpy_form():
             "sys.exit(0 if jit.kernels() is None else 1)")
     env = dict(os.environ, SPECTRL_JIT="0")
     assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 0
+
+
+@pytest.mark.parametrize("noise", ["zero", "scalar", "per_row", "generator"])
+def test_car2d_kernel_is_the_numpy_step_bit_for_bit(noise):
+    from spectrl_dsl.envs.base import PreDrawnNoise
+
+    rng = np.random.default_rng(len(noise))
+    env = make_env("car2d", {"noise": 0.0 if noise == "zero" else 0.05})
+    for trial in range(30):
+        n = int(rng.integers(1, 700))
+        states = rng.normal(0, 5, (n, 2))
+        actions = rng.uniform(-1.5, 1.5, (n, 2))
+        actions[rng.integers(0, n, 2), rng.integers(0, 2, 2)] = (np.nan, -0.0)
+        params = {"max_speed": rng.uniform(0.5, 2, n)} if trial % 2 else None
+        if noise == "per_row":
+            params = dict(params or {}, noise=np.where(rng.random(n) < 0.3, 0.0, 0.1))
+        if noise == "generator":   # each draws the same numbers from its own generator
+            want = env.step_arrays(states, actions, np.random.default_rng(trial), params)
+            got = env.step(states, actions, np.random.default_rng(trial), params)
+        else:
+            z = PreDrawnNoise(rng.uniform(-1, 1, (n, 2)))
+            want, got = env.step_arrays(states, actions, z, params), env.step(states, actions, z, params)
+        assert _same(got, want), trial
+
+
+def test_car2d_kernel_still_asks_for_a_generator_when_there_is_noise():
+    env = make_env("car2d", {"noise": 0.1})
+    with pytest.raises(ValueError, match="random generator"):
+        env.step(np.zeros((3, 2)), np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("per_row", [False, True])
+def test_arm_observation_kernel_is_the_numpy_formula_bit_for_bit(per_row):
+    """A batch ``(B, 2)`` takes the kernel; the same states as a trajectory ``(B, 1, 2)``
+    take the numpy formulas."""
+    rng = np.random.default_rng(9 + per_row)
+    env = make_env("arm2link")
+    for trial in range(30):
+        n = int(rng.integers(1, 700))
+        states = rng.uniform(-1, 1, (n, 2)) * rng.uniform(0.1, 30)
+        states[rng.integers(0, n, 2), 0] = np.nan
+        params = {"l1": rng.uniform(5, 15, n), "l2": rng.uniform(5, 15, n)} if per_row else None
+        got = env.observe(states, params)
+        want = env.observe(states[:, None, :], params)[:, 0]
+        assert got.shape == (n, 4) and _same(got, want), trial
