@@ -66,6 +66,22 @@ class Arm2Link(BuiltinEnv):
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
+        """Each joint moves by ``max_step * a``; the compiled kernel of ``envs/jit.py`` where
+        there is one (the same bits), else :meth:`step_arrays`."""
+        jit = kernels()
+        if jit is None:
+            return self.step_arrays(states, actions, rng, params)
+        n = states.shape[0]
+        out = np.empty((n, 2))
+        jit.arm_step(np.ascontiguousarray(states, dtype=np.float64),
+                     np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
+                     row_values(self.resolve(params, n)["max_step"]), out)
+        return out
+
+    def step_arrays(self, states: np.ndarray, actions: np.ndarray,
+                    rng: np.random.Generator | None = None,
+                    params: Params | None = None) -> np.ndarray:
+        """:meth:`step` as numpy array operations (the kernel's reference)."""
         n = states.shape[0]
         p = self.resolve(params, n)
         a = self._actions(actions, n, 2)
