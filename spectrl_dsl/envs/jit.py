@@ -75,19 +75,7 @@ def _load():
     if getattr(numba.config, "USING_SVML", False) or not _libm_matches_numpy():
         return None
     return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba), car2d_step=_car2d_kernel(numba),
-                           arm_observe=_arm_kernel(numba), arm_step=_arm_step_kernel(numba),
-                           normalize_f32=_normalize_kernel(numba))
-
-
-def _normalize_kernel(numba):
-    @numba.njit(nogil=True)
-    def normalize_f32(x, mean, std, out):
-        """``out[j] = float32((x[j] - mean[j]) / std[j])`` over flat arrays of one size:
-        numpy's subtract, divide and cast to float32 (round to nearest), in one pass."""
-        for j in range(x.shape[0]):
-            out[j] = np.float32((x[j] - mean[j]) / std[j])
-
-    return normalize_f32
+                           arm_observe=_arm_kernel(numba), arm_step=_arm_step_kernel(numba))
 
 
 def _arm_step_kernel(numba):

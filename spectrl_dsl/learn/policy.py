@@ -38,6 +38,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
@@ -467,7 +468,7 @@ class ObsNormalizer:
         # NaN or inf): the usual batch is then used as it is, without the row mask and its
         # copy (a column whose sum overflows takes the masked path and keeps every row).
         mean_b = x.mean(dim=0) if x.shape[0] else None
-        if mean_b is None or not bool(torch.isfinite(mean_b).all()):
+        if mean_b is None or not np.isfinite(mean_b.numpy()).all():   # (numpy's test: faster)
             x = x[torch.isfinite(x).all(dim=1)]
             if x.shape[0] == 0:
                 return

@@ -40,7 +40,6 @@ import torch
 
 from spectrl_dsl.envs import predicates as P
 from spectrl_dsl.envs.base import BatchedEnv, PreDrawnNoise
-from spectrl_dsl.envs.jit import kernels
 from spectrl_dsl.learn.policy import PolicyShape, PreparedPolicy
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
@@ -438,23 +437,9 @@ def _act(policy: PreparedPolicy, obs: np.ndarray, mean: np.ndarray, std: np.ndar
     """Actions of prepared policies on ``obs (C, R, obs_dim)``, normalised by ``mean``,
     ``std`` ``(C, 1, obs_dim)``, ``(obs_dim,)`` or ``obs``'s own shape (:func:`_spread`; in
     float64, then float32 for the network)."""
-    return policy(torch.from_numpy(_normalized(obs, mean, std))).numpy().astype(np.float64)
-
-
-def _normalized(obs: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
-    """``((obs - mean) / std)`` in float64, cast to float32: in one compiled pass where the
-    three arrays have one C-contiguous shape (a training rollout's, :func:`_spread`) and
-    there is a kernel (``envs/jit.py``, the same bits), else as three numpy operations."""
-    jit = kernels()
-    if (jit is not None and obs.shape == mean.shape == std.shape and obs.dtype == np.float64
-            and obs.flags.c_contiguous and mean.flags.c_contiguous and std.flags.c_contiguous
-            and mean.dtype == std.dtype == np.float64):
-        out = np.empty(obs.shape, dtype=np.float32)
-        jit.normalize_f32(obs.reshape(-1), mean.reshape(-1), std.reshape(-1), out.reshape(-1))
-        return out
     x = np.subtract(obs, mean)
     x /= std
-    return x.astype(np.float32)
+    return policy(torch.from_numpy(x.astype(np.float32))).numpy().astype(np.float64)
 
 
 def _spread(values: np.ndarray, shape: tuple) -> np.ndarray:

@@ -139,26 +139,3 @@ def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
         params = {"max_step": rng.uniform(0.05, 0.5, n)} if trial % 2 else None
         assert _same(env.step(states, actions, None, params),
                      env.step_arrays(states, actions, None, params)), trial
-
-
-def test_normalisation_kernel_is_numpys_subtract_divide_and_cast():
-    from spectrl_dsl.learn.rollout import _normalized
-
-    rng = np.random.default_rng(17)
-    for trial in range(30):
-        shape = (int(rng.integers(1, 70)), int(rng.integers(1, 30)), int(rng.integers(1, 7)))
-        obs = rng.normal(0, 10 ** rng.uniform(-3, 5), shape)
-        mean = rng.normal(0, 3, shape)
-        std = rng.uniform(1e-3, 40, shape)
-        obs.reshape(-1)[rng.integers(0, obs.size, 2)] = (np.nan, 1e300)  # NaN; float32 inf
-        with np.errstate(over="ignore"):   # numpy warns of the cast to inf; the kernel not
-            want = ((obs - mean) / std).astype(np.float32)
-        got = _normalized(obs, mean, std)
-        assert got.dtype == np.float32 and got.shape == shape
-        nan = np.isnan(want)
-        assert np.array_equal(nan, np.isnan(got))
-        assert np.array_equal(got[~nan].view(np.int32), want[~nan].view(np.int32)), trial
-    # a broadcast normalisation takes numpy's path, with the same numbers
-    obs = rng.normal(0, 1, (4, 5, 3))
-    mean, std = rng.normal(0, 1, 3), rng.uniform(0.5, 2, 3)
-    assert np.array_equal(_normalized(obs, mean, std), ((obs - mean) / std).astype(np.float32))
