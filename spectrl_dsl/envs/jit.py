@@ -75,7 +75,38 @@ def _load():
     if getattr(numba.config, "USING_SVML", False) or not _libm_matches_numpy():
         return None
     return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba), car2d_step=_car2d_kernel(numba),
-                           arm_observe=_arm_kernel(numba), arm_step=_arm_step_kernel(numba))
+                           arm_observe=_arm_kernel(numba), arm_step=_arm_step_kernel(numba),
+                           elementwise_layer=_elementwise_layer_kernel(numba))
+
+
+def _elementwise_layer_kernel(numba):
+    @numba.njit(nogil=True)
+    def elementwise_layer(h, w, b, plus_zero, out):
+        """A policy layer of fan-in 1 or 2 as ``PreparedPolicy``'s elementwise product computes
+        it in float32: ``acc = h_0 w_0; acc += h_1 w_1; (acc += 0); acc + b``. ``h (K, R, in)``,
+        ``w (in, K, out)`` (the rows of ``W^T``), ``b (K, out)`` or ``(0, 0)`` for none."""
+        zero = np.float32(0.0)
+        has_bias, two = b.shape[0] > 0, h.shape[2] == 2
+        n = w.shape[2]
+        for k in range(h.shape[0]):
+            for r in range(h.shape[1]):
+                # one branch per row, loops without branches over the outputs (vectorised)
+                x0 = h[k, r, 0]
+                if two:
+                    x1 = h[k, r, 1]
+                    for j in range(n):
+                        out[k, r, j] = x0 * w[0, k, j] + x1 * w[1, k, j]
+                else:
+                    for j in range(n):
+                        out[k, r, j] = x0 * w[0, k, j]
+                if plus_zero:
+                    for j in range(n):
+                        out[k, r, j] = out[k, r, j] + zero
+                if has_bias:
+                    for j in range(n):
+                        out[k, r, j] = out[k, r, j] + b[k, j]
+
+    return elementwise_layer
 
 
 def _arm_step_kernel(numba):

@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from spectrl_dsl.envs.jit import kernels
+
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
 #: Policy families: ``mlp`` (ReLU hidden layers, biases), ``odd`` (tanh, no biases) and
@@ -253,6 +255,7 @@ _GROUPED_FAN_IN_MIN = 2
 
 #: ``-0.0`` as float32 bits read as an int32.
 _NEGATIVE_ZERO_BITS = -2 ** 31
+_NO_BIAS = np.empty((0, 0), dtype=np.float32)   # the compiled layer's ``b`` without biases
 
 
 def _has_negative_zero(t: torch.Tensor) -> bool:
@@ -351,10 +354,31 @@ class PreparedPolicy:
                 if plus_zero:
                     acc += 0.0
                 return acc if b is None else acc.add_(b)
-            return elementwise
+            return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
         if b is None:
             return lambda h: torch.bmm(h, w)
         return lambda h: torch.baddbmm(b, h, w)
+
+    def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
+        """``elementwise`` as one compiled loop (``envs/jit.py``: the same float32 operations
+        in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
+        float32 policies without gradients on contiguous float32 input; ``elementwise``
+        itself elsewhere, or without a kernel."""
+        jit = kernels()
+        if jit is None or self.params.dtype != torch.float32 or self.params.requires_grad:
+            return elementwise
+        w = np.ascontiguousarray(np.stack([t.numpy()[:, 0, :] for t in w_rows]))  # (in, K, out)
+        bias = _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
+        kernel = jit.elementwise_layer
+
+        def compiled(h):
+            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
+                    or h.shape[0] != w.shape[1]:
+                return elementwise(h)
+            out = torch.empty(h.shape[:2] + (w.shape[2],), dtype=torch.float32)
+            kernel(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
+            return out
+        return compiled
 
     def _plan(self, rows: int) -> tuple:
         """The products of every layer for ``rows`` rows per policy (grouped: per group)."""
