@@ -1,4 +1,5 @@
-"""Compiled per-row kernels (numba) for dynamics that numpy runs as many small array passes.
+"""Compiled per-row kernels (numba) for work that numpy or torch runs as many small array
+passes: the acrobot's, car2d's and the arm's dynamics, and a policy layer of fan-in 1-2.
 
 The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a few
 thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
@@ -28,11 +29,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["kernels", "row_values", "ACROBOT_CONSTANTS"]
-
-#: The acrobot's per-step constants (``Acrobot._constants``), in the rows of the
-#: ``(14, B)`` (or ``(14, 1)``) array the kernel reads.
-ACROBOT_CONSTANTS = 14
+__all__ = ["kernels", "row_values"]
 
 _state: dict = {}
 
