@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, per_row
-from spectrl_dsl.envs.jit import kernels, row_values
+from spectrl_dsl.jit import kernels, row_values
 
 __all__ = ["Arm2Link", "forward_kinematics", "inverse_kinematics"]
 
@@ -66,7 +66,7 @@ class Arm2Link(BuiltinEnv):
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
-        """Each joint moves by ``max_step * a``; the compiled kernel of ``envs/jit.py`` where
+        """Each joint moves by ``max_step * a``; the compiled kernel of ``spectrl_dsl/jit.py`` where
         there is one (the same bits), else :meth:`step_arrays`."""
         jit = kernels()
         if jit is None:
@@ -91,7 +91,7 @@ class Arm2Link(BuiltinEnv):
     def _observation(self, states, params) -> np.ndarray:
         """``(x, y, t1, t2)`` per state: :func:`forward_kinematics` written into one array
         (the same operations in the same order, ``t1 + t2`` once, no stacking copies); for a
-        batch ``(B, 2)``, the compiled kernel of ``envs/jit.py`` where there is one (the
+        batch ``(B, 2)``, the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the
         same bits)."""
         s = np.asarray(states, dtype=np.float64)
         p = self.resolve(params, s.shape[0])

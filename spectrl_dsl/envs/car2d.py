@@ -18,7 +18,7 @@ import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
 from spectrl_dsl.envs.distributions import truncated_standard_normal
-from spectrl_dsl.envs.jit import kernels, row_values
+from spectrl_dsl.jit import kernels, row_values
 
 __all__ = ["Car2D"]
 
@@ -37,7 +37,7 @@ class Car2D(BuiltinEnv):
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
-        """One step (the module's formulas); the compiled kernel of ``envs/jit.py`` where
+        """One step (the module's formulas); the compiled kernel of ``spectrl_dsl/jit.py`` where
         there is one (the same bits), else :meth:`step_arrays`."""
         jit = kernels()
         if jit is None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params
-from spectrl_dsl.envs.jit import kernels
+from spectrl_dsl.jit import kernels
 
 __all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
 
@@ -319,7 +319,7 @@ class Acrobot(BuiltinEnv):
         float64 ``cos`` and ``sin`` do not depend on the layout: the same bits), two of
         the step's 16 transcendental calls.
 
-        Runs the compiled kernel of ``envs/jit.py`` where there is one (the same bits, one
+        Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits, one
         pass over the rows instead of about 150 numpy calls), else :meth:`step_arrays`."""
         jit = kernels()
         if jit is None:

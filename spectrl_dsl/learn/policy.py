@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from spectrl_dsl.envs.jit import kernels
+from spectrl_dsl.jit import kernels
 
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
@@ -360,7 +360,7 @@ class PreparedPolicy:
         return lambda h: torch.baddbmm(b, h, w)
 
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
-        """``elementwise`` as one compiled loop (``envs/jit.py``: the same float32 operations
+        """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
         in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
         float32 policies without gradients on contiguous float32 input; ``elementwise``
         itself elsewhere, or without a kernel."""

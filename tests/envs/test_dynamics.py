@@ -129,7 +129,7 @@ def _acrobot_reference_step(s, torque, m1, m2):
 @pytest.mark.parametrize("method", ["step", "step_arrays"])
 def test_acrobot_is_gymnasiums_formulas_bit_for_bit(method):
     """The batched acrobot (parameter-only parts once per step, components as rows; the
-    compiled kernel of ``envs/jit.py`` by default) computes every value with gymnasium's
+    compiled kernel of ``spectrl_dsl/jit.py`` by default) computes every value with gymnasium's
     operations in gymnasium's order: the same bits, per-row masses included; its
     quantities read ``cos t1`` off the observations."""
     rng = np.random.default_rng(7)

@@ -18,7 +18,9 @@ every NaN stays a NaN.
 ``kernels()`` is ``None`` where numba is missing, where the checks above fail, or with
 ``SPECTRL_JIT=0`` in the environment; the callers then run their numpy form, which stays
 the reference.  A kernel is compiled on its first call in a process (about a second);
-nothing is cached on disk, so no file is ever loaded as code.
+nothing is cached on disk, so no file is ever loaded as code.  The module imports numpy only
+(numba on the first call of :func:`kernels`), so the policy code uses it without importing
+the environments.
 """
 
 from __future__ import annotations

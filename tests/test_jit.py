@@ -1,4 +1,4 @@
-"""The compiled kernels (``envs/jit.py``) give their numpy forms' bits."""
+"""The compiled kernels (``spectrl_dsl/jit.py``) give their numpy forms' bits."""
 
 import os
 import subprocess
@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from spectrl_dsl.envs import jit, make_env
+from spectrl_dsl import jit
+from spectrl_dsl.envs import make_env
 
 pytest.importorskip("numba")
 pytestmark = pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0",
@@ -77,7 +78,7 @@ def test_acrobot_kernel_leaves_an_infinite_angle_instead_of_wrapping_forever():
 
 
 def test_spectrl_jit_0_runs_the_numpy_form():
-    code = ("from spectrl_dsl.envs import jit; import sys; "
+    code = ("from spectrl_dsl import jit; import sys; "
             "sys.exit(0 if jit.kernels() is None else 1)")
     env = dict(os.environ, SPECTRL_JIT="0")
     assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 0
