@@ -22,10 +22,11 @@ import atexit
 import os
 import signal
 import sys
+import threading
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "install", "deferred", "received", "exit_code", "quiet", "forking",
-           "worker", "exit_after_interrupt"]
+__all__ = ["Terminated", "install", "deferred", "shielded", "received", "exit_code", "quiet",
+           "forking", "worker", "exit_after_interrupt"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -67,6 +68,45 @@ def deferred():
         yield
     finally:
         _state["deferred"] -= 1
+
+
+@contextmanager
+def shielded():
+    """A section whose Python code a C library calls back (numba's compiler: llvmlite's
+    ctypes callbacks): an exception raised in such a callback is printed and dropped, so
+    a Ctrl-C that lands there would be lost and training would run on. A signal that
+    arrives meanwhile is held, and raised (:class:`KeyboardInterrupt`, or
+    :class:`Terminated`) when the section ends, whether it ended normally or not.
+
+    Under :func:`install` this is a :func:`deferred` section that raises at its end if it
+    received the first signal (not inside another deferred section, which has its own
+    ending: the signal stays recorded for it, :func:`received`). Without it (library code) Python's own SIGINT handler is
+    replaced for the section's duration, in the main thread only (elsewhere no handler
+    runs, so nothing is lost)."""
+    if _state["installed"]:
+        before = _state["first"]
+        try:
+            with deferred():
+                yield
+        finally:
+            first = _state["first"]
+            if before is None and first is not None and not _state["deferred"]:
+                if first == signal.SIGTERM:
+                    raise Terminated("terminated (SIGTERM)")
+                raise KeyboardInterrupt
+        return
+    if threading.current_thread() is not threading.main_thread() \
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+    held: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if held:
+            raise KeyboardInterrupt
 
 
 def received() -> int | None:

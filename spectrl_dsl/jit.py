@@ -5,7 +5,7 @@ The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a 
 thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
 here runs the same formulas one row at a time in one compiled loop, with the same
 operations in the same order, so its results are the same bits as the numpy form it
-replaces (``tests/envs/test_jit.py`` compares them on random states):
+replaces (``tests/test_jit.py`` compares them on random states):
 
 * no ``fastmath``: LLVM may not reassociate, contract to FMA or use reciprocals;
 * ``math.cos``/``math.sin`` call the C library's ``cos``/``sin``, which numpy's float64
@@ -17,8 +17,9 @@ every NaN stays a NaN.
 
 ``kernels()`` is ``None`` where numba is missing, where the checks above fail, or with
 ``SPECTRL_JIT=0`` in the environment; the callers then run their numpy form, which stays
-the reference.  A kernel is compiled on its first call in a process (about a second);
-nothing is cached on disk, so no file is ever loaded as code.  The module imports numpy only
+the reference.  A kernel is compiled on its first use in a process (about a second), for
+one signature, while a Ctrl-C waits (:class:`_Kernels`); nothing is cached on disk, so no
+file is ever loaded as code.  The module imports numpy only
 (numba on the first call of :func:`kernels`), so the policy code uses it without importing
 the environments.
 """
@@ -27,9 +28,10 @@ from __future__ import annotations
 
 import math
 import os
-from types import SimpleNamespace
 
 import numpy as np
+
+from spectrl_dsl import interrupts
 
 __all__ = ["kernels", "row_values"]
 
@@ -37,10 +39,42 @@ _state: dict = {}
 
 
 def kernels():
-    """The compiled kernels (a namespace of functions), or ``None`` to use numpy."""
+    """The compiled kernels (:class:`_Kernels`, each compiled on its first use), or ``None``
+    to use numpy."""
     if "kernels" not in _state:
-        _state["kernels"] = _load()
+        with interrupts.shielded():   # numba's import runs code a Ctrl-C must not cut
+            _state["kernels"] = _load()
     return _state["kernels"]
+
+
+class _Kernels:
+    """The kernels as attributes. A kernel is compiled when its attribute is first read, for
+    its one signature (C-contiguous arrays; the inputs may be read-only), so a run compiles
+    only the kernels it uses and nothing is compiled later, at a call. The compile runs
+    inside :func:`interrupts.shielded`: llvmlite calls back into Python from C there, and a
+    ``KeyboardInterrupt`` raised in such a callback is dropped, so a Ctrl-C during the
+    compile is held and raised once it is done (about a second)."""
+
+    def __init__(self, numba):
+        self._numba = numba
+
+    def __getattr__(self, name):
+        factory = _FACTORIES.get(name)
+        if factory is None or name.startswith("_"):
+            raise AttributeError(name)
+        with interrupts.shielded():
+            kernel = factory(self._numba)
+            setattr(self, name, kernel)   # kept, even if the section ends with an interrupt
+        return kernel
+
+
+def _inputs(numba, dtype, *ndims):
+    """Read-only C-contiguous array types (a writable array converts to one)."""
+    return tuple(numba.types.Array(dtype, ndim, "C", readonly=True) for ndim in ndims)
+
+
+def _output(numba, dtype, ndim):
+    return numba.types.Array(dtype, ndim, "C")
 
 
 def row_values(value) -> np.ndarray:
@@ -73,13 +107,14 @@ def _load():
         return None
     if getattr(numba.config, "USING_SVML", False) or not _libm_matches_numpy():
         return None
-    return SimpleNamespace(acrobot_rk4=_acrobot_kernel(numba), car2d_step=_car2d_kernel(numba),
-                           arm_observe=_arm_kernel(numba), arm_step=_arm_step_kernel(numba),
-                           elementwise_layer=_elementwise_layer_kernel(numba))
+    return _Kernels(numba)
 
 
 def _elementwise_layer_kernel(numba):
-    @numba.njit(nogil=True)
+    f32 = numba.float32
+    signature = numba.void(*_inputs(numba, f32, 3, 3, 2), numba.boolean, _output(numba, f32, 3))
+
+    @numba.njit(signature, nogil=True)
     def elementwise_layer(h, w, b, plus_zero, out):
         """A policy layer of fan-in 1 or 2 as ``PreparedPolicy``'s elementwise product computes
         it in float32: ``acc = h_0 w_0; acc += h_1 w_1; (acc += 0); acc + b``. ``h (K, R, in)``,
@@ -109,7 +144,10 @@ def _elementwise_layer_kernel(numba):
 
 
 def _arm_step_kernel(numba):
-    @numba.njit(nogil=True)
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 2, 1),
+                           _output(numba, numba.float64, 2))
+
+    @numba.njit(signature, nogil=True)
     def arm_step(states, actions, max_step, out):
         """``Arm2Link.step`` per row: each joint moves by ``max_step * clip(a, -1, 1)``;
         ``max_step`` ``(B,)`` or ``(1,)``."""
@@ -129,8 +167,10 @@ def _arm_step_kernel(numba):
 
 def _car2d_kernel(numba):
     pi = np.pi
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 2, 1, 1, 2),
+                           _output(numba, numba.float64, 2))
 
-    @numba.njit(nogil=True)
+    @numba.njit(signature, nogil=True)
     def car2d_step(states, actions, max_speed, noise, z, out):
         """``Car2D.step`` per row: ``max_speed``, ``noise`` ``(B,)`` or ``(1,)``; ``z (B, 2)``
         the truncated normals, or ``(0, 2)`` where no noise is added."""
@@ -161,7 +201,10 @@ def _car2d_kernel(numba):
 
 
 def _arm_kernel(numba):
-    @numba.njit(nogil=True)
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 1),
+                           _output(numba, numba.float64, 2))
+
+    @numba.njit(signature, nogil=True)
     def arm_observe(states, l1, l2, out):
         """``Arm2Link._observation`` of states ``(B, 2)``: ``(x, y, t1, t2)`` per row;
         ``l1``, ``l2`` ``(B,)`` or ``(1,)``."""
@@ -214,7 +257,10 @@ def _acrobot_kernel(numba):
         dd1 = -((d2 * dd2) + phi1) / d1
         return w1, w2, dd1, dd2
 
-    @numba.njit(nogil=True)
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 2, 2),
+                           _output(numba, numba.float64, 2))
+
+    @numba.njit(signature, nogil=True)
     def acrobot_rk4(states, torque, c, observed, out):
         """``out[i]``: one RK4 step of row ``i`` (``Acrobot.step``); ``c (14, B)`` or
         ``(14, 1)``; ``observed (B, 6)``: the rows' observations (their ``cos t2``, ``sin t2``
@@ -266,3 +312,8 @@ def _acrobot_kernel(numba):
             out[i, 0], out[i, 1], out[i, 2], out[i, 3] = n0, n1, n2, n3
 
     return acrobot_rk4
+
+
+_FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
+              "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
+              "elementwise_layer": _elementwise_layer_kernel}

@@ -140,3 +140,25 @@ def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
         params = {"max_step": rng.uniform(0.05, 0.5, n)} if trial % 2 else None
         assert _same(env.step(states, actions, None, params),
                      env.step_arrays(states, actions, None, params)), trial
+
+
+@pytest.mark.parametrize("name", ["car2d", "arm2link", "acrobot"])
+def test_read_only_inputs_take_the_kernel_too(name):
+    """One signature per kernel, compiled ahead of the call: read-only arrays (a frozen
+    batch, a memory-mapped file) are accepted as inputs, with the same bits."""
+    env = make_env(name)
+    rng = np.random.default_rng(5)
+    states = env.reset(rng, n=40)
+    actions = rng.uniform(-1, 1, (40, env.action_dim))
+    for array in (states, actions):
+        array.flags.writeable = False
+    assert _same(env.step(states, actions, np.random.default_rng(0)),
+                 env.step_arrays(states, actions, np.random.default_rng(0)))
+    assert _same(env.observe(states), env.observe(np.array(states)))
+
+
+def test_a_kernel_has_its_one_signature_and_compiles_nothing_at_a_call():
+    kernel = jit.kernels().arm_step
+    assert len(kernel.signatures) == 1
+    with pytest.raises(TypeError):   # float32 states: no second compile behind the caller's back
+        kernel(np.zeros((3, 2), np.float32), np.zeros((3, 2)), np.ones(1), np.empty((3, 2)))
