@@ -33,7 +33,7 @@ import numpy as np
 
 from spectrl_dsl import interrupts
 
-__all__ = ["kernels", "row_values"]
+__all__ = ["kernels", "compile_kernels", "row_values"]
 
 _state: dict = {}
 
@@ -45,6 +45,15 @@ def kernels():
         with interrupts.shielded():   # numba's import runs code a Ctrl-C must not cut
             _state["kernels"] = _load()
     return _state["kernels"]
+
+
+def compile_kernels(names) -> None:
+    """Compile the kernels ``names`` now, if they are not yet (nothing without kernels): a
+    process about to fork workers compiles what they will use once, for all of them."""
+    compiled = kernels()
+    if compiled is not None:
+        for name in names:
+            getattr(compiled, name)
 
 
 class _Kernels:

@@ -53,6 +53,7 @@ class Arm2Link(BuiltinEnv):
 
     name = "arm2link"
     state_dim = 2
+    compiled_kernels = ("arm_step", "arm_observe")
 
     def _default_init(self, n, rng):
         x, y = forward_kinematics(0.0, np.pi / 2, self.params["l1"], self.params["l2"])

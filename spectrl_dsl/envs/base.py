@@ -123,6 +123,9 @@ class BuiltinEnv:
 
     name: str = ""
     state_dim: int = 0
+    #: The kernels of ``spectrl_dsl/jit.py`` that ``step`` and ``observe`` run (compiled
+    #: ahead of forked workers, ``learn/parallel.py``, so that each need not compile them).
+    compiled_kernels: tuple[str, ...] = ()
 
     def __init__(self, params: Mapping[str, float] | None = None):
         sig = catalog.ENVIRONMENTS[self.name]

@@ -31,6 +31,7 @@ class Car2D(BuiltinEnv):
 
     name = "car2d"
     state_dim = 2
+    compiled_kernels = ("car2d_step",)
 
     def _default_init(self, n, rng):
         return _START_STD * truncated_standard_normal((n, 2), 1.0, rng)

@@ -181,6 +181,7 @@ class Acrobot(BuiltinEnv):
 
     name = "acrobot"
     state_dim = 4
+    compiled_kernels = ("acrobot_rk4",)
 
     def _default_init(self, n, rng):
         return rng.uniform(low=-0.1, high=0.1, size=(n, 4)).astype(np.float32).astype(np.float64)

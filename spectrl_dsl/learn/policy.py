@@ -80,6 +80,13 @@ class PolicyShape:
         return self.family != "odd"
 
     @property
+    def compiled_kernels(self) -> tuple[str, ...]:
+        """The kernels of ``spectrl_dsl/jit.py`` its forward may run: the elementwise layer,
+        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`)."""
+        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in self.layer_sizes[:-1])
+        return ("elementwise_layer",) if small else ()
+
+    @property
     def centered_inputs(self) -> bool:
         """Whether observations are centred before the network (not for the odd families,
         whose symmetry is about the zero observation)."""

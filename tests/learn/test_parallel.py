@@ -194,3 +194,27 @@ def test_each_edge_is_measured_on_its_own_vertex_instances(workers):
     method = _Checking()
     genrl.train(compile_source(UNEVEN, "uneven.spec"), seed=3, method=method, workers=workers)
     assert method.seen[("v1", "v3")] != method.seen[("v2", "v3")]  # the level is uneven
+
+
+def test_the_kernels_the_jobs_use_are_compiled_before_the_first_fork(monkeypatch):
+    """A forked worker inherits what the parent compiled: ``_run`` compiles the kernels of
+    the jobs' environments and policies first, so no worker compiles its own."""
+    numba = pytest.importorskip("numba")
+    from types import SimpleNamespace
+
+    from spectrl_dsl import jit
+    from spectrl_dsl.envs import make_env
+    from spectrl_dsl.learn.parallel import _compile_kernels
+    from spectrl_dsl.learn.policy import PolicyShape
+
+    if jit.kernels() is None:
+        pytest.skip("no compiled kernels here")
+    fresh = jit._Kernels(numba)
+    monkeypatch.setitem(jit._state, "kernels", fresh)
+    car = SimpleNamespace(env=make_env("car2d"), shape=PolicyShape(2, 2, (30, 30)))
+    arm = SimpleNamespace(env=make_env("arm2link"), shape=PolicyShape(4, 2, (30, 30)))
+    _compile_kernels([car, arm, ("not a problem",)])
+    assert set(vars(fresh)) - {"_numba"} == {"car2d_step", "arm_step", "arm_observe",
+                                             "elementwise_layer"}
+    assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ()
+    assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer",)
