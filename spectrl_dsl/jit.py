@@ -33,7 +33,7 @@ import numpy as np
 
 from spectrl_dsl import interrupts
 
-__all__ = ["kernels", "compile_kernels", "row_values"]
+__all__ = ["kernels", "compile_for", "row_values"]
 
 _state: dict = {}
 
@@ -47,10 +47,13 @@ def kernels():
     return _state["kernels"]
 
 
-def compile_kernels(names) -> None:
-    """Compile the kernels ``names`` now, if they are not yet (nothing without kernels): a
-    process about to fork workers compiles what they will use once, for all of them."""
-    compiled = kernels()
+def compile_for(*users) -> None:
+    """Compile now the kernels that ``users`` name (their ``compiled_kernels``: an
+    environment, a policy shape; any other object names none), if they are not yet. A
+    process about to fork workers calls it: every worker inherits what is compiled here,
+    where each would otherwise compile its own (choice: 0.7-0.9 s in each of four)."""
+    names = sorted({name for user in users for name in getattr(user, "compiled_kernels", ())})
+    compiled = kernels() if names else None
     if compiled is not None:
         for name in names:
             getattr(compiled, name)

@@ -285,7 +285,9 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
         ctx = multiprocessing.get_context("fork")
         tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
         from spectrl_dsl import interrupts
+        from spectrl_dsl.jit import compile_for
 
+        compile_for(generator.env, generator.shape)   # once here, not in every worker
         with interrupts.forking():
             pool = ctx.Pool(workers, initializer=interrupts.worker)
         with pool:

@@ -100,13 +100,15 @@ def _train_here(method, job, seed, report, finished, more, waiting) -> None:
 
 def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> None:
     from spectrl_dsl import interrupts
+    from spectrl_dsl.jit import compile_for
 
     ctx = multiprocessing.get_context("fork")
     messages = ctx.Queue()
     jobs: list = []   # every job started, by index (a forked worker finds its own here)
     _STATE.update(method=method, jobs=jobs, seed=seed, queue=messages)
     running: dict[int, multiprocessing.Process] = {}
-    _compile_kernels(job for _, job in waiting)
+    compile_for(*(part for _, problem in waiting
+                  for part in (getattr(problem, "env", None), getattr(problem, "shape", None))))
     try:
         while waiting or running:
             if len(waiting) == 1 and not running:   # alone: nothing could start beside it
@@ -145,20 +147,6 @@ def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> 
             process.join()
         messages.close()
         _STATE.clear()
-
-
-def _compile_kernels(problems) -> None:
-    """The compiled kernels (``spectrl_dsl/jit.py``) that the problems' rollouts run,
-    compiled here before the first fork: every worker inherits them, where each would
-    otherwise compile its own (choice: 0.7-0.9 s in each of its four workers)."""
-    from spectrl_dsl.jit import compile_kernels
-
-    names: set[str] = set()
-    for problem in problems:
-        for part in (getattr(problem, "env", None), getattr(problem, "shape", None)):
-            names.update(getattr(part, "compiled_kernels", ()))
-    if names:
-        compile_kernels(sorted(names))
 
 
 def _check_alive(running: dict, jobs) -> None:

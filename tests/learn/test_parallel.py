@@ -196,25 +196,46 @@ def test_each_edge_is_measured_on_its_own_vertex_instances(workers):
     assert method.seen[("v1", "v3")] != method.seen[("v2", "v3")]  # the level is uneven
 
 
-def test_the_kernels_the_jobs_use_are_compiled_before_the_first_fork(monkeypatch):
+def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     """A forked worker inherits what the parent compiled: ``_run`` compiles the kernels of
-    the jobs' environments and policies first, so no worker compiles its own."""
-    numba = pytest.importorskip("numba")
-    from types import SimpleNamespace
+    the jobs' environments and policies before the first fork (``jit.compile_for``), so
+    every compile happens in this process (each worker compiled its own before)."""
+    import os
 
+    numba = pytest.importorskip("numba")
     from spectrl_dsl import jit
-    from spectrl_dsl.envs import make_env
-    from spectrl_dsl.learn.parallel import _compile_kernels
-    from spectrl_dsl.learn.policy import PolicyShape
 
     if jit.kernels() is None:
         pytest.skip("no compiled kernels here")
-    fresh = jit._Kernels(numba)
-    monkeypatch.setitem(jit._state, "kernels", fresh)
-    car = SimpleNamespace(env=make_env("car2d"), shape=PolicyShape(2, 2, (30, 30)))
-    arm = SimpleNamespace(env=make_env("arm2link"), shape=PolicyShape(4, 2, (30, 30)))
-    _compile_kernels([car, arm, ("not a problem",)])
-    assert set(vars(fresh)) - {"_numba"} == {"car2d_step", "arm_step", "arm_observe",
-                                             "elementwise_layer"}
+    log = tmp_path / "compiles"
+
+    class Logged(jit._Kernels):
+        def __getattr__(self, name):
+            with open(log, "a") as handle:
+                handle.write(f"{os.getpid()} {name}\n")
+            return super().__getattr__(name)
+
+    monkeypatch.setitem(jit._state, "kernels", Logged(numba))
+    train_to_artifact(_ir(), tmp_path / "w2.genrl", seed=3, method="genrl", workers=2)
+    compiles = [line.split() for line in log.read_text().splitlines()]
+    assert {pid for pid, _ in compiles} == {str(os.getpid())}
+    assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer"}
+    # the same for the evaluation's pool of workers (generator/batched.py)
+    from spectrl_dsl.generator.batched import evaluate_many
+    from spectrl_dsl.generator.generator import load_generator
+
+    log.unlink()
+    monkeypatch.setitem(jit._state, "kernels", Logged(numba))
+    results = list(evaluate_many(load_generator(tmp_path / "w2.genrl"), list(range(8)),
+                                 rollouts=10, workers=2, block=2))
+    assert len(results) == 8
+    compiles = [line.split() for line in log.read_text().splitlines()]
+    assert {pid for pid, _ in compiles} == {str(os.getpid())}
+
+
+def test_a_policy_shape_names_the_layer_kernel_where_a_layer_has_fan_in_1_or_2():
+    from spectrl_dsl.learn.policy import PolicyShape
+
+    assert PolicyShape(2, 2, (30, 30)).compiled_kernels == ("elementwise_layer",)
     assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ()
     assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer",)
