@@ -326,6 +326,75 @@ def _acrobot_kernel(numba):
     return acrobot_rk4
 
 
+def _detour_kernel(numba):
+    inf = math.inf
+
+    @numba.njit(inline="always", nogil=True)
+    def smaller(a, b):   # np.minimum: a NaN in either gives NaN
+        return a if (a < b or a != a) else b
+
+    @numba.njit(inline="always", nogil=True)
+    def larger(a, b):    # np.maximum
+        return a if (a > b or a != a) else b
+
+    # error_model="numpy": a division by zero gives inf or NaN, as numpy's (a parallel
+    # segment's slab), instead of raising ZeroDivisionError
+    @numba.njit(inline="always", nogil=True, error_model="numpy")
+    def hits(ax, ay, bx, by, lx, ly, hx, hy):
+        # observation._segment_hits on one segment and one box, its operations in order
+        dx, dy = bx - ax, by - ay
+        x1, x2 = (lx - ax) / dx, (hx - ax) / dx
+        y1, y2 = (ly - ay) / dy, (hy - ay) / dy
+        near = larger(smaller(x1, x2), smaller(y1, y2))
+        far = smaller(larger(x1, x2), larger(y1, y2))
+        return near < far and far > 0.0 and near < 1.0
+
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 1, 3, 2, 2, 2),
+                           _output(numba, numba.float64, 2))
+
+    @numba.njit(signature, nogil=True, error_model="numpy")
+    def detour_next(pos, gx, gy, boxes, cx, cy, dist, out):
+        """``DetourPlan.next`` per row: ``pos (N, 2)``; the goal ``gx``, ``gy`` ``(N,)``;
+        ``boxes (K, 8, N)``: each box's ``lx, ly, hx, hy`` and the same grown by half the
+        margin; the corners ``cx``, ``cy`` and their distances ``dist`` ``(N, M)``."""
+        n_boxes, n_corners = boxes.shape[0], cx.shape[1]
+        kept = np.empty((n_boxes, 4))
+        for i in range(pos.shape[0]):
+            px, py = pos[i, 0], pos[i, 1]
+            direct = True
+            for j in range(n_boxes):
+                inside = (px > boxes[j, 4, i]) and (px < boxes[j, 6, i]) \
+                    and (py > boxes[j, 5, i]) and (py < boxes[j, 7, i])
+                first = 0 if inside else 4   # inside the grown box: only the box itself
+                for c in range(4):
+                    kept[j, c] = boxes[j, first + c, i]
+                if hits(px, py, gx[i], gy[i], kept[j, 0], kept[j, 1], kept[j, 2], kept[j, 3]):
+                    direct = False
+            out[i, 0], out[i, 1] = gx[i], gy[i]
+            if direct:
+                continue
+            best, best_via = -1, inf
+            for k in range(n_corners):
+                seen = True
+                for j in range(n_boxes):
+                    if hits(px, py, cx[i, k], cy[i, k], kept[j, 0], kept[j, 1], kept[j, 2],
+                            kept[j, 3]):
+                        seen = False
+                        break
+                via = inf
+                if seen:
+                    ex, ey = cx[i, k] - px, cy[i, k] - py
+                    via = math.sqrt(ex * ex + ey * ey) + dist[i, k]
+                    if via != via:
+                        via = inf
+                if best < 0 or via < best_via:   # np.argmin: the first smallest
+                    best, best_via = k, via
+            if best >= 0 and best_via < inf:
+                out[i, 0], out[i, 1] = cx[i, best], cy[i, best]
+
+    return detour_next
+
+
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
-              "elementwise_layer": _elementwise_layer_kernel}
+              "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel}

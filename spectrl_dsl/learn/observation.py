@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spectrl_dsl.envs.base import InputEnv
+from spectrl_dsl.jit import kernels
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
@@ -362,7 +363,7 @@ class DetourPlan:
     components a box at a time: the same operations on the same numbers as before the
     plan was kept, so the same bits."""
 
-    __slots__ = ("lead", "goal", "gx", "gy", "boxes", "cx", "cy", "dist")
+    __slots__ = ("lead", "goal", "gx", "gy", "boxes", "cx", "cy", "dist", "_rows")
 
     def __init__(self, lead: tuple[int, ...], goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  margin: float, graph: tuple[np.ndarray, np.ndarray] | None = None):
@@ -387,9 +388,28 @@ class DetourPlan:
         m = corners.shape[-2]
         self.cx, self.cy = rows(corners[..., 0], (m,)), rows(corners[..., 1], (m,))
         self.dist = rows(dist, (m,))
+        self._rows = None   # the compiled kernel's layout of the same numbers (on first use)
 
     def next(self, pos: np.ndarray) -> np.ndarray:
-        """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows)."""
+        """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows):
+        the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits),
+        else :meth:`next_arrays`."""
+        jit = kernels()
+        if jit is None or not self.boxes:
+            return self.next_arrays(pos)
+        if self._rows is None:
+            m = self.cx.shape[-1]
+            self._rows = (self.gx.reshape(-1), self.gy.reshape(-1),
+                          np.stack([np.stack([a.reshape(-1) for a in box]) for box in self.boxes]),
+                          self.cx.reshape(-1, m), self.cy.reshape(-1, m), self.dist.reshape(-1, m))
+        pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
+        out = np.empty(self.lead + (2,))
+        jit.detour_next(np.ascontiguousarray(pos).reshape(-1, 2), *self._rows,
+                        out.reshape(-1, 2))
+        return out
+
+    def next_arrays(self, pos: np.ndarray) -> np.ndarray:
+        """:meth:`next` as numpy array operations (the kernel's reference)."""
         pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
         px, py = pos[..., 0], pos[..., 1]
         # First the straight segment to the goal, then, only on the rows it does not clear,
@@ -469,6 +489,12 @@ class ObservedEnv(InputEnv):
 
     def __repr__(self) -> str:
         return f"ObservedEnv({self.env!r}, {self.layout.describe()})"
+
+    @property
+    def compiled_kernels(self) -> tuple[str, ...]:
+        """The wrapped environment's kernels, and the waypoints' where they detour."""
+        detours = ("detour_next",) if self.layout.detour and self.layout.obstacles else ()
+        return tuple(getattr(self.env, "compiled_kernels", ())) + detours
 
     def _value(self, params, name: str, states: np.ndarray) -> np.ndarray:
         """Parameter ``name`` shaped ``(..., 1)`` against ``states (..., state_dim)``."""
