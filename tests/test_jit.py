@@ -162,3 +162,53 @@ def test_a_kernel_has_its_one_signature_and_compiles_nothing_at_a_call():
     assert len(kernel.signatures) == 1
     with pytest.raises(TypeError):   # float32 states: no second compile behind the caller's back
         kernel(np.zeros((3, 2), np.float32), np.zeros((3, 2)), np.ones(1), np.empty((3, 2)))
+
+
+def _detour_case(rng, lead, boxes):
+    """A goal and ``boxes`` boxes per row of ``lead``, some rows' boxes shared, some absent."""
+    goal = rng.uniform(-3, 3, lead + (2,))
+    centre = rng.uniform(-2, 2, lead + (boxes, 2))
+    width = rng.uniform(0.1, 1.5, centre.shape)
+    lo, hi = centre - width, centre + width
+    if rng.random() < 0.3:   # an empty slot is a NaN box
+        lo[..., 0, :] = hi[..., 0, :] = np.nan
+    return goal, lo, hi, float(rng.uniform(0, 0.8))
+
+
+@pytest.mark.parametrize("lead", [(), (1,), (57,), (400,), (3, 7)])
+def test_detour_kernel_is_the_numpy_waypoint_bit_for_bit(lead):
+    """``DetourPlan.next`` (the kernel) against ``next_arrays``: positions everywhere, on the
+    goal, inside a box and NaN; the detoured rows are most of them."""
+    from spectrl_dsl.learn.observation import DetourPlan
+
+    rng = np.random.default_rng(len(lead) + sum(lead))
+    detoured = 0
+    for trial in range(max(60, 2000 // int(np.prod(lead)))):
+        goal, lo, hi, margin = _detour_case(rng, lead, int(rng.integers(1, 4)))
+        pos = rng.uniform(-4, 4, lead + (2,))
+        flat = pos.reshape(-1, 2)
+        if flat.shape[0] > 1:   # a vertical segment along the grown box's side: 0 / 0 = NaN
+            edge = lo.reshape(-1, lo.shape[-2], 2)[-1, -1, 0] - margin / 2
+            goal.reshape(-1, 2)[-1, 0] = flat[-1, 0] = edge
+        plan = DetourPlan(lead, goal, lo, hi, margin)
+        special = trial % 4 == 0 if flat.shape[0] == 1 else True
+        if special and trial % 3 == 0:
+            flat[rng.integers(0, flat.shape[0])] = goal.reshape(-1, 2)[0]
+        elif special and trial % 3 == 1:   # inside a box
+            flat[rng.integers(0, flat.shape[0])] = (lo.reshape(-1, 2)[-1] + hi.reshape(-1, 2)[-1]) / 2
+        elif special:
+            flat[rng.integers(0, flat.shape[0]), trial % 2] = np.nan
+        want = plan.next_arrays(pos)
+        assert _same(plan.next(pos), want), trial
+        detoured += int(np.any(want != goal, axis=-1).sum())
+    assert detoured > 50
+
+
+def test_detour_kernel_takes_a_position_broadcast_to_the_rows():
+    from spectrl_dsl.learn.observation import DetourPlan
+
+    rng = np.random.default_rng(2)
+    goal, lo, hi, margin = _detour_case(rng, (50,), 2)
+    plan = DetourPlan((50,), goal, lo, hi, margin)
+    for pos in (np.array([0.3, -0.2]), np.zeros((1, 2))):
+        assert _same(plan.next(pos), plan.next_arrays(pos))
