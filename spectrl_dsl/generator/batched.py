@@ -240,9 +240,16 @@ _WORKER_GENERATOR = None  # the generator, inherited by forked workers
 
 
 def _worker_block(task):
+    """A forked worker's block, on one torch thread from its first operation on: a worker
+    that opened an OpenMP parallel region hung for good when this process had opened one
+    before the fork (GNU OpenMP's thread team does not survive it; an open range's first
+    blocks are evaluated here, at the default thread count)."""
+    from spectrl_dsl.learn.rollout import torch_threads
+
     indices, rollouts, seed, horizon, threshold, chunk_rows, bound = task
-    return evaluate_batch(_WORKER_GENERATOR, indices, rollouts, seed, horizon, threshold,
-                          chunk_rows, bound=bound)
+    with torch_threads():
+        return evaluate_batch(_WORKER_GENERATOR, indices, rollouts, seed, horizon, threshold,
+                              chunk_rows, bound=bound)
 
 
 def eval_workers(workers: int | None) -> int:

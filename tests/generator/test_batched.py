@@ -136,3 +136,29 @@ def test_few_costly_instances_are_spread_over_workers(generators, monkeypatch):
     assert list(evaluate_instances(gen, requested, rollouts=10, seed=3, workers=2)) == serial
     assert calls[0] == ([0, 1, 2], 2, 2)                 # the closed range, in blocks of 2
     assert calls[1] == (list(range(3, 67)), 2, 32)       # the open range's first block
+
+
+
+@pytest.mark.slow
+def test_an_open_range_evaluated_by_forked_workers_ends(tmp_path):
+    """``spectrl run examples/choice.spec`` (its open test range): training opens a GNU
+    OpenMP thread team in this process, the open range's later blocks go to forked workers,
+    which hung for good in their first parallel region (stacking 64 instances' parameters
+    is past torch's grain), so the command never ended. The workers now run on one thread."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, SPECTRL_EVAL_WORKERS="2",
+               PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
+    try:
+        done = subprocess.run([sys.executable, "-m", "spectrl_dsl.cli.entry", "spectrl", "run",
+                               str(root / "examples/choice.spec"), "-o",
+                               str(tmp_path / "choice.genrl"), "-q"],
+                              capture_output=True, text=True, env=env, timeout=150)
+    except subprocess.TimeoutExpired:
+        pytest.fail("spectrl run of an open range never ended")
+    assert done.returncode == 0, done
+    assert "successful train 6/6" in done.stdout, done.stdout
