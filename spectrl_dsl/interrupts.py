@@ -80,9 +80,9 @@ def shielded():
 
     Under :func:`install` this is a :func:`deferred` section that raises at its end if it
     received the first signal (not inside another deferred section, which has its own
-    ending: the signal stays recorded for it, :func:`received`). Without it (library code) Python's own SIGINT handler is
-    replaced for the section's duration, in the main thread only (elsewhere no handler
-    runs, so nothing is lost)."""
+    ending: the signal stays recorded for it, :func:`received`). Without it (library
+    code) Python's own SIGINT handler is replaced for the section's duration, in the main
+    thread only (elsewhere no handler runs, so nothing is lost)."""
     if _state["installed"]:
         before = _state["first"]
         try:

@@ -50,7 +50,8 @@ print("ran on", len(calls))
 
 
 def _callback_run(installed, shield, signum=signal.SIGINT):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ,
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     return subprocess.run([sys.executable, "-c", _CALLBACK, str(int(installed)), str(int(shield)),
                            str(int(signum))], capture_output=True, text=True, env=env, timeout=60)
 
@@ -156,7 +157,8 @@ print("not raised")
 @pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0", reason="no kernels")
 def test_a_ctrl_c_during_a_real_compile_is_raised_after_it():
     pytest.importorskip("numba")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ,
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     done = subprocess.run([sys.executable, "-c", _COMPILE], capture_output=True, text=True,
                           env=env, timeout=120)
     assert done.returncode == 3 and done.stdout.split() == ["raised", "True", "True"], done

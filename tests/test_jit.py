@@ -195,7 +195,8 @@ def test_detour_kernel_is_the_numpy_waypoint_bit_for_bit(lead):
         if special and trial % 3 == 0:
             flat[rng.integers(0, flat.shape[0])] = goal.reshape(-1, 2)[0]
         elif special and trial % 3 == 1:   # inside a box
-            flat[rng.integers(0, flat.shape[0])] = (lo.reshape(-1, 2)[-1] + hi.reshape(-1, 2)[-1]) / 2
+            middle = (lo.reshape(-1, 2)[-1] + hi.reshape(-1, 2)[-1]) / 2
+            flat[rng.integers(0, flat.shape[0])] = middle
         elif special:
             flat[rng.integers(0, flat.shape[0]), trial % 2] = np.nan
         want = plan.next_arrays(pos)

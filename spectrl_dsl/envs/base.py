@@ -123,8 +123,8 @@ class BuiltinEnv:
 
     name: str = ""
     state_dim: int = 0
-    #: The kernels of ``spectrl_dsl/jit.py`` that ``step`` and ``observe`` run (compiled
-    #: ahead of forked workers, ``learn/parallel.py``, so that each need not compile them).
+    #: The kernels of ``spectrl_dsl/jit.py`` that ``step`` and ``observe`` run: a process
+    #: compiles them before it forks workers (``jit.compile_for``), which inherit them.
     compiled_kernels: tuple[str, ...] = ()
 
     def __init__(self, params: Mapping[str, float] | None = None):
