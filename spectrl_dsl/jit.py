@@ -89,6 +89,26 @@ def _output(numba, dtype, ndim):
     return numba.types.Array(dtype, ndim, "C")
 
 
+def _float64_rows(numba, *input_ndims):
+    """The signature of a float64 kernel over rows: read-only inputs of ``input_ndims``
+    dimensions, then the ``(N, k)`` output it writes."""
+    f64 = numba.float64
+    return numba.void(*_inputs(numba, f64, *input_ndims), _output(numba, f64, 2))
+
+
+def _unit_clip(numba):
+    @numba.njit(inline="always", nogil=True)
+    def clip(a):
+        """``np.clip(a, -1, 1)``: its maximum, then its minimum (a NaN stays NaN, -0 -0)."""
+        if a < -1.0:
+            a = -1.0
+        if a > 1.0:
+            a = 1.0
+        return a
+
+    return clip
+
+
 def row_values(value) -> np.ndarray:
     """A parameter as a kernel reads it: a new float64 array ``(B,)``, or ``(1,)`` for a
     scalar (always a writable copy, so that every call has the same numba types)."""
@@ -156,8 +176,8 @@ def _elementwise_layer_kernel(numba):
 
 
 def _arm_step_kernel(numba):
-    signature = numba.void(*_inputs(numba, numba.float64, 2, 2, 1),
-                           _output(numba, numba.float64, 2))
+    signature = _float64_rows(numba, 2, 2, 1)
+    clip = _unit_clip(numba)
 
     @numba.njit(signature, nogil=True)
     def arm_step(states, actions, max_step, out):
@@ -167,20 +187,15 @@ def _arm_step_kernel(numba):
         for i in range(states.shape[0]):
             step = max_step[i if per_row else 0]
             for k in range(2):
-                a = actions[i, k]
-                if a < -1.0:
-                    a = -1.0
-                if a > 1.0:
-                    a = 1.0
-                out[i, k] = states[i, k] + step * a
+                out[i, k] = states[i, k] + step * clip(actions[i, k])
 
     return arm_step
 
 
 def _car2d_kernel(numba):
     pi = np.pi
-    signature = numba.void(*_inputs(numba, numba.float64, 2, 2, 1, 1, 2),
-                           _output(numba, numba.float64, 2))
+    signature = _float64_rows(numba, 2, 2, 1, 1, 2)
+    clip = _unit_clip(numba)
 
     @numba.njit(signature, nogil=True)
     def car2d_step(states, actions, max_speed, noise, z, out):
@@ -189,16 +204,7 @@ def _car2d_kernel(numba):
         speed_per_row, noise_per_row, noisy = max_speed.shape[0] > 1, noise.shape[0] > 1, \
             z.shape[0] > 0
         for i in range(states.shape[0]):
-            a0, a1 = actions[i, 0], actions[i, 1]
-            # np.clip's maximum, then minimum (a NaN stays NaN, -0 stays -0)
-            if a0 < -1.0:
-                a0 = -1.0
-            if a0 > 1.0:
-                a0 = 1.0
-            if a1 < -1.0:
-                a1 = -1.0
-            if a1 > 1.0:
-                a1 = 1.0
+            a0, a1 = clip(actions[i, 0]), clip(actions[i, 1])
             speed = max_speed[i if speed_per_row else 0] * (0.5 * a0 + 0.5)
             heading = pi * a1
             x = states[i, 0] + speed * math.cos(heading)
@@ -213,8 +219,7 @@ def _car2d_kernel(numba):
 
 
 def _arm_kernel(numba):
-    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 1),
-                           _output(numba, numba.float64, 2))
+    signature = _float64_rows(numba, 2, 1, 1)
 
     @numba.njit(signature, nogil=True)
     def arm_observe(states, l1, l2, out):
@@ -269,8 +274,7 @@ def _acrobot_kernel(numba):
         dd1 = -((d2 * dd2) + phi1) / d1
         return w1, w2, dd1, dd2
 
-    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 2, 2),
-                           _output(numba, numba.float64, 2))
+    signature = _float64_rows(numba, 2, 1, 2, 2)
 
     @numba.njit(signature, nogil=True)
     def acrobot_rk4(states, torque, c, observed, out):
@@ -349,8 +353,7 @@ def _detour_kernel(numba):
         far = smaller(larger(x1, x2), larger(y1, y2))
         return near < far and far > 0.0 and near < 1.0
 
-    signature = numba.void(*_inputs(numba, numba.float64, 2, 1, 1, 3, 2, 2, 2),
-                           _output(numba, numba.float64, 2))
+    signature = _float64_rows(numba, 2, 1, 1, 3, 2, 2, 2)
 
     @numba.njit(signature, nogil=True, error_model="numpy")
     def detour_next(pos, gx, gy, boxes, cx, cy, dist, out):
