@@ -213,3 +213,82 @@ def test_detour_kernel_takes_a_position_broadcast_to_the_rows():
     plan = DetourPlan((50,), goal, lo, hi, margin)
     for pos in (np.array([0.3, -0.2]), np.zeros((1, 2))):
         assert _same(plan.next(pos), plan.next_arrays(pos))
+
+
+def _same32(a, b):
+    """float32 bits, except that a NaN may be any NaN."""
+    a, b = np.asarray(a), np.asarray(b)
+    nan = np.isnan(a)
+    return (a.shape == b.shape and np.array_equal(nan, np.isnan(b))
+            and np.array_equal(a[~nan].view(np.int32), b[~nan].view(np.int32)))
+
+
+def test_loop_layer_kernel_is_torchs_scalar_loop_bit_for_bit():
+    """``loop_layer`` against ``torch.bmm`` / ``torch.baddbmm`` wherever torch runs its
+    scalar loop (``in * rows * out < 400``): fan-in 3-60, with zeros, -0, infinities,
+    NaNs, subnormals and magnitudes from 1e-30 to 1e30; with and without biases (-0
+    biases included). Summing the products in any other order fails this test."""
+    torch = pytest.importorskip("torch")
+    kernel = jit.kernels().loop_layer
+    rng = np.random.default_rng(11)
+    for trial in range(600):
+        n_in, n_out = int(rng.integers(3, 61)), int(rng.integers(1, 7))
+        if n_in * n_out >= 400:
+            continue
+        rows = int(rng.integers(1, 399 // (n_in * n_out) + 1))
+        k = int(rng.integers(1, 9))
+        h = (rng.standard_normal((k, rows, n_in)) * 10.0 ** rng.uniform(-30, 30)).astype(np.float32)
+        w_t = rng.standard_normal((k, n_out, n_in)).astype(np.float32)   # W as the flat layout
+        b = rng.standard_normal((k, 1, n_out)).astype(np.float32)
+        h[h.__abs__() < 0.2 * np.abs(h).mean()] = 0.0
+        for array, value in ((h, -0.0), (w_t, 0.0), (b, -0.0), (h, np.inf), (w_t, np.nan),
+                             (h, np.float32(1e-40))):
+            if rng.random() < 0.2:
+                array.reshape(-1)[rng.integers(0, array.size)] = value
+        th, view, tb = torch.from_numpy(h), torch.from_numpy(w_t).transpose(1, 2), torch.from_numpy(b)
+        w = np.ascontiguousarray(view.numpy())
+        for bias, want in ((np.ascontiguousarray(b[:, 0, :]), torch.baddbmm(tb, th, view)),
+                           (np.empty((0, 0), np.float32), torch.bmm(th, view))):
+            out = np.empty((k, rows, n_out), np.float32)
+            kernel(h, w, bias, out)
+            assert _same32(out, want.numpy()), trial
+
+
+def test_loop_layer_rows_do_not_change_each_others_bits():
+    """Grouped evaluation runs the kernel on all of a policy's groups at once: each group's
+    rows get the bits of the kernel (and of torch's loop) on that group alone."""
+    torch = pytest.importorskip("torch")
+    kernel = jit.kernels().loop_layer
+    rng = np.random.default_rng(12)
+    k, groups, rows, n_in, n_out = 61, 6, 5, 30, 2
+    h = rng.standard_normal((k, groups * rows, n_in)).astype(np.float32)
+    w = rng.standard_normal((k, n_in, n_out)).astype(np.float32)
+    b = rng.standard_normal((k, n_out)).astype(np.float32)
+    out = np.empty((k, groups * rows, n_out), np.float32)
+    kernel(h, w, b, out)
+    for g in range(groups):
+        part = slice(g * rows, (g + 1) * rows)
+        want = torch.baddbmm(torch.from_numpy(b[:, None, :]), torch.from_numpy(h[:, part]),
+                             torch.from_numpy(w))
+        assert _same32(out[:, part], want.numpy()), g
+
+
+def test_prepared_policies_take_the_loop_kernel(monkeypatch):
+    """The last layer of a 30-30 policy with 5 rows (base ARS) and with 6 groups of 5 (kappa
+    ARS, genrl-ir) is torch's scalar loop: the prepared policies run it compiled."""
+    torch = pytest.importorskip("torch")
+    from spectrl_dsl.learn.policy import PolicyShape
+
+    calls = []
+    loop_layer = jit.kernels().loop_layer
+    monkeypatch.setattr(jit.kernels(), "loop_layer",
+                        lambda *args: calls.append(args[0].shape) or loop_layer(*args))
+    g = torch.Generator().manual_seed(0)
+    for family, groups in (("mlp", 1), ("odd", 6), ("mlp", 6)):
+        shape = PolicyShape(4, 2, (30, 30), family=family)
+        params = torch.randn(61, shape.num_params, generator=g)
+        obs = torch.randn(61, 5 * groups, 4, generator=g)
+        calls.clear()
+        shape.prepare(params, groups=groups)(obs)
+        # the first layer (4 -> 30 at 5 rows: 600) is BLAS, the last (30 -> 2: 300) the loop
+        assert calls == [(61, 5 * groups, 30)], (family, groups)

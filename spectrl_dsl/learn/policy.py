@@ -81,10 +81,17 @@ class PolicyShape:
 
     @property
     def compiled_kernels(self) -> tuple[str, ...]:
-        """The kernels of ``spectrl_dsl/jit.py`` its forward may run: the elementwise layer,
-        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`)."""
-        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in self.layer_sizes[:-1])
-        return ("elementwise_layer",) if small else ()
+        """The kernels of ``spectrl_dsl/jit.py`` its forward may run
+        (:meth:`PreparedPolicy._kind`): the elementwise layer for a layer of fan-in 1-2, the
+        loop layer for a wider one small enough for torch's scalar loop at one row."""
+        pairs = list(zip(self.layer_sizes[:-1], self.layer_sizes[1:]))
+        names = []
+        if any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in, _ in pairs):
+            names.append("elementwise_layer")
+        if any(fan_in > _ELEMENTWISE_FAN_IN and fan_in * fan_out < _SCALAR_LOOP_BELOW
+               for fan_in, fan_out in pairs):
+            names.append("loop_layer")
+        return tuple(names)
 
     @property
     def centered_inputs(self) -> bool:
@@ -247,17 +254,17 @@ _SCALAR_LOOP_BELOW = 400
 #: Up to this fan-in, :class:`PreparedPolicy` replaces that scalar loop by elementwise
 #: products and sums in the loop's own order (the same bits, ~2x faster for car2d's 2 inputs).
 _ELEMENTWISE_FAN_IN = 2
-#: Where BLAS gives the same bits for a contiguous ``W^T`` as for the transposed view:
-#: fan-in <= 40, fan-out >= 12, >= 2 rows per policy (checked on every such shape up to
-#: fan-out 256 and 2,000 rows; outside it, e.g. one row, fan-out 2 or fan-in 48, MKL
-#: takes another path for one of the layouts and the last bits can differ).
+#: Where a contiguous ``W^T`` is tried for BLAS (faster than the transposed view): fan-in
+#: <= 40, fan-out >= 12, >= 2 rows per policy. On an Intel CPU with AVX-512 every such shape
+#: up to fan-out 256 and 2,000 rows gave the view's bits; on an AMD EPYC with AVX2 (the
+#: same torch and MKL) 2 rows did not. MKL picks its kernel by size, layout and CPU, so the
+#: layout is used only where :func:`_blas_agrees` finds the view's bits on this machine.
 _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
 
 #: Grouped evaluation (``PolicyShape.prepare(groups=m)``) multiplies a layer by BLAS over all of
-#: a policy's groups at once where the rows' product gives the bits of each group's own: a
-#: contiguous ``W^T`` and a fan-in of at least 2 (checked on 3,636 random shapes, 1 to 366
-#: policies, 2 to 12 groups of 2 to 100 rows, fan-in 2 to 40, fan-out 12 to 64, with and
-#: without biases; with fan-in 1 and one policy torch takes another path for one of them).
+#: a policy's groups at once only for a contiguous ``W^T`` and a fan-in of at least 2 (with
+#: fan-in 1 and one policy torch takes another path for one of them), and only where
+#: :func:`_blas_agrees` finds that the rows' product gives each group's own bits.
 _GROUPED_FAN_IN_MIN = 2
 
 #: ``-0.0`` as float32 bits read as an int32.
@@ -269,6 +276,60 @@ def _has_negative_zero(t: torch.Tensor) -> bool:
     if t.dtype == torch.float32:   # one comparison of the bits
         return bool((t.view(torch.int32) == _NEGATIVE_ZERO_BITS).any())
     return bool((torch.signbit(t) & (t == 0)).any())
+
+
+def _on_rows(k: int, fan_out: int, kernel, fallback):
+    """A layer's product by a compiled ``kernel(h, out)`` into a new ``(K, B, fan_out)``
+    float32 tensor (torch's aligned memory), for contiguous float32 ``h (K, B, in)`` without
+    gradients; ``fallback(h)`` for any other input."""
+    def compiled(h):
+        if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
+                or h.shape[0] != k:
+            return fallback(h)
+        out = torch.empty(h.shape[:2] + (fan_out,), dtype=torch.float32)
+        kernel(h.numpy(), out.numpy())
+        return out
+    return compiled
+
+
+@functools.lru_cache(maxsize=1024)
+def _blas_agrees(k: int, groups: int, rows: int, fan_in: int, fan_out: int, num_params: int,
+                 offset: int, bias: bool, dtype: torch.dtype, threads: int) -> bool:
+    """Whether BLAS on a contiguous ``W^T`` over all ``groups * rows`` rows of ``k``
+    policies gives the bits of the plain products (the transposed view of the flat
+    vector, on each group's own rows by the repeated policies) for a layer of these sizes
+    at ``offset`` in ``num_params`` parameters, on this machine and thread count. Checked
+    once per sizes on two random draws, the second with zeros of both signs (from a
+    generator of its own, so no random stream moves): where both sides run the same MKL
+    kernel the bits agree on every input, where they do not they differ on almost every
+    random one, or in the sign of a zero."""
+    g = torch.Generator().manual_seed(14)
+    end = offset + fan_out * fan_in
+    bits = torch.int32 if dtype == torch.float32 else torch.int64 if dtype == torch.float64 \
+        else None
+    if bits is None:
+        return False
+
+    def view(p: torch.Tensor) -> torch.Tensor:
+        return p[:, offset:end].reshape(p.shape[0], fan_out, fan_in).transpose(1, 2)
+
+    def product(p: torch.Tensor, h: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(p[:, end:end + fan_out].unsqueeze(1), h, w) if bias \
+            else torch.bmm(h, w)
+
+    for zeros in (False, True):
+        params = torch.randn(k, num_params, generator=g, dtype=dtype)
+        h = torch.randn(k, groups * rows, fan_in, generator=g, dtype=dtype)
+        if zeros:   # zeros of both signs: where a kernel adds a product to +0 first
+            for t in (params, h):
+                t[t.abs() < 0.3] = 0.0
+                t[(t > 0.3) & (t < 0.6)] = -0.0
+        fast = product(params, h, view(params).contiguous())
+        repeated = params.repeat_interleave(groups, 0) if groups > 1 else params
+        plain = product(repeated, h.reshape(k * groups, rows, fan_in), view(repeated))
+        if not torch.equal(fast.reshape(-1).view(bits), plain.reshape(-1).view(bits)):
+            return False
+    return True
 
 
 @functools.lru_cache(maxsize=64)
@@ -289,8 +350,9 @@ class PreparedPolicy:
     on first use; ~2.5x faster than the transposed view of the flat vector for the
     30 x 30 layer) within the shapes where BLAS was checked to give the same bits for
     both layouts (``_CONTIGUOUS_*``), the view elsewhere; for torch's scalar loop the
-    view (unit stride along ``in``), or, for fan-in <= 2, the loop's own arithmetic
-    done elementwise: ``acc = 0; acc += h_k * w_k`` in order, then ``b + acc``.
+    loop's own arithmetic, ``acc = 0; acc += h_k * w_k`` in order, then ``b + acc``:
+    elementwise for fan-in <= 2, else compiled (``jit.loop_layer``; torch's own loop on
+    the view where numba is missing).
     ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
     """
 
@@ -335,18 +397,28 @@ class PreparedPolicy:
         view = self.views[index]
         fan_in, fan_out = view.shape[1], view.shape[2]
         if fan_in * rows * fan_out >= _SCALAR_LOOP_BELOW:
-            return ("contiguous" if (fan_in <= _CONTIGUOUS_FAN_IN_MAX
-                                     and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
-                                     and rows >= _CONTIGUOUS_ROWS_MIN) else "view")
+            faster = (fan_in <= _CONTIGUOUS_FAN_IN_MAX and fan_out >= _CONTIGUOUS_FAN_OUT_MIN
+                      and rows >= _CONTIGUOUS_ROWS_MIN)
+            return "contiguous" if faster and self._blas_agrees(index, 1, rows) else "view"
         return "loop" if fan_in > _ELEMENTWISE_FAN_IN else "elementwise"
+
+    def _blas_agrees(self, index: int, groups: int, rows: int) -> bool:
+        offset, fan_out, fan_in = self.shape.layers[index]
+        return _blas_agrees(self.k, groups, rows, fan_in, fan_out, self.shape.num_params, offset,
+                            self.shape.has_biases, self.params.dtype, torch.get_num_threads())
 
     def _product(self, index: int, rows: int):
         """Layer ``index``'s ``h -> h @ W^T + b`` for ``rows`` rows per policy."""
         view, b = self.views[index], self.biases[index]
         fan_in = view.shape[1]
         kind = self._kind(index, rows)
+        if kind == "contiguous":   # checked for contiguous rows: others take the view
+            w = self._layout(index, "contiguous")
+            if b is None:
+                return lambda h: torch.bmm(h, w if h.is_contiguous() else view)
+            return lambda h: torch.baddbmm(b, h, w if h.is_contiguous() else view)
         if kind != "elementwise":
-            w = self._layout(index, "contiguous") if kind == "contiguous" else view
+            w = view
         else:
             w_rows = self._layout(index, "rows")
             # The loop starts from +0, so its sum is never -0 and is the sum from the first
@@ -362,30 +434,43 @@ class PreparedPolicy:
                     acc += 0.0
                 return acc if b is None else acc.add_(b)
             return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
-        if b is None:
-            return lambda h: torch.bmm(h, w)
-        return lambda h: torch.baddbmm(b, h, w)
+        product = (lambda h: torch.bmm(h, w)) if b is None else (lambda h: torch.baddbmm(b, h, w))
+        return self._compiled_loop(index, product) if kind == "loop" else product
+
+    def _kernel_ready(self):
+        """The compiled kernels (``spectrl_dsl/jit.py``) where these policies may use them
+        (float32, without gradients), else ``None``."""
+        if self.params.dtype != torch.float32 or self.params.requires_grad:
+            return None
+        return kernels()
+
+    def _bias_rows(self, b) -> np.ndarray:
+        return _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
 
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
         """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
         in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
         float32 policies without gradients on contiguous float32 input; ``elementwise``
         itself elsewhere, or without a kernel."""
-        jit = kernels()
-        if jit is None or self.params.dtype != torch.float32 or self.params.requires_grad:
+        jit = self._kernel_ready()
+        if jit is None:
             return elementwise
         w = np.ascontiguousarray(np.stack([t.numpy()[:, 0, :] for t in w_rows]))  # (in, K, out)
-        bias = _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
-        kernel = jit.elementwise_layer
+        bias, kernel = self._bias_rows(b), jit.elementwise_layer
+        return _on_rows(self.k, w.shape[2], lambda h, out: kernel(h, w, bias, plus_zero, out),
+                        elementwise)
 
-        def compiled(h):
-            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
-                    or h.shape[0] != w.shape[1]:
-                return elementwise(h)
-            out = torch.empty(h.shape[:2] + (w.shape[2],), dtype=torch.float32)
-            kernel(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
-            return out
-        return compiled
+    def _compiled_loop(self, index: int, product):
+        """Layer ``index`` as torch's scalar loop computes it, compiled (``jit.loop_layer``:
+        the same bits, 1.5-2x faster), for float32 policies without gradients on contiguous
+        float32 input; ``product`` elsewhere, or without a kernel. Its bits per row do not
+        depend on the number of rows, so grouped rows take it in one call too."""
+        jit = self._kernel_ready()
+        if jit is None:
+            return product
+        w = self._layout(index, "contiguous").numpy()   # W^T (K, in, out)
+        bias, kernel = self._bias_rows(self.biases[index]), jit.loop_layer
+        return _on_rows(self.k, w.shape[2], lambda h, out: kernel(h, w, bias, out), product)
 
     def _plan(self, rows: int) -> tuple:
         """The products of every layer for ``rows`` rows per policy (grouped: per group)."""
@@ -407,14 +492,23 @@ class PreparedPolicy:
 
     def _grouped_product(self, index: int, rows: int):
         """Layer ``index`` on ``(K, groups * rows, in)`` with the bits of each group's own
-        product: on all the rows at once where that is the same (elementwise, or BLAS within
-        ``_GROUPED_FAN_IN_MIN``), else group by group by the repeated policies."""
+        product: on all the rows at once where that is the same (elementwise, the compiled
+        scalar loop, or BLAS within ``_GROUPED_FAN_IN_MIN``), else group by group by the
+        repeated policies (made on first use)."""
         kind = self._kind(index, rows)
         if kind == "elementwise" or (kind == "contiguous"
-                                     and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN):
+                                     and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
+                                     and self._blas_agrees(index, self.groups, rows)):
             return self._product(index, rows)
-        product, k, m = self._repeated_policies()._product(index, rows), self.k, self.groups
-        return lambda h: product(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
+        k, m = self.k, self.groups
+
+        @functools.cache
+        def product():
+            return self._repeated_policies()._product(index, rows)
+
+        def by_group(h):
+            return product()(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
+        return self._compiled_loop(index, by_group) if kind == "loop" else by_group
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         forward = self._forwards.get(obs.shape)

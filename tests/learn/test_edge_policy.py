@@ -261,3 +261,46 @@ def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_d
         shape.prepare(params, groups=0)
     with pytest.raises(ValueError, match="groups of equal size"):
         shape.prepare(params, groups=groups)(obs[:, :-1])
+
+
+def test_a_blas_layout_is_used_only_where_this_machine_gives_the_plain_bits(monkeypatch):
+    """MKL picks its kernel by size, layout and CPU (on an AMD EPYC with AVX2, 2 rows of a
+    30-wide layer gave other bits for the contiguous W^T than for the view, where an Intel
+    CPU with AVX-512 gave the same): the contiguous layout, and grouped rows in one
+    product, are taken only where ``_blas_agrees`` checked them on this machine. Refused
+    everywhere, the forward takes the view, group by group, with the plain bits."""
+    from spectrl_dsl.learn import policy as policy_module
+
+    checked = []
+
+    def refuse(*key):
+        checked.append(key)
+        return False
+
+    monkeypatch.setattr(policy_module, "_blas_agrees", refuse)
+    g = torch.Generator().manual_seed(4)
+    shape = PolicyShape(4, 2, (30, 30))
+    params = torch.randn(61, shape.num_params, generator=g)
+    prepared = shape.prepare(params)
+    obs = torch.randn(61, 5, 4, generator=g)
+    assert [prepared._kind(i, 5) for i in range(3)] == ["view", "view", "loop"]
+    assert torch.equal(prepared(obs).view(torch.int32),
+                       plain_products(shape, params, obs).view(torch.int32))
+    grouped = shape.prepare(params, groups=6)
+    obs = torch.randn(61, 30, 4, generator=g)
+    repeated = shape.prepare(params.repeat_interleave(6, 0))(obs.reshape(366, 5, 4))
+    assert torch.equal(grouped(obs).reshape(366, 5, 2).view(torch.int32),
+                       repeated.view(torch.int32))
+    # asked per layer, rows, groups, machine: (k, groups, rows, in, out, P, offset, ...)
+    assert (61, 1, 5, 30, 30, shape.num_params, shape.layers[1][0], True, torch.float32,
+            torch.get_num_threads()) in checked
+
+
+def test_the_blas_check_moves_no_random_stream():
+    from spectrl_dsl.learn.policy import _blas_agrees
+
+    _blas_agrees.cache_clear()
+    before = torch.get_rng_state()
+    assert isinstance(_blas_agrees(61, 6, 5, 30, 30, 1082, 90, True, torch.float32, 1), bool)
+    assert torch.equal(torch.get_rng_state(), before)
+    assert _blas_agrees(3, 1, 5, 30, 30, 1082, 90, True, torch.float16, 1) is False
