@@ -273,9 +273,10 @@ def test_loop_layer_rows_do_not_change_each_others_bits():
         assert _same32(out[:, part], want.numpy()), g
 
 
-def test_prepared_policies_take_the_loop_kernel(monkeypatch):
+def test_grouped_policies_take_the_loop_kernel(monkeypatch):
     """The last layer of a 30-30 policy with 5 rows (base ARS) and with 6 groups of 5 (kappa
-    ARS, genrl-ir) is torch's scalar loop: the prepared policies run it compiled."""
+    ARS, genrl-ir) is torch's scalar loop: grouped policies run it compiled on all their
+    rows at once, one group keeps torch's own (the kernel's call costs more there)."""
     torch = pytest.importorskip("torch")
     from spectrl_dsl.learn.policy import PolicyShape
 
@@ -291,4 +292,4 @@ def test_prepared_policies_take_the_loop_kernel(monkeypatch):
         calls.clear()
         shape.prepare(params, groups=groups)(obs)
         # the first layer (4 -> 30 at 5 rows: 600) is BLAS, the last (30 -> 2: 300) the loop
-        assert calls == [(61, 5 * groups, 30)], (family, groups)
+        assert calls == ([(61, 5 * groups, 30)] if groups > 1 else []), (family, groups)

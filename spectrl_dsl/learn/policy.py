@@ -350,9 +350,9 @@ class PreparedPolicy:
     on first use; ~2.5x faster than the transposed view of the flat vector for the
     30 x 30 layer) within the shapes where BLAS was checked to give the same bits for
     both layouts (``_CONTIGUOUS_*``), the view elsewhere; for torch's scalar loop the
-    loop's own arithmetic, ``acc = 0; acc += h_k * w_k`` in order, then ``b + acc``:
-    elementwise for fan-in <= 2, else compiled (``jit.loop_layer``; torch's own loop on
-    the view where numba is missing).
+    view (unit stride along ``in``), or the loop's own arithmetic, ``acc = 0; acc += h_k *
+    w_k`` in order, then ``b + acc``: elementwise for fan-in <= 2, and compiled
+    (``jit.loop_layer``) for grouped rows.
     ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
     """
 
@@ -434,8 +434,9 @@ class PreparedPolicy:
                     acc += 0.0
                 return acc if b is None else acc.add_(b)
             return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
-        product = (lambda h: torch.bmm(h, w)) if b is None else (lambda h: torch.baddbmm(b, h, w))
-        return self._compiled_loop(index, product) if kind == "loop" else product
+        if b is None:
+            return lambda h: torch.bmm(h, w)
+        return lambda h: torch.baddbmm(b, h, w)
 
     def _kernel_ready(self):
         """The compiled kernels (``spectrl_dsl/jit.py``) where these policies may use them
@@ -461,10 +462,12 @@ class PreparedPolicy:
                         elementwise)
 
     def _compiled_loop(self, index: int, product):
-        """Layer ``index`` as torch's scalar loop computes it, compiled (``jit.loop_layer``:
-        the same bits, 1.5-2x faster), for float32 policies without gradients on contiguous
-        float32 input; ``product`` elsewhere, or without a kernel. Its bits per row do not
-        depend on the number of rows, so grouped rows take it in one call too."""
+        """Layer ``index`` as torch's scalar loop computes it, compiled (``jit.loop_layer``,
+        the same bits) over any number of rows, for float32 policies without gradients on
+        contiguous float32 input; ``product`` elsewhere, or without a kernel. Grouped rows
+        take it in one call instead of group by group (a row's bits do not depend on the
+        others): the forward of 61 x 6 groups of 5 rows 0.8-0.9x. On one group of 5 rows
+        torch's own loop is kept: the kernel's call costs more than it saves (1.05-1.08x)."""
         jit = self._kernel_ready()
         if jit is None:
             return product
