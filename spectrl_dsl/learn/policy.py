@@ -348,8 +348,8 @@ class PreparedPolicy:
     layer in the layout that is fastest for the kernel torch picks (by size) and gives
     the same bits: for BLAS (``in * B * out >= 400``) a contiguous ``W^T`` (made once,
     on first use; ~2.5x faster than the transposed view of the flat vector for the
-    30 x 30 layer) within the shapes where BLAS was checked to give the same bits for
-    both layouts (``_CONTIGUOUS_*``), the view elsewhere; for torch's scalar loop the
+    30 x 30 layer) within ``_CONTIGUOUS_*`` wherever :func:`_blas_agrees` finds, on this
+    machine, that BLAS gives it the view's bits, the view elsewhere; for torch's scalar loop the
     view (unit stride along ``in``), or the loop's own arithmetic, ``acc = 0; acc += h_k *
     w_k`` in order, then ``b + acc``: elementwise for fan-in <= 2, and compiled
     (``jit.loop_layer``) for grouped rows.
@@ -497,11 +497,10 @@ class PreparedPolicy:
         """Layer ``index`` on ``(K, groups * rows, in)`` with the bits of each group's own
         product: on all the rows at once where that is the same (elementwise, the compiled
         scalar loop, or BLAS within ``_GROUPED_FAN_IN_MIN``), else group by group by the
-        repeated policies (made on first use)."""
+        repeated policies (made on first use). BLAS over all rows was checked for contiguous
+        rows: others go group by group."""
         kind = self._kind(index, rows)
-        if kind == "elementwise" or (kind == "contiguous"
-                                     and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
-                                     and self._blas_agrees(index, self.groups, rows)):
+        if kind == "elementwise":
             return self._product(index, rows)
         k, m = self.k, self.groups
 
@@ -511,7 +510,13 @@ class PreparedPolicy:
 
         def by_group(h):
             return product()(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
-        return self._compiled_loop(index, by_group) if kind == "loop" else by_group
+        if kind == "loop":
+            return self._compiled_loop(index, by_group)
+        if (kind == "contiguous" and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
+                and self._blas_agrees(index, m, rows)):
+            together = self._product(index, rows)
+            return lambda h: together(h) if h.is_contiguous() else by_group(h)
+        return by_group
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         forward = self._forwards.get(obs.shape)

@@ -304,3 +304,18 @@ def test_the_blas_check_moves_no_random_stream():
     assert isinstance(_blas_agrees(61, 6, 5, 30, 30, 1082, 90, True, torch.float32, 1), bool)
     assert torch.equal(torch.get_rng_state(), before)
     assert _blas_agrees(3, 1, 5, 30, 30, 1082, 90, True, torch.float16, 1) is False
+
+
+@pytest.mark.parametrize("family", ["mlp", "odd"])
+def test_grouped_forward_of_rows_shared_by_the_policies(family):
+    """Observations broadcast to the policies (a stride-0 view, as when every candidate
+    starts from the same states): the bits of the repeated policies on their own groups,
+    for BLAS layers too (checked only for contiguous rows, so these go group by group)."""
+    g = torch.Generator().manual_seed(9)
+    shape = PolicyShape(6, 2, (30, 30), family=family)
+    params = torch.randn(61, shape.num_params, generator=g)
+    obs = torch.randn(1, 30, 6, generator=g).expand(61, -1, -1)
+    want = shape.prepare(params.repeat_interleave(6, 0))(obs.reshape(366, 5, 6))
+    got = shape.prepare(params, groups=6)(obs).reshape(366, 5, 2)
+    assert not obs.is_contiguous()
+    assert torch.equal(got.view(torch.int32), want.view(torch.int32))
