@@ -1,5 +1,6 @@
 """Compiled per-row kernels (numba) for work that numpy or torch runs as many small array
-passes: the acrobot's, car2d's and the arm's dynamics, and a policy layer of fan-in 1-2.
+passes: the acrobot's, car2d's and the arm's dynamics, small policy layers (fan-in 1-2, and
+torch's scalar loop for grouped rows), and genrl-ir's waypoint, goal frame and car action.
 
 The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a few
 thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
@@ -10,7 +11,9 @@ replaces (``tests/test_jit.py`` compares them on random states):
 * no ``fastmath``: LLVM may not reassociate, contract to FMA or use reciprocals;
 * ``math.cos``/``math.sin`` call the C library's ``cos``/``sin``, which numpy's float64
   loops call too on this platform; a kernel is used only where that holds (checked once,
-  :func:`kernels`), and never with Intel's SVML (numba would use its vector functions).
+  :func:`kernels`), and never with Intel's SVML (numba would use its vector functions);
+  ``math.atan2`` likewise, checked on its own (:attr:`_Kernels.exact_atan2`: numpy has a
+  SIMD ``arctan2`` on CPUs with AVX-512), for the one kernel that calls it.
 
 Only a NaN's payload may differ (numpy and LLVM choose different NaNs for ``inf - inf``);
 every NaN stays a NaN.
@@ -26,6 +29,7 @@ the environments.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -69,6 +73,13 @@ class _Kernels:
 
     def __init__(self, numba):
         self._numba = numba
+
+    @functools.cached_property
+    def exact_atan2(self) -> bool:
+        """Whether numpy's float64 ``arctan2`` gives the C library's bits here, as it does
+        where numpy has no SIMD form of it (with AVX-512 numpy has one): the condition for
+        a kernel that calls ``math.atan2`` (``car2d_frame_action``)."""
+        return _atan2_matches_numpy()
 
     def __getattr__(self, name):
         factory = _FACTORIES.get(name)
@@ -126,6 +137,19 @@ def _libm_matches_numpy() -> bool:
         if not np.array_equal(want, got, equal_nan=True):
             return False
     return True
+
+
+def _atan2_matches_numpy() -> bool:
+    rng = np.random.default_rng(1)
+    y = rng.standard_normal(4096) * 10.0 ** rng.uniform(-8, 8, 4096)
+    x = rng.standard_normal(4096) * 10.0 ** rng.uniform(-8, 8, 4096)
+    special = (0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 1e-310)
+    pairs = [(a, b) for a in special for b in special]
+    y[:len(pairs)], x[:len(pairs)] = zip(*pairs)
+    want = np.arctan2(y, x)
+    got = np.array([math.atan2(a, b) for a, b in zip(y, x)])
+    return bool(np.array_equal(want, got, equal_nan=True)
+                and np.array_equal(np.signbit(want), np.signbit(got)))
 
 
 def _load():
@@ -263,6 +287,80 @@ def _car2d_kernel(numba):
     return car2d_step
 
 
+def _larger(numba):
+    @numba.njit(inline="always", nogil=True)
+    def larger(a, b):   # np.maximum: a NaN in either gives NaN
+        return a if (a > b or a != a) else b
+
+    return larger
+
+
+def _smaller(numba):
+    @numba.njit(inline="always", nogil=True)
+    def smaller(a, b):   # np.minimum: a NaN in either gives NaN
+        return a if (a < b or a != a) else b
+
+    return smaller
+
+
+def _goal_frame_kernel(numba):
+    signature = numba.void(*_inputs(numba, numba.float64, 2, 2, 1),
+                           *(_output(numba, numba.float64, 2),) * 4)
+    larger = _larger(numba)
+
+    @numba.njit(signature, nogil=True)
+    def goal_frame(pos, goal, clip, vector, u, v, turned):
+        """``ObservedEnv``'s goal frame per row (``learn/observation.py``, ``_vector`` and
+        ``_axes``): the vector from ``pos`` to ``goal`` scaled down to length ``clip`` (``(N,)``
+        or ``(1,)``) where longer, the frame's unit axes ``u`` along it (``(1, 0)`` where it is
+        shorter than 1e-9) and ``v = (-u_y, u_x)``, and the vector in that frame, ``turned``."""
+        per_row = clip.shape[0] > 1
+        for i in range(pos.shape[0]):
+            x, y = goal[i, 0] - pos[i, 0], goal[i, 1] - pos[i, 1]
+            length = math.sqrt(x * x + y * y)
+            c = clip[i if per_row else 0]
+            if length > c:   # np.where(length > clip, clip / max(length, 1e-12), 1.0)
+                scale = c / larger(length, 1e-12)
+            else:
+                scale = 1.0
+            x, y = x * scale, y * scale
+            norm = math.sqrt(x * x + y * y)
+            divisor = larger(norm, 1e-12)
+            if norm > 1e-9:
+                u0, u1 = x / divisor, y / divisor
+            else:
+                u0, u1 = 1.0, 0.0
+            v0 = -1.0 * u1   # np.negative: -0.0 for 0.0 (as a product, whatever LLVM's fneg)
+            vector[i, 0], vector[i, 1] = x, y
+            u[i, 0], u[i, 1] = u0, u1
+            v[i, 0], v[i, 1] = v0, u0
+            turned[i, 0] = x * u0 + y * u1
+            turned[i, 1] = x * v0 + y * u0
+
+    return goal_frame
+
+
+def _car2d_frame_action_kernel(numba):
+    signature = _float64_rows(numba, 2, 2, 2)
+    clip, smaller = _unit_clip(numba), _smaller(numba)
+    pi = np.pi
+
+    @numba.njit(signature, nogil=True)
+    def car2d_frame_action(actions, u, v, out):
+        """``Car2D.frame_action_arrays`` per row: the policy's displacement ``actions``
+        (clipped to [-1, 1]) along the axes ``u``, ``v``, as the car's own action (speed
+        ``min(|d|, 1)`` as ``2 speed - 1``, heading ``atan2(d_y, d_x) / pi``)."""
+        for i in range(actions.shape[0]):
+            d0, d1 = clip(actions[i, 0]), clip(actions[i, 1])
+            dx = d0 * u[i, 0] + d1 * v[i, 0]
+            dy = d0 * u[i, 1] + d1 * v[i, 1]
+            speed = smaller(math.sqrt(dx * dx + dy * dy), 1.0)
+            out[i, 0] = 2.0 * speed - 1.0
+            out[i, 1] = math.atan2(dy, dx) / pi
+
+    return car2d_frame_action
+
+
 def _arm_kernel(numba):
     signature = _float64_rows(numba, 2, 1, 1)
 
@@ -377,14 +475,7 @@ def _acrobot_kernel(numba):
 
 def _detour_kernel(numba):
     inf = math.inf
-
-    @numba.njit(inline="always", nogil=True)
-    def smaller(a, b):   # np.minimum: a NaN in either gives NaN
-        return a if (a < b or a != a) else b
-
-    @numba.njit(inline="always", nogil=True)
-    def larger(a, b):    # np.maximum
-        return a if (a > b or a != a) else b
+    smaller, larger = _smaller(numba), _larger(numba)
 
     # error_model="numpy": a division by zero gives inf or NaN, as numpy's (a parallel
     # segment's slab), instead of raising ZeroDivisionError
@@ -446,4 +537,5 @@ def _detour_kernel(numba):
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
               "elementwise_layer": _elementwise_layer_kernel, "loop_layer": _loop_layer_kernel,
-              "detour_next": _detour_kernel}
+              "detour_next": _detour_kernel, "goal_frame": _goal_frame_kernel,
+              "car2d_frame_action": _car2d_frame_action_kernel}

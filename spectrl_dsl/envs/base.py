@@ -203,6 +203,14 @@ class BuiltinEnv:
         return np.minimum(np.maximum(a, -1.0), 1.0)
 
 
+def frame_displacement(actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The displacement ``d_0 u + d_1 v`` of policy ``actions`` (clipped to [-1, 1]) along a
+    frame's axes ``u``, ``v`` ``(..., 2)`` (genrl-ir's goal frame)."""
+    d = np.asarray(actions, dtype=np.float64).reshape(np.shape(u))
+    d = np.minimum(np.maximum(d, -1.0), 1.0)   # = np.clip, without its wrapper
+    return d[..., :1] * u + d[..., 1:] * v
+
+
 class PreDrawnNoise:
     """This step's random numbers, drawn beforehand by ``step_noise``: passed to ``step`` in
     place of the generator (evaluation draws an instance's whole noise in one call, so

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
+from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise, frame_displacement
 from spectrl_dsl.envs.distributions import truncated_standard_normal
 from spectrl_dsl.jit import kernels, row_values
 
@@ -107,6 +107,26 @@ class Car2D(BuiltinEnv):
         np.subtract(2.0 * speed, 1.0, out=out[..., 0])
         np.divide(np.arctan2(dy, dx), np.pi, out=out[..., 1])
         return out
+
+    #: The kernel of :meth:`frame_action` (genrl-ir's goal frame names it, ``ObservedEnv``).
+    frame_kernels = ("car2d_frame_action",)
+
+    def frame_action(self, actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`position_action` of the displacement ``actions (N, 2)`` (clipped to [-1, 1])
+        along the axes ``u``, ``v`` ``(N, 2)``: ``d_0 u + d_1 v``. The compiled kernel of
+        ``spectrl_dsl/jit.py`` where numpy's ``arctan2`` is the C library's (the same bits),
+        else :meth:`frame_action_arrays`."""
+        jit = kernels()
+        if jit is None or not jit.exact_atan2:
+            return self.frame_action_arrays(actions, u, v)
+        rows = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2) for a in (actions, u, v))
+        out = np.empty(np.shape(u))
+        jit.car2d_frame_action(*rows, out.reshape(-1, 2))
+        return out
+
+    def frame_action_arrays(self, actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`frame_action` as numpy array operations (the kernel's reference)."""
+        return self.position_action(frame_displacement(actions, u, v))
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:
         return np.asarray(states, dtype=np.float64)

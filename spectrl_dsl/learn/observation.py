@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spectrl_dsl.envs.base import InputEnv
+from spectrl_dsl.envs.base import InputEnv, frame_displacement
 from spectrl_dsl.jit import kernels
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
@@ -492,9 +492,12 @@ class ObservedEnv(InputEnv):
 
     @property
     def compiled_kernels(self) -> tuple[str, ...]:
-        """The wrapped environment's kernels, and the waypoints' where they detour."""
+        """The wrapped environment's kernels, the waypoints' where they detour, and the goal
+        frame's (with the environment's action from it, where it has one)."""
         detours = ("detour_next",) if self.layout.detour and self.layout.obstacles else ()
-        return tuple(getattr(self.env, "compiled_kernels", ())) + detours
+        frame = (("goal_frame",) + tuple(getattr(self.env, "frame_kernels", ()))
+                 if self.transforms_actions else ())
+        return tuple(getattr(self.env, "compiled_kernels", ())) + detours + frame
 
     def _value(self, params, name: str, states: np.ndarray) -> np.ndarray:
         """Parameter ``name`` shaped ``(..., 1)`` against ``states (..., state_dim)``."""
@@ -562,19 +565,41 @@ class ObservedEnv(InputEnv):
             goal = plan.next(pos)
         elif graph is not None:
             goal = waypoints(pos, goal, lo, hi, self.layout.detour, graph)
-        vector = goal - pos
-        vx, vy = vector[..., 0], vector[..., 1]
-        length = np.sqrt(vx * vx + vy * vy)[..., None]
-        scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
-        vector = vector * scale
-        axes = self._axes(vector) if self.layout.frame == "goal" else None
-        out = (pos, vector, lo, hi, axes)
+        jit = kernels() if self.layout.frame == "goal" else None
+        if jit is not None:
+            vector, axes, turned = self._goal_frame(jit, pos, goal, clip)
+        else:
+            vector = goal - pos
+            vx, vy = vector[..., 0], vector[..., 1]
+            length = np.sqrt(vx * vx + vy * vy)[..., None]
+            scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
+            vector = vector * scale
+            axes = self._axes(vector) if self.layout.frame == "goal" else None
+            turned = None
+        out = (pos, vector, lo, hi, axes, turned)
         if keep:
             if len(self._last) >= 16:
                 self._last.pop(next(iter(self._last)))
             self._last[id(params)] = (params, np.array(states, copy=True), out,
                                       tuple(params.values()) if params else ())
         return out
+
+    @staticmethod
+    def _goal_frame(jit, pos: np.ndarray, goal: np.ndarray, clip):
+        """The clipped vector, the goal frame's axes and the vector in that frame, by the
+        compiled kernel (``jit.goal_frame``: the numpy formulas' bits, row by row)."""
+        goal = np.asarray(goal, dtype=np.float64)
+        lead = np.broadcast_shapes(pos.shape, goal.shape)[:-1]
+        pos, goal = (np.ascontiguousarray(np.broadcast_to(a, lead + (2,))).reshape(-1, 2)
+                     for a in (pos, goal))
+        clip = np.asarray(clip, dtype=np.float64)
+        clip = (clip.reshape(1) if clip.size == 1 else
+                np.ascontiguousarray(np.broadcast_to(clip, lead + (1,))).reshape(-1))
+        vector, u, v, turned = (np.empty(pos.shape) for _ in range(4))
+        jit.goal_frame(pos, goal, clip, vector, u, v, turned)
+        shape = lead + (2,)
+        return (vector.reshape(shape), (u.reshape(shape), v.reshape(shape)),
+                turned.reshape(shape))
 
     @staticmethod
     def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -608,7 +633,7 @@ class ObservedEnv(InputEnv):
         if self.layout.kind == "env":
             parts.append(self.env.observe(states, self._strip(params)))
         else:
-            pos, vector, lo, hi, axes = self._vector(states, params, keep)
+            pos, vector, lo, hi, axes, turned = self._vector(states, params, keep)
             goal_frame = axes is not None
             if goal_frame:
                 u, v = axes
@@ -619,7 +644,7 @@ class ObservedEnv(InputEnv):
             else:
                 def rotate(x):
                     return x
-            parts.append(rotate(vector))
+            parts.append(rotate(vector) if turned is None else turned)
             for k in range(self.layout.observed_obstacles):
                 box_lo, box_hi = lo[..., k, :], hi[..., k, :]
                 if goal_frame:  # the nearest point and the centre: both turn with the scene
@@ -646,12 +671,12 @@ class ObservedEnv(InputEnv):
         if not self.transforms_actions:
             return actions
         if axes is None:
-            _, _, _, _, axes = self._vector(np.asarray(states, dtype=np.float64), params)
+            axes = self._vector(np.asarray(states, dtype=np.float64), params)[4]
         u, v = axes
-        d = np.asarray(actions, dtype=np.float64).reshape(u.shape)
-        d = np.minimum(np.maximum(d, -1.0), 1.0)   # = np.clip, without its wrapper
-        d0, d1 = d[..., :1], d[..., 1:]
-        return self.env.position_action(d0 * u + d1 * v)
+        frame_action = getattr(self.env, "frame_action", None)
+        if frame_action is not None:   # the environment's own (car2d: a compiled kernel)
+            return frame_action(actions, u, v)
+        return self.env.position_action(frame_displacement(actions, u, v))
 
     def step(self, states, actions, rng=None, params=None):
         """One step of policy ``actions``, each row read with its own ``params``."""

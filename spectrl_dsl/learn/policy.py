@@ -255,9 +255,9 @@ _SCALAR_LOOP_BELOW = 400
 #: products and sums in the loop's own order (the same bits, ~2x faster for car2d's 2 inputs).
 _ELEMENTWISE_FAN_IN = 2
 #: Where a contiguous ``W^T`` is tried for BLAS (faster than the transposed view): fan-in
-#: <= 40, fan-out >= 12, >= 2 rows per policy. On an Intel CPU with AVX-512 every such shape
-#: up to fan-out 256 and 2,000 rows gave the view's bits; on an AMD EPYC with AVX2 (the
-#: same torch and MKL) 2 rows did not. MKL picks its kernel by size, layout and CPU, so the
+#: <= 40, fan-out >= 12, >= 2 rows per policy. On the earlier rounds' machine every such
+#: shape up to fan-out 256 and 2,000 rows gave the view's bits; on an AMD EPYC with AVX2
+#: (the same torch and MKL) 2 rows did not. MKL picks its kernel by size, layout and CPU, so the
 #: layout is used only where :func:`_blas_agrees` finds the view's bits on this machine.
 _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
 

@@ -265,8 +265,8 @@ def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_d
 
 def test_a_blas_layout_is_used_only_where_this_machine_gives_the_plain_bits(monkeypatch):
     """MKL picks its kernel by size, layout and CPU (on an AMD EPYC with AVX2, 2 rows of a
-    30-wide layer gave other bits for the contiguous W^T than for the view, where an Intel
-    CPU with AVX-512 gave the same): the contiguous layout, and grouped rows in one
+    30-wide layer gave other bits for the contiguous W^T than for the view, where the
+    earlier rounds' machine gave the same): the contiguous layout, and grouped rows in one
     product, are taken only where ``_blas_agrees`` checked them on this machine. Refused
     everywhere, the forward takes the view, group by group, with the plain bits."""
     from spectrl_dsl.learn import policy as policy_module
