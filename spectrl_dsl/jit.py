@@ -1,6 +1,6 @@
 """Compiled per-row kernels (numba) for work that numpy or torch runs as many small array
-passes: the acrobot's, car2d's and the arm's dynamics, small policy layers (fan-in 1-2, and
-torch's scalar loop for grouped rows), and genrl-ir's waypoint, goal frame and car action.
+passes: the acrobot's, car2d's and the arm's dynamics, a policy layer of fan-in 1-2, and
+genrl-ir's waypoint, goal frame and car action.
 
 The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a few
 thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
@@ -197,51 +197,6 @@ def _elementwise_layer_kernel(numba):
                         out[k, r, j] = out[k, r, j] + b[k, j]
 
     return elementwise_layer
-
-
-def _loop_layer_kernel(numba):
-    f32 = numba.float32
-    signature = numba.void(*_inputs(numba, f32, 3, 3, 2), _output(numba, f32, 3))
-
-    @numba.njit(signature, nogil=True)
-    def loop_layer(h, w, b, out):
-        """A policy layer as torch's batched product computes it below 400 multiply-adds per
-        policy (ATen's scalar loop, not BLAS), in float32: per output ``acc = 0;
-        acc += h_i w_i`` for ``i`` in order, then ``b + acc``. ``h (K, R, in)``,
-        ``w (K, in, out)`` (``W^T``), ``b (K, out)`` or ``(0, 0)`` for none. An output's
-        bits do not depend on the other rows, so any number of rows gives each row the
-        loop's bits. Four rows at a time: their four sums are independent, so the CPU
-        overlaps them (each is a chain of dependent additions)."""
-        zero = np.float32(0.0)
-        has_bias = b.shape[0] > 0
-        rows, n_in, n_out = h.shape[1], h.shape[2], w.shape[2]
-        for k in range(h.shape[0]):
-            for j in range(n_out):
-                r = 0
-                while r + 4 <= rows:
-                    a0, a1, a2, a3 = zero, zero, zero, zero
-                    for i in range(n_in):
-                        wi = w[k, i, j]
-                        a0 = a0 + h[k, r, i] * wi
-                        a1 = a1 + h[k, r + 1, i] * wi
-                        a2 = a2 + h[k, r + 2, i] * wi
-                        a3 = a3 + h[k, r + 3, i] * wi
-                    if has_bias:
-                        bj = b[k, j]
-                        a0, a1, a2, a3 = bj + a0, bj + a1, bj + a2, bj + a3
-                    out[k, r, j], out[k, r + 1, j] = a0, a1
-                    out[k, r + 2, j], out[k, r + 3, j] = a2, a3
-                    r += 4
-                while r < rows:
-                    a0 = zero
-                    for i in range(n_in):
-                        a0 = a0 + h[k, r, i] * w[k, i, j]
-                    if has_bias:
-                        a0 = b[k, j] + a0
-                    out[k, r, j] = a0
-                    r += 1
-
-    return loop_layer
 
 
 def _arm_step_kernel(numba):
@@ -536,6 +491,5 @@ def _detour_kernel(numba):
 
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
-              "elementwise_layer": _elementwise_layer_kernel, "loop_layer": _loop_layer_kernel,
-              "detour_next": _detour_kernel, "goal_frame": _goal_frame_kernel,
+              "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel, "goal_frame": _goal_frame_kernel,
               "car2d_frame_action": _car2d_frame_action_kernel}

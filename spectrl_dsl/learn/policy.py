@@ -81,17 +81,10 @@ class PolicyShape:
 
     @property
     def compiled_kernels(self) -> tuple[str, ...]:
-        """The kernels of ``spectrl_dsl/jit.py`` its forward may run
-        (:meth:`PreparedPolicy._kind`): the elementwise layer for a layer of fan-in 1-2, the
-        loop layer for a wider one small enough for torch's scalar loop at one row."""
-        pairs = list(zip(self.layer_sizes[:-1], self.layer_sizes[1:]))
-        names = []
-        if any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in, _ in pairs):
-            names.append("elementwise_layer")
-        if any(fan_in > _ELEMENTWISE_FAN_IN and fan_in * fan_out < _SCALAR_LOOP_BELOW
-               for fan_in, fan_out in pairs):
-            names.append("loop_layer")
-        return tuple(names)
+        """The kernels of ``spectrl_dsl/jit.py`` its forward may run: the elementwise layer,
+        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`)."""
+        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in self.layer_sizes[:-1])
+        return ("elementwise_layer",) if small else ()
 
     @property
     def centered_inputs(self) -> bool:
@@ -257,8 +250,9 @@ _ELEMENTWISE_FAN_IN = 2
 #: Where a contiguous ``W^T`` is tried for BLAS (faster than the transposed view): fan-in
 #: <= 40, fan-out >= 12, >= 2 rows per policy. On the earlier rounds' machine every such
 #: shape up to fan-out 256 and 2,000 rows gave the view's bits; on an AMD EPYC with AVX2
-#: (the same torch and MKL) 2 rows did not. MKL picks its kernel by size, layout and CPU, so the
-#: layout is used only where :func:`_blas_agrees` finds the view's bits on this machine.
+#: (the same torch and MKL) 2 rows did not. MKL picks its kernel by size, layout and CPU,
+#: so the layout is used only where :func:`_blas_agrees` finds the view's bits on this
+#: machine.
 _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 2
 
 #: Grouped evaluation (``PolicyShape.prepare(groups=m)``) multiplies a layer by BLAS over all of
@@ -276,20 +270,6 @@ def _has_negative_zero(t: torch.Tensor) -> bool:
     if t.dtype == torch.float32:   # one comparison of the bits
         return bool((t.view(torch.int32) == _NEGATIVE_ZERO_BITS).any())
     return bool((torch.signbit(t) & (t == 0)).any())
-
-
-def _on_rows(k: int, fan_out: int, kernel, fallback):
-    """A layer's product by a compiled ``kernel(h, out)`` into a new ``(K, B, fan_out)``
-    float32 tensor (torch's aligned memory), for contiguous float32 ``h (K, B, in)`` without
-    gradients; ``fallback(h)`` for any other input."""
-    def compiled(h):
-        if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
-                or h.shape[0] != k:
-            return fallback(h)
-        out = torch.empty(h.shape[:2] + (fan_out,), dtype=torch.float32)
-        kernel(h.numpy(), out.numpy())
-        return out
-    return compiled
 
 
 @functools.lru_cache(maxsize=1024)
@@ -349,10 +329,9 @@ class PreparedPolicy:
     the same bits: for BLAS (``in * B * out >= 400``) a contiguous ``W^T`` (made once,
     on first use; ~2.5x faster than the transposed view of the flat vector for the
     30 x 30 layer) within ``_CONTIGUOUS_*`` wherever :func:`_blas_agrees` finds, on this
-    machine, that BLAS gives it the view's bits, the view elsewhere; for torch's scalar loop the
-    view (unit stride along ``in``), or the loop's own arithmetic, ``acc = 0; acc += h_k *
-    w_k`` in order, then ``b + acc``: elementwise for fan-in <= 2, and compiled
-    (``jit.loop_layer``) for grouped rows.
+    machine, that BLAS gives it the view's bits, the view elsewhere; for torch's scalar
+    loop the view (unit stride along ``in``), or, for fan-in <= 2, the loop's own
+    arithmetic done elementwise: ``acc = 0; acc += h_k * w_k`` in order, then ``b + acc``.
     ``tests/learn/test_edge_policy.py`` checks the bits against the plain products.
     """
 
@@ -438,42 +417,26 @@ class PreparedPolicy:
             return lambda h: torch.bmm(h, w)
         return lambda h: torch.baddbmm(b, h, w)
 
-    def _kernel_ready(self):
-        """The compiled kernels (``spectrl_dsl/jit.py``) where these policies may use them
-        (float32, without gradients), else ``None``."""
-        if self.params.dtype != torch.float32 or self.params.requires_grad:
-            return None
-        return kernels()
-
-    def _bias_rows(self, b) -> np.ndarray:
-        return _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
-
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
         """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
         in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
         float32 policies without gradients on contiguous float32 input; ``elementwise``
         itself elsewhere, or without a kernel."""
-        jit = self._kernel_ready()
-        if jit is None:
+        jit = kernels()
+        if jit is None or self.params.dtype != torch.float32 or self.params.requires_grad:
             return elementwise
         w = np.ascontiguousarray(np.stack([t.numpy()[:, 0, :] for t in w_rows]))  # (in, K, out)
-        bias, kernel = self._bias_rows(b), jit.elementwise_layer
-        return _on_rows(self.k, w.shape[2], lambda h, out: kernel(h, w, bias, plus_zero, out),
-                        elementwise)
+        bias = _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
+        kernel = jit.elementwise_layer
 
-    def _compiled_loop(self, index: int, product):
-        """Layer ``index`` as torch's scalar loop computes it, compiled (``jit.loop_layer``,
-        the same bits) over any number of rows, for float32 policies without gradients on
-        contiguous float32 input; ``product`` elsewhere, or without a kernel. Grouped rows
-        take it in one call instead of group by group (a row's bits do not depend on the
-        others): the forward of 61 x 6 groups of 5 rows 0.8-0.9x. On one group of 5 rows
-        torch's own loop is kept: the kernel's call costs more than it saves (1.05-1.08x)."""
-        jit = self._kernel_ready()
-        if jit is None:
-            return product
-        w = self._layout(index, "contiguous").numpy()   # W^T (K, in, out)
-        bias, kernel = self._bias_rows(self.biases[index]), jit.loop_layer
-        return _on_rows(self.k, w.shape[2], lambda h, out: kernel(h, w, bias, out), product)
+        def compiled(h):
+            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
+                    or h.shape[0] != w.shape[1]:
+                return elementwise(h)
+            out = torch.empty(h.shape[:2] + (w.shape[2],), dtype=torch.float32)
+            kernel(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
+            return out
+        return compiled
 
     def _plan(self, rows: int) -> tuple:
         """The products of every layer for ``rows`` rows per policy (grouped: per group)."""
@@ -495,10 +458,10 @@ class PreparedPolicy:
 
     def _grouped_product(self, index: int, rows: int):
         """Layer ``index`` on ``(K, groups * rows, in)`` with the bits of each group's own
-        product: on all the rows at once where that is the same (elementwise, the compiled
-        scalar loop, or BLAS within ``_GROUPED_FAN_IN_MIN``), else group by group by the
-        repeated policies (made on first use). BLAS over all rows was checked for contiguous
-        rows: others go group by group."""
+        product: on all the rows at once where that is the same (elementwise, or BLAS within
+        ``_GROUPED_FAN_IN_MIN``), else group by group by the repeated policies (made on
+        first use). BLAS over all rows was checked for contiguous rows: others go group by
+        group."""
         kind = self._kind(index, rows)
         if kind == "elementwise":
             return self._product(index, rows)
@@ -510,8 +473,6 @@ class PreparedPolicy:
 
         def by_group(h):
             return product()(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
-        if kind == "loop":
-            return self._compiled_loop(index, by_group)
         if (kind == "contiguous" and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
                 and self._blas_agrees(index, m, rows)):
             together = self._product(index, rows)

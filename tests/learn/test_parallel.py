@@ -219,7 +219,7 @@ def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     train_to_artifact(_ir(), tmp_path / "w2.genrl", seed=3, method="genrl", workers=2)
     compiles = [line.split() for line in log.read_text().splitlines()]
     assert {pid for pid, _ in compiles} == {str(os.getpid())}
-    assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer", "loop_layer"}
+    assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer"}
     # the same for the evaluation's pool of workers (generator/batched.py)
     from spectrl_dsl.generator.batched import evaluate_many
     from spectrl_dsl.generator.generator import load_generator
@@ -233,13 +233,9 @@ def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     assert {pid for pid, _ in compiles} == {str(os.getpid())}
 
 
-def test_a_policy_shape_names_the_layer_kernels_its_layers_may_take():
-    """The elementwise layer for a fan-in of 1 or 2, the loop layer for a wider layer with
-    fewer than 400 multiply-adds per row (torch's scalar loop at one row)."""
+def test_a_policy_shape_names_the_layer_kernel_where_a_layer_has_fan_in_1_or_2():
     from spectrl_dsl.learn.policy import PolicyShape
 
-    assert PolicyShape(2, 2, (30, 30)).compiled_kernels == ("elementwise_layer", "loop_layer")
-    assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ("loop_layer",)
-    assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer", "loop_layer")
-    assert PolicyShape(2, 20, (30, 30)).compiled_kernels == ("elementwise_layer",)
-    assert PolicyShape(20, 20, (30, 30)).compiled_kernels == ()
+    assert PolicyShape(2, 2, (30, 30)).compiled_kernels == ("elementwise_layer",)
+    assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ()
+    assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer",)
