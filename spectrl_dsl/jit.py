@@ -491,5 +491,5 @@ def _detour_kernel(numba):
 
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
-              "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel, "goal_frame": _goal_frame_kernel,
-              "car2d_frame_action": _car2d_frame_action_kernel}
+              "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel,
+              "goal_frame": _goal_frame_kernel, "car2d_frame_action": _car2d_frame_action_kernel}

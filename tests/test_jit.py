@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from bits import same_bits  # noqa: I001 - tests/ on sys.path (conftest)
 
 from spectrl_dsl import jit
 from spectrl_dsl.envs import make_env
@@ -13,14 +14,6 @@ from spectrl_dsl.envs import make_env
 pytest.importorskip("numba")
 pytestmark = pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0",
                                 reason="SPECTRL_JIT=0 turns the kernels off")
-
-
-def _same(a, b):
-    """The same bits, except that a NaN may be any NaN (numpy and LLVM pick different ones)."""
-    a, b = np.asarray(a), np.asarray(b)
-    nan = np.isnan(a)
-    return (a.shape == b.shape and np.array_equal(nan, np.isnan(b))
-            and np.array_equal(a[~nan].view(np.int64), b[~nan].view(np.int64)))
 
 
 def test_the_kernels_load_where_numba_is_installed():
@@ -51,7 +44,7 @@ def test_acrobot_kernel_is_the_numpy_step_bit_for_bit(per_row, observed):
         want = env.step_arrays(states, actions, None, params, **extra)
         got = env.step(states, actions, None, params, **extra)
         assert got.flags.c_contiguous and got.dtype == np.float64
-        assert _same(got, want), trial
+        assert same_bits(got, want), trial
 
 
 def test_acrobot_kernel_follows_a_whole_rollout():
@@ -66,7 +59,7 @@ def test_acrobot_kernel_follows_a_whole_rollout():
     for t in range(500):
         a = env.step(a, np.sin(3 * a[:, 2:3] + t), None, params, observed=env.observe(a))
         b = env.step_arrays(b, np.sin(3 * b[:, 2:3] + t), None, params)
-    assert _same(a, b) and np.isfinite(a).all()
+    assert same_bits(a, b) and np.isfinite(a).all()
 
 
 def test_acrobot_kernel_leaves_an_infinite_angle_instead_of_wrapping_forever():
@@ -74,7 +67,7 @@ def test_acrobot_kernel_leaves_an_infinite_angle_instead_of_wrapping_forever():
     states = np.array([[np.inf, 0.0, 0.0, 0.0], [0.0, -np.inf, 1.0, 1.0], [0.1, 0.2, 0.3, 0.4]])
     out = env.step(states, np.zeros((3, 1)))
     assert np.isnan(out[0, 0]) or np.isinf(out[0, 0])
-    assert _same(out[2], env.step_arrays(states[2:], np.zeros((1, 1)))[0])
+    assert same_bits(out[2], env.step_arrays(states[2:], np.zeros((1, 1)))[0])
 
 
 def test_spectrl_jit_0_runs_the_numpy_form():
@@ -104,7 +97,7 @@ def test_car2d_kernel_is_the_numpy_step_bit_for_bit(noise):
         else:
             z = PreDrawnNoise(rng.uniform(-1, 1, (n, 2)))
             want, got = env.step_arrays(states, actions, z, params), env.step(states, actions, z, params)
-        assert _same(got, want), trial
+        assert same_bits(got, want), trial
 
 
 def test_car2d_kernel_still_asks_for_a_generator_when_there_is_noise():
@@ -126,7 +119,7 @@ def test_arm_observation_kernel_is_the_numpy_formula_bit_for_bit(per_row):
         params = {"l1": rng.uniform(5, 15, n), "l2": rng.uniform(5, 15, n)} if per_row else None
         got = env.observe(states, params)
         want = env.observe(states[:, None, :], params)[:, 0]
-        assert got.shape == (n, 4) and _same(got, want), trial
+        assert got.shape == (n, 4) and same_bits(got, want), trial
 
 
 def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
@@ -138,7 +131,7 @@ def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
         actions = rng.uniform(-1.5, 1.5, (n, 2))
         actions[rng.integers(0, n, 2), rng.integers(0, 2, 2)] = (np.nan, -0.0)
         params = {"max_step": rng.uniform(0.05, 0.5, n)} if trial % 2 else None
-        assert _same(env.step(states, actions, None, params),
+        assert same_bits(env.step(states, actions, None, params),
                      env.step_arrays(states, actions, None, params)), trial
 
 
@@ -152,9 +145,9 @@ def test_read_only_inputs_take_the_kernel_too(name):
     actions = rng.uniform(-1, 1, (40, env.action_dim))
     for array in (states, actions):
         array.flags.writeable = False
-    assert _same(env.step(states, actions, np.random.default_rng(0)),
+    assert same_bits(env.step(states, actions, np.random.default_rng(0)),
                  env.step_arrays(states, actions, np.random.default_rng(0)))
-    assert _same(env.observe(states), env.observe(np.array(states)))
+    assert same_bits(env.observe(states), env.observe(np.array(states)))
 
 
 def test_a_kernel_has_its_one_signature_and_compiles_nothing_at_a_call():
@@ -200,7 +193,7 @@ def test_detour_kernel_is_the_numpy_waypoint_bit_for_bit(lead):
         elif special:
             flat[rng.integers(0, flat.shape[0]), trial % 2] = np.nan
         want = plan.next_arrays(pos)
-        assert _same(plan.next(pos), want), trial
+        assert same_bits(plan.next(pos), want), trial
         detoured += int(np.any(want != goal, axis=-1).sum())
     assert detoured > 50
 
@@ -212,4 +205,4 @@ def test_detour_kernel_takes_a_position_broadcast_to_the_rows():
     goal, lo, hi, margin = _detour_case(rng, (50,), 2)
     plan = DetourPlan((50,), goal, lo, hi, margin)
     for pos in (np.array([0.3, -0.2]), np.zeros((1, 2))):
-        assert _same(plan.next(pos), plan.next_arrays(pos))
+        assert same_bits(plan.next(pos), plan.next_arrays(pos))

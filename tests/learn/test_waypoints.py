@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bits import same_bits  # noqa: I001 - tests/ on sys.path (conftest)
 
 from spectrl_dsl.envs import make_env
 from spectrl_dsl.ir.instantiate import instantiate
@@ -371,16 +372,9 @@ def test_goal_frame_kernels_give_the_numpy_formulas_bits(monkeypatch, detour, cl
             jit._state["kernels"] = compiled_kernels
         for got, want in ((obs, want_obs), (kept_obs, want_obs), (axes[0], want_axes[0]),
                           (axes[1], want_axes[1]), (native, want_native)):
-            assert _same_bits(got, want), trial
+            assert same_bits(got, want), trial
     assert calls.count("goal_frame") == 16   # observe_frame and observe, 8 times
     assert calls.count("car2d_frame_action") == (8 if jit.kernels().exact_atan2 else 0)
-
-
-def _same_bits(a, b):
-    a, b = np.asarray(a), np.asarray(b)
-    nan = np.isnan(a)
-    return (a.shape == b.shape and np.array_equal(nan, np.isnan(b))
-            and np.array_equal(a[~nan].view(np.int64), b[~nan].view(np.int64)))
 
 
 def test_the_observed_env_names_the_goal_frames_kernels():
