@@ -20,11 +20,21 @@ every NaN stays a NaN.
 
 ``kernels()`` is ``None`` where numba is missing, where the checks above fail, or with
 ``SPECTRL_JIT=0`` in the environment; the callers then run their numpy form, which stays
-the reference.  A kernel is compiled on its first use in a process (about a second), for
-one signature, while a Ctrl-C waits (:class:`_Kernels`); nothing is cached on disk, so no
-file is ever loaded as code.  The module imports numpy only
-(numba on the first call of :func:`kernels`), so the policy code uses it without importing
-the environments.
+the reference.  A kernel is compiled for one signature, while a Ctrl-C waits
+(:class:`_Kernels`); nothing is cached on disk, so no file is ever loaded as code.
+
+A compile costs about half a second to a second and a half (and numba's import and start-up
+as much again, once), more than many runs' numpy forms take in all: ``spectrl eval`` of
+choice's ten instances spends about 0.1 s in its four kernels and would spend 4.5 s
+compiling them.  So a caller asks :func:`kernel` for a kernel at every call and runs the
+numpy form (through :func:`numpy_form`, which times it) while it gets ``None``; a kernel is
+compiled once its numpy form has taken :data:`COMPILE_AFTER_S` in this process (ski
+rental: a run never spends more than about twice what the better of the two choices
+would have cost), or up front by :func:`compile_for`, which training calls before it forks
+its workers (they inherit the kernels; a training is long).  The two forms give the same
+bits, so when a kernel starts to run changes no result.  The module imports numpy only
+(numba only once a kernel is to be compiled), so the policy code uses it without importing
+the environments, and a run that compiles nothing never imports numba.
 """
 
 from __future__ import annotations
@@ -32,14 +42,21 @@ from __future__ import annotations
 import functools
 import math
 import os
+import time
 
 import numpy as np
 
 from spectrl_dsl import interrupts
 
-__all__ = ["kernels", "compile_for", "row_values"]
+__all__ = ["kernels", "kernel", "numpy_form", "compile_for", "row_values", "COMPILE_AFTER_S"]
+
+#: Seconds of a kernel's numpy form in one process after which the kernel is compiled
+#: (about one compile's cost; see the module's docstring).
+COMPILE_AFTER_S = 0.5
 
 _state: dict = {}
+_spent: dict[str, float] = {}   # seconds of each kernel's numpy form in this process
+_UNLOADED = object()
 
 
 def kernels():
@@ -51,16 +68,52 @@ def kernels():
     return _state["kernels"]
 
 
+def kernel(name: str):
+    """The compiled kernel ``name``, or ``None``: the caller then runs its numpy form through
+    :func:`numpy_form`. A kernel is compiled here once its numpy form has taken
+    :data:`COMPILE_AFTER_S` in this process (or earlier, by :func:`compile_for`); never where
+    :func:`kernels` is ``None`` or the kernel's own condition fails
+    (:meth:`_Kernels.usable`). Called at every step of a rollout: a compiled kernel costs
+    two dictionary lookups, one not yet due one more, and numba is not imported before."""
+    loaded = _state.get("kernels", _UNLOADED)
+    if loaded is None:
+        return None
+    if loaded is not _UNLOADED:
+        found = vars(loaded).get(name)   # compiled kernels are the object's attributes
+        if found is not None:
+            return found
+    if _spent.get(name, 0.0) < COMPILE_AFTER_S:
+        return None
+    return _compiled(name)
+
+
+def numpy_form(name: str, form, *args):
+    """``form(*args)``, the numpy form of kernel ``name``, timed towards its compile."""
+    start = time.perf_counter()
+    try:
+        return form(*args)
+    finally:
+        _spent[name] = _spent.get(name, 0.0) + (time.perf_counter() - start)
+
+
+def _compiled(name: str):
+    compiled = kernels()
+    if compiled is None or not compiled.usable(name):
+        return None
+    return getattr(compiled, name)
+
+
 def compile_for(*users) -> None:
     """Compile now the kernels that ``users`` name (their ``compiled_kernels``: an
     environment, a policy shape; any other object names none), if they are not yet. A
-    process about to fork workers calls it: every worker inherits what is compiled here,
-    where each would otherwise compile its own (choice: 0.7-0.9 s in each of four)."""
+    process about to fork workers for a training calls it: every worker inherits what is
+    compiled here, where each would otherwise compile its own (choice: 0.7-0.9 s in each
+    of four), and a training's rollouts are many (choice's edges call each kernel some
+    6,000-12,000 times)."""
     names = sorted({name for user in users for name in getattr(user, "compiled_kernels", ())})
-    compiled = kernels() if names else None
-    if compiled is not None:
+    if names and kernels() is not None:
         for name in names:
-            getattr(compiled, name)
+            _compiled(name)
 
 
 class _Kernels:
@@ -80,6 +133,11 @@ class _Kernels:
         where numpy has no SIMD form of it (with AVX-512 numpy has one): the condition for
         a kernel that calls ``math.atan2`` (``car2d_frame_action``)."""
         return _atan2_matches_numpy()
+
+    def usable(self, name: str) -> bool:
+        """Whether kernel ``name`` gives its numpy form's bits here (only
+        ``car2d_frame_action`` has a condition of its own: :attr:`exact_atan2`)."""
+        return name != "car2d_frame_action" or self.exact_atan2
 
     def __getattr__(self, name):
         factory = _FACTORIES.get(name)

@@ -12,8 +12,9 @@ from spectrl_dsl import jit
 from spectrl_dsl.envs import make_env
 
 pytest.importorskip("numba")
-pytestmark = pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0",
-                                reason="SPECTRL_JIT=0 turns the kernels off")
+pytestmark = [pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0",
+                                 reason="SPECTRL_JIT=0 turns the kernels off"),
+              pytest.mark.usefixtures("kernels_now")]
 
 
 def test_the_kernels_load_where_numba_is_installed():
@@ -206,3 +207,78 @@ def test_detour_kernel_takes_a_position_broadcast_to_the_rows():
     plan = DetourPlan((50,), goal, lo, hi, margin)
     for pos in (np.array([0.3, -0.2]), np.zeros((1, 2))):
         assert same_bits(plan.next(pos), plan.next_arrays(pos))
+
+
+class _Logged(jit._Kernels):
+    """Kernels that note each compile (the first read of a kernel's attribute)."""
+
+    def __init__(self, numba):
+        super().__init__(numba)
+        self.compiled: list[str] = []
+
+    def __getattr__(self, name):
+        if not name.startswith("_") and name in jit._FACTORIES:
+            vars(self)["compiled"].append(name)
+        return super().__getattr__(name)
+
+
+def test_a_kernel_is_compiled_once_its_numpy_form_has_cost_a_compile(monkeypatch):
+    """Ski rental (``jit.kernel``): ``None`` (the numpy form) and no compile until the numpy
+    form has taken ``COMPILE_AFTER_S`` in this process, then the compiled kernel, compiled
+    once; a kernel's own condition (numpy's ``arctan2`` being the C library's) still holds it
+    back; ``compile_for`` compiles at once; ``SPECTRL_JIT=0`` (no kernels) never compiles."""
+    import time
+
+    numba = pytest.importorskip("numba")
+    logged = _Logged(numba)
+    monkeypatch.setitem(jit._state, "kernels", logged)
+    monkeypatch.setattr(jit, "_spent", {})
+    monkeypatch.setattr(jit, "COMPILE_AFTER_S", 0.05)
+    assert jit.kernel("arm_step") is None
+    assert jit.numpy_form("arm_step", time.sleep, 0.02) is None
+    assert jit.kernel("arm_step") is None and logged.compiled == []
+    jit.numpy_form("arm_step", time.sleep, 0.04)
+    assert jit._spent["arm_step"] >= 0.05
+    compiled = jit.kernel("arm_step")
+    assert compiled is not None and jit.kernel("arm_step") is compiled
+    assert logged.compiled == ["arm_step"]
+    out = np.empty((3, 2))
+    compiled(np.zeros((3, 2)), np.full((3, 2), 2.0), np.array([0.25]), out)
+    assert np.array_equal(out, np.full((3, 2), 0.25))   # the action clipped to 1
+    # a failed condition: never compiled, however long the numpy form ran
+    vars(logged)["exact_atan2"] = False
+    jit._spent["car2d_frame_action"] = 10.0
+    assert jit.kernel("car2d_frame_action") is None
+    jit.compile_for(make_env("car2d"))
+    assert logged.compiled == ["arm_step", "car2d_step"]
+    monkeypatch.setitem(jit._state, "kernels", None)   # SPECTRL_JIT=0 or no numba
+    assert jit.kernel("arm_step") is None and jit.kernel("car2d_step") is None
+
+
+_SHORT_RUN = """
+import sys
+import numpy as np
+import torch
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.learn.policy import PolicyShape
+
+env, shape = make_env("car2d"), PolicyShape(2, 2, (30, 30))
+rng = np.random.default_rng(0)
+states = env.reset(rng, n=50)
+policy = shape.prepare(shape.init_params(torch.Generator().manual_seed(0)).repeat(4, 1))
+for _ in range(30):
+    obs = torch.from_numpy(np.repeat(states[None], 4, axis=0).astype(np.float32))
+    states = env.step(states, policy(obs).numpy()[0].astype(np.float64), rng)
+print("numba" in sys.modules, np.isfinite(states).all())
+"""
+
+
+def test_a_short_run_neither_compiles_nor_imports_numba():
+    """A few dozen small steps of car2d and of its policy (whose first layer is the
+    elementwise kernel's) stay numpy's and torch's: numba's import (half a second) and the
+    compiles (0.5-1.5 s each) are never paid for."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    done = subprocess.run([sys.executable, "-c", _SHORT_RUN], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert done.returncode == 0 and done.stdout.split() == ["False", "True"], done

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, per_row
-from spectrl_dsl.jit import kernels, row_values
+from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["Arm2Link", "forward_kinematics", "inverse_kinematics"]
 
@@ -69,14 +69,14 @@ class Arm2Link(BuiltinEnv):
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
         """Each joint moves by ``max_step * a``; the compiled kernel of ``spectrl_dsl/jit.py`` where
         there is one (the same bits), else :meth:`step_arrays`."""
-        jit = kernels()
-        if jit is None:
-            return self.step_arrays(states, actions, rng, params)
+        step = kernel("arm_step")
+        if step is None:
+            return numpy_form("arm_step", self.step_arrays, states, actions, rng, params)
         n = states.shape[0]
         out = np.empty((n, 2))
-        jit.arm_step(np.ascontiguousarray(states, dtype=np.float64),
-                     np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
-                     row_values(self.resolve(params, n)["max_step"]), out)
+        step(np.ascontiguousarray(states, dtype=np.float64),
+             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
+             row_values(self.resolve(params, n)["max_step"]), out)
         return out
 
     def step_arrays(self, states: np.ndarray, actions: np.ndarray,
@@ -96,12 +96,19 @@ class Arm2Link(BuiltinEnv):
         same bits)."""
         s = np.asarray(states, dtype=np.float64)
         p = self.resolve(params, s.shape[0])
-        jit = kernels() if s.ndim == 2 else None   # a batch of states (a rollout's step)
-        if jit is not None:
-            out = np.empty((s.shape[0], 4))
-            jit.arm_observe(np.ascontiguousarray(s), row_values(p["l1"]), row_values(p["l2"]),
-                            out)
-            return out
+        if s.ndim != 2:
+            return self._observation_arrays(s, p)
+        observe = kernel("arm_observe")   # a batch of states (a rollout's step)
+        if observe is None:
+            return numpy_form("arm_observe", self._observation_arrays, s, p)
+        out = np.empty((s.shape[0], 4))
+        observe(np.ascontiguousarray(s), row_values(p["l1"]), row_values(p["l2"]), out)
+        return out
+
+    @staticmethod
+    def _observation_arrays(s: np.ndarray, p) -> np.ndarray:
+        """:meth:`_observation` of float64 states ``s`` with resolved parameters ``p`` as
+        numpy array operations (the kernel's reference)."""
         l1, l2 = per_row(p["l1"], s), per_row(p["l2"], s)
         t1, t2 = s[..., 0], s[..., 1]
         t12 = t1 + t2

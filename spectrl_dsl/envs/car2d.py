@@ -18,7 +18,7 @@ import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise, frame_displacement
 from spectrl_dsl.envs.distributions import truncated_standard_normal
-from spectrl_dsl.jit import kernels, row_values
+from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["Car2D"]
 
@@ -40,9 +40,9 @@ class Car2D(BuiltinEnv):
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
         """One step (the module's formulas); the compiled kernel of ``spectrl_dsl/jit.py`` where
         there is one (the same bits), else :meth:`step_arrays`."""
-        jit = kernels()
-        if jit is None:
-            return self.step_arrays(states, actions, rng, params)
+        step = kernel("car2d_step")
+        if step is None:
+            return numpy_form("car2d_step", self.step_arrays, states, actions, rng, params)
         n = states.shape[0]
         p = self.resolve(params, n)
         noise = p["noise"]
@@ -50,9 +50,9 @@ class Car2D(BuiltinEnv):
         if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
             z = np.ascontiguousarray(self._noise(rng, n), dtype=np.float64)
         out = np.empty((n, 2))
-        jit.car2d_step(np.ascontiguousarray(states, dtype=np.float64),
-                       np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
-                       row_values(p["max_speed"]), row_values(noise), z, out)
+        step(np.ascontiguousarray(states, dtype=np.float64),
+             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
+             row_values(p["max_speed"]), row_values(noise), z, out)
         return out
 
     @staticmethod
@@ -116,12 +116,12 @@ class Car2D(BuiltinEnv):
         along the axes ``u``, ``v`` ``(N, 2)``: ``d_0 u + d_1 v``. The compiled kernel of
         ``spectrl_dsl/jit.py`` where numpy's ``arctan2`` is the C library's (the same bits),
         else :meth:`frame_action_arrays`."""
-        jit = kernels()
-        if jit is None or not jit.exact_atan2:
-            return self.frame_action_arrays(actions, u, v)
+        compiled = kernel("car2d_frame_action")
+        if compiled is None:
+            return numpy_form("car2d_frame_action", self.frame_action_arrays, actions, u, v)
         rows = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2) for a in (actions, u, v))
         out = np.empty(np.shape(u))
-        jit.car2d_frame_action(*rows, out.reshape(-1, 2))
+        compiled(*rows, out.reshape(-1, 2))
         return out
 
     def frame_action_arrays(self, actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params
-from spectrl_dsl.jit import kernels
+from spectrl_dsl.jit import kernel, numpy_form
 
 __all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
 
@@ -322,16 +322,17 @@ class Acrobot(BuiltinEnv):
 
         Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits, one
         pass over the rows instead of about 150 numpy calls), else :meth:`step_arrays`."""
-        jit = kernels()
-        if jit is None:
-            return self.step_arrays(states, actions, rng, params, observed)
+        rk4 = kernel("acrobot_rk4")
+        if rk4 is None:
+            return numpy_form("acrobot_rk4", self.step_arrays, states, actions, rng, params,
+                              observed)
         n = states.shape[0]
         kept = self._step_constants(params, n, stacked=True)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         out = np.empty((n, 4))
         seen = _NOT_OBSERVED if observed is None else np.ascontiguousarray(observed,
                                                                            dtype=np.float64)
-        jit.acrobot_rk4(np.ascontiguousarray(states, dtype=np.float64), torque, kept, seen, out)
+        rk4(np.ascontiguousarray(states, dtype=np.float64), torque, kept, seen, out)
         return out
 
     def step_arrays(self, states, actions, rng=None, params: Params | None = None,

@@ -292,9 +292,10 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
         ctx = multiprocessing.get_context("fork")
         tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
         from spectrl_dsl import interrupts
-        from spectrl_dsl.jit import compile_for
 
-        compile_for(generator.env, generator.shape)   # once here, not in every worker
+        # No compile here: the workers inherit the kernels this process has, and each
+        # compiles one only once its numpy form has cost as much (``jit.kernel``; choice's
+        # ten instances spend about 0.1 s in its four kernels, their compiles 4.5 s).
         with interrupts.forking():
             pool = ctx.Pool(workers, initializer=interrupts.worker)
         with pool:

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spectrl_dsl.envs.base import InputEnv, frame_displacement
-from spectrl_dsl.jit import kernels
+from spectrl_dsl.jit import kernel, numpy_form
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
@@ -394,9 +394,11 @@ class DetourPlan:
         """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows):
         the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits),
         else :meth:`next_arrays`."""
-        jit = kernels()
-        if jit is None or not self.boxes:
+        if not self.boxes:
             return self.next_arrays(pos)
+        compiled = kernel("detour_next")
+        if compiled is None:
+            return numpy_form("detour_next", self.next_arrays, pos)
         if self._rows is None:
             m = self.cx.shape[-1]
             self._rows = (self.gx.reshape(-1), self.gy.reshape(-1),
@@ -404,8 +406,7 @@ class DetourPlan:
                           self.cx.reshape(-1, m), self.cy.reshape(-1, m), self.dist.reshape(-1, m))
         pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
         out = np.empty(self.lead + (2,))
-        jit.detour_next(np.ascontiguousarray(pos).reshape(-1, 2), *self._rows,
-                        out.reshape(-1, 2))
+        compiled(np.ascontiguousarray(pos).reshape(-1, 2), *self._rows, out.reshape(-1, 2))
         return out
 
     def next_arrays(self, pos: np.ndarray) -> np.ndarray:
@@ -565,17 +566,15 @@ class ObservedEnv(InputEnv):
             goal = plan.next(pos)
         elif graph is not None:
             goal = waypoints(pos, goal, lo, hi, self.layout.detour, graph)
-        jit = kernels() if self.layout.frame == "goal" else None
-        if jit is not None:
-            vector, axes, turned = self._goal_frame(jit, pos, goal, clip)
-        else:
-            vector = goal - pos
-            vx, vy = vector[..., 0], vector[..., 1]
-            length = np.sqrt(vx * vx + vy * vy)[..., None]
-            scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
-            vector = vector * scale
-            axes = self._axes(vector) if self.layout.frame == "goal" else None
+        in_frame = self.layout.frame == "goal"
+        compiled = kernel("goal_frame") if in_frame else None
+        if compiled is not None:
+            vector, axes, turned = self._goal_frame(compiled, pos, goal, clip)
+        elif in_frame:
+            vector, axes = numpy_form("goal_frame", self._frame_arrays, pos, goal, clip, True)
             turned = None
+        else:
+            (vector, axes), turned = self._frame_arrays(pos, goal, clip, False), None
         out = (pos, vector, lo, hi, axes, turned)
         if keep:
             if len(self._last) >= 16:
@@ -584,10 +583,22 @@ class ObservedEnv(InputEnv):
                                       tuple(params.values()) if params else ())
         return out
 
+    @classmethod
+    def _frame_arrays(cls, pos: np.ndarray, goal: np.ndarray, clip, in_frame: bool):
+        """The vector from ``pos`` to ``goal`` scaled down to length ``clip`` where longer,
+        and (``in_frame``) the goal frame's axes, else ``None``: numpy array operations (the
+        ``goal_frame`` kernel's reference)."""
+        vector = goal - pos
+        vx, vy = vector[..., 0], vector[..., 1]
+        length = np.sqrt(vx * vx + vy * vy)[..., None]
+        scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
+        vector = vector * scale
+        return vector, (cls._axes(vector) if in_frame else None)
+
     @staticmethod
-    def _goal_frame(jit, pos: np.ndarray, goal: np.ndarray, clip):
+    def _goal_frame(compiled, pos: np.ndarray, goal: np.ndarray, clip):
         """The clipped vector, the goal frame's axes and the vector in that frame, by the
-        compiled kernel (``jit.goal_frame``: the numpy formulas' bits, row by row)."""
+        compiled kernel ``compiled`` (``goal_frame``: the numpy formulas' bits, row by row)."""
         goal = np.asarray(goal, dtype=np.float64)
         lead = np.broadcast_shapes(pos.shape, goal.shape)[:-1]
         pos, goal = (np.ascontiguousarray(np.broadcast_to(a, lead + (2,))).reshape(-1, 2)
@@ -596,7 +607,7 @@ class ObservedEnv(InputEnv):
         clip = (clip.reshape(1) if clip.size == 1 else
                 np.ascontiguousarray(np.broadcast_to(clip, lead + (1,))).reshape(-1))
         vector, u, v, turned = (np.empty(pos.shape) for _ in range(4))
-        jit.goal_frame(pos, goal, clip, vector, u, v, turned)
+        compiled(pos, goal, clip, vector, u, v, turned)
         shape = lead + (2,)
         return (vector.reshape(shape), (u.reshape(shape), v.reshape(shape)),
                 turned.reshape(shape))

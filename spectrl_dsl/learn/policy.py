@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from spectrl_dsl.jit import kernels
+from spectrl_dsl.jit import kernel, numpy_form
 
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
@@ -420,21 +420,26 @@ class PreparedPolicy:
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
         """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
         in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
-        float32 policies without gradients on contiguous float32 input; ``elementwise``
-        itself elsewhere, or without a kernel."""
-        jit = kernels()
-        if jit is None or self.params.dtype != torch.float32 or self.params.requires_grad:
+        float32 policies without gradients on contiguous float32 input, once the kernel is
+        there (:func:`spectrl_dsl.jit.kernel`); ``elementwise`` itself elsewhere."""
+        if self.params.dtype != torch.float32 or self.params.requires_grad:
             return elementwise
-        w = np.ascontiguousarray(np.stack([t.numpy()[:, 0, :] for t in w_rows]))  # (in, K, out)
-        bias = _NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :])
-        kernel = jit.elementwise_layer
+        laid_out: list = []   # the kernel's layout of W^T and b, made on its first call
 
         def compiled(h):
             if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
-                    or h.shape[0] != w.shape[1]:
+                    or h.shape[0] != self.k:
                 return elementwise(h)
+            layer = kernel("elementwise_layer")
+            if layer is None:
+                return numpy_form("elementwise_layer", elementwise, h)
+            if not laid_out:
+                rows = np.stack([t.numpy()[:, 0, :] for t in w_rows])
+                laid_out.append(np.ascontiguousarray(rows))
+                laid_out.append(_NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :]))
+            w, bias = laid_out   # (in, K, out), (K, out)
             out = torch.empty(h.shape[:2] + (w.shape[2],), dtype=torch.float32)
-            kernel(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
+            layer(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
             return out
         return compiled
 

@@ -38,8 +38,10 @@ learn { iterations = 2  kappa_iterations = 2  edge_rollouts = 10  train_rollouts
         directions = 2  top_directions = 1  hidden = 4  rollouts = 10 }
 """
 
-#: Long enough (tens of seconds) that a signal sent once torch is loaded lands in training.
-SLOW = TINY.replace("iterations = 2  kappa_iterations = 2", "iterations = 5000  kappa_iterations = 2")
+#: Long enough (about a minute and a half on a 2-core AMD EPYC) that a signal sent once
+#: torch is loaded lands in training, also the retry's (``_interrupt_training``).
+SLOW = TINY.replace("iterations = 2  kappa_iterations = 2",
+                    "iterations = 20000  kappa_iterations = 2")
 
 
 def spectrl_process(*args, cwd=None, env=None, timeout=120):
@@ -303,8 +305,10 @@ def _interrupt_training(tmp_path, send):
     A signal that still lands before training (a very busy machine) is retried later."""
     spec = tmp_path / "slow.spec"
     spec.write_text(SLOW)
-    artifact = tmp_path / "slow.genrl"
-    for settle in (6.0, 20.0):
+    for attempt, settle in enumerate((6.0, 20.0)):
+        # each try in a directory of its own: nothing a missed signal left behind counts
+        artifact = tmp_path / f"try{attempt}" / "slow.genrl"
+        artifact.parent.mkdir()
         proc = _start_training(spec, artifact)
         _wait_for_training(proc, settle=settle)
         send(proc)

@@ -203,12 +203,14 @@ def plain_products(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) 
 @pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
 @pytest.mark.parametrize("obs_dim", [1, 2, 4, 6])
 @pytest.mark.parametrize("rows", [1, 2, 5, 7, 100, 1000])
-def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family, obs_dim, rows):
+def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family, obs_dim, rows,
+                                                                         kernel_form):
     """Issue 14: the prepared layer tensors (contiguous W^T for BLAS, the elementwise form
-    of torch's scalar loop for fan-in <= 2) change no bit of the actions, so artifacts
-    trained before and after are byte-identical. Zeros (and -0) in the inputs and the
-    parameters exercise the sign of zero of the elementwise sum (with and without biases
-    that are -0, where the sum's +0 matters)."""
+    of torch's scalar loop for fan-in <= 2, as torch operations or as the compiled kernel
+    of ``spectrl_dsl/jit.py``) change no bit of the actions, so artifacts trained before and
+    after are byte-identical. Zeros (and -0) in the inputs and the parameters exercise the
+    sign of zero of the elementwise sum (with and without biases that are -0, where the
+    sum's +0 matters)."""
     g = torch.Generator().manual_seed(obs_dim * 1000 + rows)
     for (hidden, action_dim, k), negative_zeros in itertools.product(
             (((30, 30), 2, 7), ((16, 64), 1, 3), ((30, 30), 3, 2)), (False, True)):

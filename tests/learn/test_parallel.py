@@ -199,7 +199,8 @@ def test_each_edge_is_measured_on_its_own_vertex_instances(workers):
 def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     """A forked worker inherits what the parent compiled: ``_run`` compiles the kernels of
     the jobs' environments and policies before the first fork (``jit.compile_for``), so
-    every compile happens in this process (each worker compiled its own before)."""
+    every compile of a training happens in this process (each worker compiled its own
+    before)."""
     import os
 
     numba = pytest.importorskip("numba")
@@ -220,17 +221,19 @@ def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     compiles = [line.split() for line in log.read_text().splitlines()]
     assert {pid for pid, _ in compiles} == {str(os.getpid())}
     assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer"}
-    # the same for the evaluation's pool of workers (generator/batched.py)
+    # The evaluation's pool of workers (generator/batched.py) compiles nothing up front:
+    # its workers inherit this process's kernels, and each compiles one only once its numpy
+    # form has cost jit.COMPILE_AFTER_S; eight instances of ten rollouts are far from that.
     from spectrl_dsl.generator.batched import evaluate_many
     from spectrl_dsl.generator.generator import load_generator
 
     log.unlink()
     monkeypatch.setitem(jit._state, "kernels", Logged(numba))
+    monkeypatch.setattr(jit, "_spent", {})
     results = list(evaluate_many(load_generator(tmp_path / "w2.genrl"), list(range(8)),
                                  rollouts=10, workers=2, block=2))
     assert len(results) == 8
-    compiles = [line.split() for line in log.read_text().splitlines()]
-    assert {pid for pid, _ in compiles} == {str(os.getpid())}
+    assert not log.exists()
 
 
 def test_a_policy_shape_names_the_layer_kernel_where_a_layer_has_fan_in_1_or_2():

@@ -119,10 +119,11 @@ def _reference_waypoint(pos, goal, lo, hi, margin):
     return goal if best is None else best
 
 
-def test_a_kept_plan_gives_each_row_the_bits_of_a_plain_one_row_reference():
+def test_a_kept_plan_gives_each_row_the_bits_of_a_plain_one_row_reference(kernel_form):
     """DetourPlan (what a rollout keeps for its rows) against the algorithm written out for
-    one row at a time, bit for bit: rows with and without detours, an absent box, a start
-    inside a grown box, repeated steps."""
+    one row at a time, bit for bit, by the compiled kernel (``detour_next``) and by the numpy
+    form: rows with and without detours, an absent box, a start inside a grown box, repeated
+    steps."""
     rng = np.random.default_rng(3)
     rows = 64
     lo = rng.uniform(-4, 4, size=(rows, 2, 2))
