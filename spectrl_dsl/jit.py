@@ -31,7 +31,8 @@ numpy form (through :func:`numpy_form`, which times it) while it gets ``None``; 
 compiled once its numpy form has taken :data:`COMPILE_AFTER_S` in this process (ski
 rental: a run never spends more than about twice what the better of the two choices
 would have cost), or up front by :func:`compile_for`, which training calls before it forks
-its workers (they inherit the kernels; a training is long).  The two forms give the same
+its workers (they inherit the kernels; a training is long), and which shares three or more
+compiles with a forked helper that sends back the machine code (:func:`_compile_beside`).  The two forms give the same
 bits, so when a kernel starts to run changes no result.  The module imports numpy only
 (numba only once a kernel is to be compiled), so the policy code uses it without importing
 the environments, and a run that compiles nothing never imports numba.
@@ -111,9 +112,112 @@ def compile_for(*users) -> None:
     of four), and a training's rollouts are many (choice's edges call each kernel some
     6,000-12,000 times)."""
     names = sorted({name for user in users for name in getattr(user, "compiled_kernels", ())})
-    if names and kernels() is not None:
-        for name in names:
-            _compiled(name)
+    compiled = kernels() if names else None
+    if compiled is None:
+        return
+    todo = [name for name in names if name not in vars(compiled) and compiled.usable(name)]
+    if len(todo) >= _BESIDE_FROM and hasattr(os, "fork"):
+        theirs = _halves(todo)
+        try:
+            _compile_beside(compiled, theirs, [name for name in todo if name not in theirs])
+        except Exception:  # noqa: BLE001 - numba's internals moved, or the helper failed
+            pass   # whatever did not arrive is compiled here, below
+    for name in names:
+        _compiled(name)
+
+
+#: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh round):
+#: how :func:`compile_for` shares them out.
+_COMPILE_COST = {"acrobot_rk4": 1.0, "detour_next": 1.2, "elementwise_layer": 0.5,
+                 "car2d_step": 0.4, "goal_frame": 0.35, "car2d_frame_action": 0.3,
+                 "arm_step": 0.25, "arm_observe": 0.25}
+#: From this many kernels on, :func:`compile_for` compiles in two processes: each pays
+#: numba's start-up (about half a second), so fewer gain nothing.
+_BESIDE_FROM = 3
+
+
+def _halves(names: list[str]) -> list[str]:
+    """The helper's share of ``names``: the costliest first, each to the lighter side."""
+    ours, theirs, load = [], [], [0.0, 0.0]
+    for name in sorted(names, key=lambda n: -_COMPILE_COST.get(n, 0.5)):
+        side = 0 if load[0] <= load[1] else 1
+        (ours, theirs)[side].append(name)
+        load[side] += _COMPILE_COST.get(name, 0.5)
+    return theirs
+
+
+def _compile_beside(compiled: "_Kernels", theirs: list[str], ours: list[str]) -> None:
+    """Compile ``ours`` here while a forked helper compiles ``theirs`` and sends back the
+    machine code (numba's own serialised form, the one its disk cache would write: no file
+    is involved, and the bytes come from this process's own child), installed here as if
+    compiled here. The kernels are the same code either way."""
+    import pickle
+
+    from numba.core.serialize import dumps
+
+    read_end, write_end = os.pipe()
+    with interrupts.forking():
+        pid = os.fork()
+    if pid == 0:   # the helper: compile, send, and leave without any cleanup of the parent's
+        code = 1
+        try:
+            interrupts.worker()
+            os.close(read_end)
+            sent = []
+            for name in theirs:
+                dispatcher = getattr(compiled, name)
+                result = dispatcher.overloads[dispatcher.signatures[0]]
+                sent.append((name, dumps(result._reduce())))
+            with os.fdopen(write_end, "wb") as pipe:
+                pipe.write(pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL))
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write_end)
+    reader = os.fdopen(read_end, "rb")
+    try:
+        for name in ours:
+            getattr(compiled, name)
+        data = reader.read()
+    finally:
+        reader.close()   # a helper still writing gets a broken pipe, and ends
+        _, status = os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError("the compile helper failed")
+    for name, payload in pickle.loads(data):   # from this process's own child
+        with interrupts.shielded():
+            setattr(compiled, name, _installed(compiled._numba, name, payload))
+
+
+def _installed(numba, name: str, payload: bytes):
+    """Kernel ``name`` as its factory makes it, but not compiled: the compiled code
+    ``payload`` (``CompileResult._reduce``, as numba's cache stores it) is its one overload."""
+    import pickle
+
+    from numba.core.compiler import CompileResult
+
+    dispatcher = _FACTORIES[name](_Uncompiled(numba))
+    result = CompileResult._rebuild(dispatcher.targetctx, *pickle.loads(payload))
+    dispatcher.targetctx.insert_user_function(result.entry_point, result.fndesc,
+                                              [result.library])
+    dispatcher.add_overload(result)
+    dispatcher.disable_compile()
+    return dispatcher
+
+
+class _Uncompiled:
+    """numba, but ``njit(signature, ...)`` makes a dispatcher without compiling it."""
+
+    def __init__(self, numba):
+        self._numba = numba
+
+    def __getattr__(self, name):
+        return getattr(self._numba, name)
+
+    def njit(self, *args, **options):
+        if args and not callable(args[0]):
+            args = args[1:]   # the signature: compiled elsewhere
+        return self._numba.njit(*args, **options)
 
 
 class _Kernels:

@@ -282,3 +282,42 @@ def test_a_short_run_neither_compiles_nor_imports_numba():
     done = subprocess.run([sys.executable, "-c", _SHORT_RUN], capture_output=True, text=True,
                           env=env, timeout=120)
     assert done.returncode == 0 and done.stdout.split() == ["False", "True"], done
+
+
+_BESIDE = """
+import numpy as np
+from spectrl_dsl import jit
+from spectrl_dsl.envs import make_env
+
+installed = []
+real = jit._installed
+jit._installed = lambda numba, name, payload: installed.append(name) or real(numba, name, payload)
+arm, car = make_env("arm2link", {"max_step": 0.3}), make_env("car2d", {"noise": 0.0})
+jit.compile_for(arm, car)   # arm_observe, arm_step, car2d_step: three, so two processes
+kernels = jit.kernels()
+ready = sorted(n for n in ("arm_observe", "arm_step", "car2d_step") if n in vars(kernels))
+rng = np.random.default_rng(5)
+same = []
+for trial in range(20):
+    s = rng.uniform(-9, 9, (int(rng.integers(1, 400)), 2))
+    a = rng.uniform(-1.5, 1.5, s.shape)
+    s[0] = np.nan
+    same.append(np.array_equal(arm.observe(s), arm._observation_arrays(s, arm.resolve(None, len(s))), equal_nan=True))
+    same.append(np.array_equal(arm.step(s, a), arm.step_arrays(s, a), equal_nan=True))
+    same.append(np.array_equal(car.step(s, a), car.step_arrays(s, a), equal_nan=True))
+print(len(installed), ",".join(ready), all(same), jit.kernel("arm_step") is vars(kernels)["arm_step"])
+"""
+
+
+def test_compile_for_shares_the_compiles_with_a_helper_whose_code_gives_the_same_bits():
+    """``compile_for`` of three or more kernels compiles some in a forked helper, which sends
+    back their machine code (numba's serialised form, over a pipe); installed here, they are
+    the kernels (nothing compiles at a call) and give the numpy forms' bits."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    done = subprocess.run([sys.executable, "-c", _BESIDE], capture_output=True, text=True,
+                          env=env, timeout=180)
+    assert done.returncode == 0, done
+    count, ready, same, used = done.stdout.split()
+    assert int(count) >= 1 and ready == "arm_observe,arm_step,car2d_step", done
+    assert same == "True" and used == "True", done
