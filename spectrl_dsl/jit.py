@@ -33,9 +33,10 @@ rental: a run never spends more than about twice what the better of the two choi
 would have cost), or up front by :func:`compile_for`, which training calls before it forks
 its workers (they inherit the kernels; a training is long), and which shares three or more
 compiles with a forked helper that sends back the machine code (:func:`_compile_beside`).
-The two forms give the same bits, so when a kernel starts to run changes no result.  The module imports numpy only
-(numba only once a kernel is to be compiled), so the policy code uses it without importing
-the environments, and a run that compiles nothing never imports numba.
+The two forms give the same bits, so when a kernel starts to run changes no result.  The
+module imports numpy only (numba only once a kernel is to be compiled), so the policy code
+uses it without importing the environments, and a run that compiles nothing never imports
+numba.
 """
 
 from __future__ import annotations
