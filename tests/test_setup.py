@@ -21,7 +21,7 @@ def _readme_commands() -> list[str]:
 def test_readme_test_command_is_ci_runs():
     blocks = _readme_commands()
     test_command = next(b for b in blocks if "pytest" in b)
-    assert test_command == ".venv/bin/python -m pytest -q"
+    assert test_command == "PYTHONHASHSEED=0 .venv/bin/python -m pytest -q"   # env and all
     lines = [line.strip() for line in CI_RUN.splitlines()
              if line.strip() and not line.lstrip().startswith("#")]
     assert test_command in lines
