@@ -1,6 +1,7 @@
 """Compiled per-row kernels (numba) for work that numpy or torch runs as many small array
-passes: the acrobot's, car2d's and the arm's dynamics, a policy layer of fan-in 1-2, and
-genrl-ir's waypoint, goal frame and car action.
+passes: the acrobot's, car2d's and the arm's dynamics, a policy layer of fan-in 1-2, a
+policy layer of up to 32 outputs (the chain layer), and genrl-ir's waypoint, goal frame
+and car action.
 
 The acrobot's RK4 step is about 150 numpy calls on arrays of a few hundred to a few
 thousand rows: most of its time is the calls' own cost, not the arithmetic.  A kernel
@@ -8,7 +9,9 @@ here runs the same formulas one row at a time in one compiled loop, with the sam
 operations in the same order, so its results are the same bits as the numpy form it
 replaces (``tests/test_jit.py`` compares them on random states):
 
-* no ``fastmath``: LLVM may not reassociate, contract to FMA or use reciprocals;
+* no ``fastmath``: LLVM may not reassociate, contract to FMA or use reciprocals (the
+  chain layer calls ``llvm.fma`` itself where the product it replaces, MKL's, fuses, and
+  runs only where a check on this machine finds that product's bits);
 * ``math.cos``/``math.sin`` call the C library's ``cos``/``sin``, which numpy's float64
   loops call too on this platform; a kernel is used only where that holds (checked once,
   :func:`kernels`), and never with Intel's SVML (numba would use its vector functions);
@@ -50,7 +53,8 @@ import numpy as np
 
 from spectrl_dsl import interrupts
 
-__all__ = ["kernels", "kernel", "numpy_form", "compile_for", "row_values", "COMPILE_AFTER_S"]
+__all__ = ["kernels", "kernel", "numpy_form", "compile_for", "row_values", "COMPILE_AFTER_S",
+           "CHAIN_LAYER_COLUMNS"]
 
 #: Seconds of a kernel's numpy form in one process after which the kernel is compiled
 #: (about one compile's cost; see the module's docstring).
@@ -129,9 +133,9 @@ def compile_for(*users) -> None:
 
 #: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh round):
 #: how :func:`compile_for` shares them out.
-_COMPILE_COST = {"acrobot_rk4": 1.0, "detour_next": 1.2, "elementwise_layer": 0.5,
-                 "car2d_step": 0.4, "goal_frame": 0.35, "car2d_frame_action": 0.3,
-                 "arm_step": 0.25, "arm_observe": 0.25}
+_COMPILE_COST = {"acrobot_rk4": 1.0, "detour_next": 1.2, "chain_layer": 0.9,
+                 "elementwise_layer": 0.5, "car2d_step": 0.4, "goal_frame": 0.35,
+                 "car2d_frame_action": 0.3, "arm_step": 0.25, "arm_observe": 0.25}
 #: From this many kernels on, :func:`compile_for` compiles in two processes: each pays
 #: numba's start-up (about half a second), so fewer gain nothing.
 _BESIDE_FROM = 3
@@ -652,7 +656,152 @@ def _detour_kernel(numba):
     return detour_next
 
 
+#: Output columns of :func:`_chain_layer_kernel`: four vectors of eight float32 (AVX2's
+#: width); a layer of up to this many outputs is laid out padded to it.
+CHAIN_LAYER_COLUMNS = 32
+_CHAIN_VECTORS, _CHAIN_LANES, _CHAIN_ROWS = 4, 8, 2
+
+
+def _chain_layer_kernel(numba):
+    """A policy layer ``h @ W^T (+ b)`` with each output a chain over the inputs in order,
+    from +0, then ``+ b`` (none without biases): of fused multiply-adds (``fused``), as MKL's
+    float32 GEMM computes the policies' BLAS layers on the CPUs measured (issue 14, twelfth
+    round), or of products then sums, as torch's own loop for small products does. Written
+    in LLVM IR (``llvm.fma.v8f32``; numba has no vector types, and its plain loops neither
+    fuse nor keep the sums in registers): two rows at a time, 4 x 8 outputs each, the
+    weights' row loaded once for both. ``PreparedPolicy`` runs it only where it gives the
+    bits of the product it replaces, checked on this machine
+    (:func:`spectrl_dsl.learn.policy._chain_agrees`); 2-5x faster than ``torch.baddbmm``
+    for a rollout's 61 policies x 5-30 rows of the 30 x 30 layer."""
+    from llvmlite import ir
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    f32, i32, i64 = ir.FloatType(), ir.IntType(32), ir.IntType(64)
+    vec = ir.VectorType(f32, _CHAIN_LANES)
+    f32_2d, f32_3d = _inputs(numba, numba.float32, 2, 3)
+
+    @intrinsic
+    def chains(typingctx, h, w, b, out, rows, fused):
+        signature = numba.types.void(h, w, b, out, rows, fused)
+
+        def codegen(context, builder, sig, args):
+            h_a, w_a, b_a, out_a = (context.make_array(t)(context, builder, v)
+                                    for t, v in zip(sig.args[:4], args[:4]))
+            rows_per_policy = args[4]
+            fan_in = cgutils.unpack_tuple(builder, h_a.shape, 2)[1]
+            n_policies = cgutils.unpack_tuple(builder, w_a.shape, 3)[0]
+            has_bias = builder.icmp_signed(">", cgutils.unpack_tuple(builder, b_a.shape, 2)[0],
+                                           ir.Constant(i64, 0))
+            fan_out = cgutils.unpack_tuple(builder, out_a.shape, 2)[1]
+            fma = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(vec, [vec, vec, vec]), "llvm.fma.v8f32")
+            acc = [[cgutils.alloca_once(builder, vec) for _ in range(_CHAIN_VECTORS)]
+                   for _ in range(_CHAIN_ROWS)]   # registers, once LLVM promotes them
+            width = ir.Constant(i64, CHAIN_LAYER_COLUMNS)
+
+            def const(n):
+                return ir.Constant(i64, n)
+
+            def at(array, index):
+                return cgutils.gep_inbounds(builder, array.data, index)
+
+            def load_vector(array, index):
+                return builder.load(builder.bitcast(at(array, index), vec.as_pointer()), align=4)
+
+            def splat(x):
+                one = builder.insert_element(ir.Constant(vec, ir.Undefined), x, ir.Constant(i32, 0))
+                return builder.shuffle_vector(one, ir.Constant(vec, ir.Undefined),
+                                              ir.Constant(ir.VectorType(i32, _CHAIN_LANES), None))
+
+            def fused_step(x, w, a):
+                return builder.call(fma, [x, w, a])
+
+            def plain_step(x, w, a):
+                return builder.fadd(a, builder.fmul(x, w))
+
+            def tile(step, policy, first_row, n_rows):
+                """Rows ``first_row .. + n_rows`` of ``policy``: the chains, then the store."""
+                for t in range(n_rows):
+                    for v in range(_CHAIN_VECTORS):
+                        builder.store(ir.Constant(vec, None), acc[t][v])
+                w_policy = builder.mul(policy, builder.mul(fan_in, width))
+                with cgutils.for_range(builder, fan_in) as loop:
+                    w_row = builder.add(w_policy, builder.mul(loop.index, width))
+                    weights = [load_vector(w_a, builder.add(w_row, const(_CHAIN_LANES * v)))
+                               for v in range(_CHAIN_VECTORS)]
+                    for t in range(n_rows):
+                        row = builder.add(first_row, const(t))
+                        x = splat(builder.load(at(h_a, builder.add(builder.mul(row, fan_in),
+                                                                    loop.index))))
+                        for v in range(_CHAIN_VECTORS):
+                            builder.store(step(x, weights[v], builder.load(acc[t][v])), acc[t][v])
+                b_policy = builder.mul(policy, width)
+                for t in range(n_rows):
+                    out_row = builder.mul(builder.add(first_row, const(t)), fan_out)
+                    for v in range(_CHAIN_VECTORS):
+                        with builder.if_then(has_bias):
+                            bias = load_vector(b_a, builder.add(b_policy, const(_CHAIN_LANES * v)))
+                            builder.store(builder.fadd(builder.load(acc[t][v]), bias), acc[t][v])
+                        value = builder.load(acc[t][v])
+                        start = const(_CHAIN_LANES * v)
+                        whole = builder.icmp_signed("<=", const(_CHAIN_LANES * (v + 1)), fan_out)
+                        with builder.if_else(whole, likely=True) as (full, part):
+                            with full:
+                                target = at(out_a, builder.add(out_row, start))
+                                builder.store(value, builder.bitcast(target, vec.as_pointer()),
+                                              align=4)
+                            with part:
+                                for lane in range(_CHAIN_LANES):
+                                    column = const(_CHAIN_LANES * v + lane)
+                                    with builder.if_then(builder.icmp_signed("<", column, fan_out)):
+                                        builder.store(
+                                            builder.extract_element(value, ir.Constant(i32, lane)),
+                                            at(out_a, builder.add(out_row, column)))
+
+            def policies(step):
+                pair_rows = const(_CHAIN_ROWS)
+                with cgutils.for_range(builder, n_policies) as loop:
+                    first = builder.mul(loop.index, rows_per_policy)
+                    pairs = builder.sdiv(rows_per_policy, pair_rows)
+                    with cgutils.for_range(builder, pairs) as pair:
+                        pair_first = builder.add(first, builder.mul(pair.index, pair_rows))
+                        tile(step, loop.index, pair_first, _CHAIN_ROWS)
+                    done = builder.mul(pairs, pair_rows)
+                    with cgutils.for_range(builder, builder.sub(rows_per_policy, done)) as rest:
+                        tile(step, loop.index, builder.add(builder.add(first, done), rest.index), 1)
+
+            with builder.if_else(args[5]) as (with_fma, without):
+                with with_fma:
+                    policies(fused_step)
+                with without:
+                    policies(plain_step)
+            return context.get_dummy_value()
+
+        return signature, codegen
+
+    signature = numba.void(f32_2d, f32_3d, f32_2d, _output(numba, numba.float32, 2), numba.int64,
+                           numba.boolean)
+
+    @numba.njit(signature, nogil=True)
+    def chain_layer(h, w, b, out, rows, fused):
+        """``out (N, out) = h (N, in) @ W^T`` (``+ b``) for ``N = K * rows`` rows, ``rows``
+        per policy: ``w (K, in, 32)`` is each policy's ``W^T`` padded with columns to 32,
+        ``b (K, 32)`` likewise, or ``(0, 0)`` for none; ``fused``: multiply-adds, else
+        products then sums. The sizes are checked here: the IR reads and writes without
+        bounds checks."""
+        k = w.shape[0]
+        if rows < 0 or h.shape[0] != k * rows or out.shape[0] != h.shape[0] \
+                or h.shape[1] != w.shape[1] or w.shape[2] != CHAIN_LAYER_COLUMNS \
+                or out.shape[1] > CHAIN_LAYER_COLUMNS \
+                or not (b.shape[0] == 0 or (b.shape[0] == k and b.shape[1] == CHAIN_LAYER_COLUMNS)):
+            raise ValueError("chain_layer: sizes do not match")
+        chains(h, w, b, out, rows, fused)
+
+    return chain_layer
+
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
               "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel,
-              "goal_frame": _goal_frame_kernel, "car2d_frame_action": _car2d_frame_action_kernel}
+              "goal_frame": _goal_frame_kernel, "car2d_frame_action": _car2d_frame_action_kernel,
+              "chain_layer": _chain_layer_kernel}

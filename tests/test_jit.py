@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -321,3 +322,120 @@ def test_compile_for_shares_the_compiles_with_a_helper_whose_code_gives_the_same
     count, ready, same, used = done.stdout.split()
     assert int(count) >= 1 and ready == "arm_observe,arm_step,car2d_step", done
     assert same == "True" and used == "True", done
+
+
+def _fused(x: np.float32, w: np.float32, acc: np.float32) -> np.float32:
+    """``fma(x, w, acc)`` in float32, exactly: the exact sum rounded once, to nearest (ties to
+    an even significand), a zero's sign by IEEE 754's rule for sums."""
+    exact = Fraction(float(x)) * Fraction(float(w)) + Fraction(float(acc))
+    if exact == 0:
+        product_negative = bool(np.signbit(x) ^ np.signbit(w))
+        both_zero = (x == 0 or w == 0) and acc == 0
+        negative = both_zero and product_negative and bool(np.signbit(acc))
+        return np.float32(-0.0 if negative else 0.0)
+    near = np.float32(float(exact))   # the nearest double, then float32: one of three
+    candidates = [np.nextafter(near, np.float32(-np.inf)), near,
+                  np.nextafter(near, np.float32(np.inf))]
+    return min(candidates, key=lambda c: (abs(Fraction(float(c)) - exact),
+                                          int(np.array(c).view(np.int32)) & 1))
+
+
+def _chains(h, w, b, fused: bool):
+    """The chain layer's definition, one output at a time: from +0, ``fma(h_j, w_j, acc)`` (or
+    ``acc + h_j * w_j`` in float32) over the inputs in order, then ``+ b``."""
+    k, fan_in, _ = w.shape
+    rows = h.shape[0] // k
+    fan_out = b.shape[1] if b.size else None
+    out = []
+    for n, row in enumerate(h):
+        policy = n // rows
+        values = []
+        for o in range(fan_out or w.shape[2]):
+            acc = np.float32(0.0)
+            for j in range(fan_in):
+                acc = _fused(row[j], w[policy, j, o], acc) if fused else \
+                    np.float32(acc + np.float32(row[j] * w[policy, j, o]))
+            values.append(acc if not b.size else np.float32(acc + b[policy, o]))
+        out.append(values)
+    return np.array(out, dtype=np.float32)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+@pytest.mark.parametrize("fan_out", [2, 8, 13, 32])
+@pytest.mark.parametrize("bias", [True, False])
+def test_chain_layer_is_its_definition_bit_for_bit(fused, fan_out, bias):
+    """Issue 14 (twelfth round): the chain layer's outputs, against its definition computed
+    exactly (fractions): every row of a pair and the odd one out, whole and partial vectors
+    of outputs, zeros of both signs, subnormal and large products; it writes nothing past
+    its output."""
+    rng = np.random.default_rng(fan_out + 2 * fused + bias)
+    k, rows, fan_in = 2, 3, 5
+    h = rng.standard_normal((k * rows, fan_in)).astype(np.float32)
+    w = np.zeros((k, fan_in, jit.CHAIN_LAYER_COLUMNS), dtype=np.float32)
+    w[:, :, :fan_out] = rng.standard_normal((k, fan_in, fan_out)) * 10.0 ** rng.integers(
+        -3, 4, (k, fan_in, fan_out))
+    h[h > 1.2], h[h < -1.2] = 0.0, -0.0
+    w[:, 0, :3], h[0, 1], h[1, 2] = -0.0, 1e-30, 3e20
+    b = np.zeros((k, jit.CHAIN_LAYER_COLUMNS), dtype=np.float32)
+    b[:, :fan_out] = rng.standard_normal((k, fan_out))
+    b[0, 0] = -0.0
+    b = b if bias else np.zeros((0, 0), dtype=np.float32)
+    buffer = np.full((k * rows + 1, fan_out), 7.0, dtype=np.float32)
+    out = buffer[:-1]
+    jit.kernels().chain_layer(h, w, b, out, rows, fused)
+    want = _chains(h, w[:, :, :fan_out], b[:, :fan_out] if bias else b, fused)
+    assert same_bits(out, want)
+    assert np.all(buffer[-1] == 7.0)
+
+
+def test_chain_layer_refuses_sizes_that_do_not_fit():
+    """The IR has no bounds checks: sizes that do not match are refused before it runs."""
+    layer = jit.kernels().chain_layer
+    f32 = np.float32
+    w, none, h = np.zeros((2, 4, 32), f32), np.zeros((0, 0), f32), np.zeros((6, 4), f32)
+    layer(h, w, none, np.zeros((6, 30), f32), 3, True)
+    for h, w_, b, out, rows in ((h, w, none, np.zeros((6, 30), f32), 2),
+                                (np.zeros((6, 3), f32), w, none, np.zeros((6, 30), f32), 3),
+                                (h, w, none, np.zeros((6, 33), f32), 3),
+                                (h, w, none, np.zeros((5, 30), f32), 3),
+                                (h, w, np.zeros((2, 30), f32), np.zeros((6, 30), f32), 3),
+                                (h, w, none, np.zeros((6, 30), f32), -3),
+                                (h, np.zeros((2, 4, 16), f32), none, np.zeros((6, 8), f32), 3)):
+        with pytest.raises(ValueError, match="sizes do not match"):
+            layer(h, w_, b, out, rows, True)
+
+
+_CHAIN_BESIDE = """
+import numpy as np
+from spectrl_dsl import jit
+
+installed = []
+real = jit._installed
+jit._installed = lambda numba, name, payload: installed.append(name) or real(numba, name, payload)
+jit._halves = lambda names: ["chain_layer"]   # the helper compiles the chain layer
+class User:
+    compiled_kernels = ("chain_layer", "arm_step", "arm_observe")
+jit.compile_for(User())
+here = jit._FACTORIES["chain_layer"](jit.kernels()._numba)   # compiled in this process
+rng = np.random.default_rng(3)
+same = []
+for fused in (True, False):
+    h = rng.standard_normal((10, 7)).astype(np.float32)
+    w = rng.standard_normal((2, 7, 32)).astype(np.float32)
+    b = rng.standard_normal((2, 32)).astype(np.float32)
+    a, c = np.empty((10, 30), np.float32), np.empty((10, 30), np.float32)
+    jit.kernels().chain_layer(h, w, b, a, 5, fused)
+    here(h, w, b, c, 5, fused)
+    same.append(np.array_equal(a.view(np.int32), c.view(np.int32)))
+print(",".join(installed), all(same))
+"""
+
+
+def test_the_chain_layer_compiled_by_the_helper_is_the_same_code():
+    """The chain layer's LLVM IR comes back from ``compile_for``'s helper as machine code that
+    gives the bits of the same kernel compiled here."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    done = subprocess.run([sys.executable, "-c", _CHAIN_BESIDE], capture_output=True, text=True,
+                          env=env, timeout=180)
+    assert done.returncode == 0 and done.stdout.split() == ["chain_layer", "True"], done

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from spectrl_dsl.jit import kernel, numpy_form
+from spectrl_dsl.jit import CHAIN_LAYER_COLUMNS, kernel, numpy_form
 
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
@@ -82,9 +82,12 @@ class PolicyShape:
     @property
     def compiled_kernels(self) -> tuple[str, ...]:
         """The kernels of ``spectrl_dsl/jit.py`` its forward may run: the elementwise layer,
-        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`)."""
-        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in self.layer_sizes[:-1])
-        return ("elementwise_layer",) if small else ()
+        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`), and the chain layer for
+        one of up to 32 outputs (:meth:`PreparedPolicy._chain_product`)."""
+        sizes = self.layer_sizes
+        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in sizes[:-1])
+        chains = any(fan_out <= CHAIN_LAYER_COLUMNS for fan_out in sizes[1:])
+        return ("elementwise_layer",) * small + ("chain_layer",) * chains
 
     @property
     def centered_inputs(self) -> bool:
@@ -261,6 +264,12 @@ _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 
 #: :func:`_blas_agrees` finds that the rows' product gives each group's own bits.
 _GROUPED_FAN_IN_MIN = 2
 
+#: The compiled chain layer (``spectrl_dsl/jit.py``, ``chain_layer``) is tried for a layer of
+#: up to ``CHAIN_LAYER_COLUMNS`` outputs that torch's own loop multiplies (products, then
+#: sums) and for a BLAS layer (fused multiply-adds) of at least this many, where
+#: :func:`_chain_agrees` finds the product's bits (MKL's small-output GEMMs differ).
+_FUSED_FAN_OUT_MIN = 8
+
 #: ``-0.0`` as float32 bits read as an int32.
 _NEGATIVE_ZERO_BITS = -2 ** 31
 _NO_BIAS = np.empty((0, 0), dtype=np.float32)   # the compiled layer's ``b`` without biases
@@ -272,6 +281,39 @@ def _has_negative_zero(t: torch.Tensor) -> bool:
     return bool((torch.signbit(t) & (t == 0)).any())
 
 
+def _probes(k: int, rows: int, fan_in: int, num_params: int, dtype: torch.dtype):
+    """The two random draws a layer's check runs on: ``k`` parameter vectors and
+    ``(k, rows, fan_in)`` inputs, the second with zeros of both signs (where a kernel adds
+    a product to +0 first), from a generator of their own, so no random stream moves:
+    where two products run the same kernel the bits agree on every input, where they do
+    not they differ on almost every random one, or in the sign of a zero."""
+    g = torch.Generator().manual_seed(14)
+    for zeros in (False, True):
+        params = torch.randn(k, num_params, generator=g, dtype=dtype)
+        h = torch.randn(k, rows, fan_in, generator=g, dtype=dtype)
+        if zeros:
+            for t in (params, h):
+                t[t.abs() < 0.3] = 0.0
+                t[(t > 0.3) & (t < 0.6)] = -0.0
+        yield params, h
+
+
+def _plain_layer(params: torch.Tensor, h: torch.Tensor, offset: int, fan_out: int, fan_in: int,
+                 bias: bool, w: torch.Tensor | None = None) -> torch.Tensor:
+    """The layer at ``offset`` as the flat layout reads: ``torch.baddbmm`` (``bmm`` without
+    biases) on the transposed view of ``params`` (or on ``w``, another layout of it)."""
+    end = offset + fan_out * fan_in
+    if w is None:
+        w = params[:, offset:end].reshape(params.shape[0], fan_out, fan_in).transpose(1, 2)
+    return torch.baddbmm(params[:, end:end + fan_out].unsqueeze(1), h, w) if bias \
+        else torch.bmm(h, w)
+
+
+def _same_bits(a: torch.Tensor, b: torch.Tensor) -> bool:
+    bits = torch.int32 if a.dtype == torch.float32 else torch.int64
+    return torch.equal(a.reshape(-1).view(bits), b.reshape(-1).view(bits))
+
+
 @functools.lru_cache(maxsize=1024)
 def _blas_agrees(k: int, groups: int, rows: int, fan_in: int, fan_out: int, num_params: int,
                  offset: int, bias: bool, dtype: torch.dtype, threads: int) -> bool:
@@ -279,37 +321,58 @@ def _blas_agrees(k: int, groups: int, rows: int, fan_in: int, fan_out: int, num_
     policies gives the bits of the plain products (the transposed view of the flat
     vector, on each group's own rows by the repeated policies) for a layer of these sizes
     at ``offset`` in ``num_params`` parameters, on this machine and thread count. Checked
-    once per sizes on two random draws, the second with zeros of both signs (from a
-    generator of its own, so no random stream moves): where both sides run the same MKL
-    kernel the bits agree on every input, where they do not they differ on almost every
-    random one, or in the sign of a zero."""
-    g = torch.Generator().manual_seed(14)
-    end = offset + fan_out * fan_in
-    bits = torch.int32 if dtype == torch.float32 else torch.int64 if dtype == torch.float64 \
-        else None
-    if bits is None:
+    once per sizes on two random draws (:func:`_probes`)."""
+    if dtype not in (torch.float32, torch.float64):
         return False
-
-    def view(p: torch.Tensor) -> torch.Tensor:
-        return p[:, offset:end].reshape(p.shape[0], fan_out, fan_in).transpose(1, 2)
-
-    def product(p: torch.Tensor, h: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(p[:, end:end + fan_out].unsqueeze(1), h, w) if bias \
-            else torch.bmm(h, w)
-
-    for zeros in (False, True):
-        params = torch.randn(k, num_params, generator=g, dtype=dtype)
-        h = torch.randn(k, groups * rows, fan_in, generator=g, dtype=dtype)
-        if zeros:   # zeros of both signs: where a kernel adds a product to +0 first
-            for t in (params, h):
-                t[t.abs() < 0.3] = 0.0
-                t[(t > 0.3) & (t < 0.6)] = -0.0
-        fast = product(params, h, view(params).contiguous())
+    for params, h in _probes(k, groups * rows, fan_in, num_params, dtype):
+        end = offset + fan_out * fan_in
+        w = params[:, offset:end].reshape(k, fan_out, fan_in).transpose(1, 2).contiguous()
+        fast = _plain_layer(params, h, offset, fan_out, fan_in, bias, w)
         repeated = params.repeat_interleave(groups, 0) if groups > 1 else params
-        plain = product(repeated, h.reshape(k * groups, rows, fan_in), view(repeated))
-        if not torch.equal(fast.reshape(-1).view(bits), plain.reshape(-1).view(bits)):
+        plain = _plain_layer(repeated, h.reshape(k * groups, rows, fan_in), offset, fan_out,
+                             fan_in, bias)
+        if not _same_bits(fast, plain):
             return False
     return True
+
+
+@functools.lru_cache(maxsize=1024)
+def _chain_agrees(k: int, rows: int, fan_in: int, fan_out: int, num_params: int, offset: int,
+                  bias: bool, fused: bool, threads: int) -> bool:
+    """Whether the compiled chain layer (``fused`` or not) gives the plain products' bits
+    (``torch.baddbmm`` on the transposed view, BLAS or torch's loop by size) for ``k``
+    float32 policies of ``rows`` rows each and a layer of these sizes, on this machine and
+    thread count: MKL's GEMM computes each output as fused chains for most sizes (for 1-3
+    rows, or a few outputs, it does not), torch's loop as plain ones. Checked once per sizes
+    on :func:`_probes`; the kernel must be compiled."""
+    layer = kernel("chain_layer")
+    if layer is None:
+        return False
+    for params, h in _probes(k, rows, fan_in, num_params, torch.float32):
+        w = _chain_weights(params, offset, fan_out, fan_in)
+        b = _chain_biases(params, offset, fan_out, fan_in) if bias else _NO_BIAS
+        fast = torch.empty(k, rows, fan_out)
+        layer(h.numpy().reshape(-1, fan_in), w, b, fast.numpy().reshape(-1, fan_out), rows, fused)
+        if not _same_bits(fast, _plain_layer(params, h, offset, fan_out, fan_in, bias)):
+            return False
+    return True
+
+
+def _chain_weights(params: torch.Tensor, offset: int, fan_out: int, fan_in: int) -> np.ndarray:
+    """``W^T (K, in, 32)`` of the layer at ``offset``, padded with zero columns, as the chain
+    layer reads it."""
+    k = params.shape[0]
+    w = np.zeros((k, fan_in, CHAIN_LAYER_COLUMNS), dtype=np.float32)
+    w[:, :, :fan_out] = params[:, offset:offset + fan_out * fan_in].reshape(
+        k, fan_out, fan_in).transpose(1, 2).numpy()
+    return w
+
+
+def _chain_biases(params: torch.Tensor, offset: int, fan_out: int, fan_in: int) -> np.ndarray:
+    end = offset + fan_out * fan_in
+    b = np.zeros((params.shape[0], CHAIN_LAYER_COLUMNS), dtype=np.float32)
+    b[:, :fan_out] = params[:, end:end + fan_out].numpy()
+    return b
 
 
 @functools.lru_cache(maxsize=64)
@@ -394,8 +457,10 @@ class PreparedPolicy:
         if kind == "contiguous":   # checked for contiguous rows: others take the view
             w = self._layout(index, "contiguous")
             if b is None:
-                return lambda h: torch.bmm(h, w if h.is_contiguous() else view)
-            return lambda h: torch.baddbmm(b, h, w if h.is_contiguous() else view)
+                return self._chain_product(
+                    index, rows, lambda h: torch.bmm(h, w if h.is_contiguous() else view), True)
+            return self._chain_product(
+                index, rows, lambda h: torch.baddbmm(b, h, w if h.is_contiguous() else view), True)
         if kind != "elementwise":
             w = view
         else:
@@ -413,9 +478,48 @@ class PreparedPolicy:
                     acc += 0.0
                 return acc if b is None else acc.add_(b)
             return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
-        if b is None:
-            return lambda h: torch.bmm(h, w)
-        return lambda h: torch.baddbmm(b, h, w)
+        product = (lambda h: torch.bmm(h, w)) if b is None else (lambda h: torch.baddbmm(b, h, w))
+        return self._chain_product(index, rows, product, kind == "view")   # view: BLAS; loop
+
+    def _chain_product(self, index: int, rows: int, product, fused: bool,
+                       checked: tuple[int, int] | None = None):
+        """``product``, layer ``index`` on ``rows`` rows per policy (by BLAS where ``fused``,
+        else by torch's loop), as the compiled chain layer (``spectrl_dsl/jit.py``; 2-5x
+        faster at a rollout's sizes) for float32 policies without gradients on contiguous
+        float32 input, once the kernel is there (:func:`spectrl_dsl.jit.kernel`) and where
+        it gives the plain products' bits (:func:`_chain_agrees` for ``checked``, the
+        ``(policies, rows)`` of the products ``product`` stands for: ``(K, rows)`` unless
+        grouped); ``product`` itself elsewhere."""
+        offset, fan_out, fan_in = self.shape.layers[index]
+        if fan_out > CHAIN_LAYER_COLUMNS or (fused and fan_out < _FUSED_FAN_OUT_MIN) \
+                or self.params.dtype != torch.float32 or self.params.requires_grad:
+            return product
+        k, bias = self.k, self.shape.has_biases
+        policies, check_rows = checked or (k, rows)
+        laid_out: list = []   # the kernel's W^T and b, or None where it disagrees
+
+        def chains(h):
+            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
+                    or h.shape[0] != k or h.shape[1] != rows:
+                return product(h)
+            layer = kernel("chain_layer")
+            if layer is None:
+                return numpy_form("chain_layer", product, h)
+            if not laid_out:
+                agrees = _chain_agrees(policies, check_rows, fan_in, fan_out,
+                                       self.shape.num_params, offset, bias, fused,
+                                       torch.get_num_threads())
+                laid_out.append((_chain_weights(self.params, offset, fan_out, fan_in),
+                                 _chain_biases(self.params, offset, fan_out, fan_in) if bias
+                                 else _NO_BIAS) if agrees else None)
+            if laid_out[0] is None:
+                return product(h)
+            w, b = laid_out[0]
+            out = torch.empty(k, rows, fan_out)
+            layer(h.numpy().reshape(-1, fan_in), w, b, out.numpy().reshape(-1, fan_out), rows,
+                  fused)
+            return out
+        return chains
 
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
         """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
@@ -478,11 +582,13 @@ class PreparedPolicy:
 
         def by_group(h):
             return product()(h.reshape(k * m, rows, h.shape[-1])).reshape(k, m * rows, -1)
+        grouped = by_group
         if (kind == "contiguous" and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
                 and self._blas_agrees(index, m, rows)):
             together = self._product(index, rows)
-            return lambda h: together(h) if h.is_contiguous() else by_group(h)
-        return by_group
+            grouped = lambda h: together(h) if h.is_contiguous() else by_group(h)  # noqa: E731
+        # each row's chains are its own: the kernel on all rows gives each group's product
+        return self._chain_product(index, m * rows, grouped, kind != "loop", checked=(k * m, rows))
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         forward = self._forwards.get(obs.shape)

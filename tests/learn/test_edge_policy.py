@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from spectrl_dsl.learn.policy import EdgePolicy, ObsNormalizer, PolicyShape
+from spectrl_dsl.learn.policy import EdgePolicy, ObsNormalizer, PolicyShape, _chain_agrees
 
 
 def reference_forward(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
@@ -240,11 +240,13 @@ def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family,
 @pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
 @pytest.mark.parametrize("obs_dim", [1, 2, 3, 6])
 @pytest.mark.parametrize("rows", [1, 2, 5, 20])
-def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_dim, rows):
+def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_dim, rows,
+                                                                  kernel_form):
     """``prepare(params, groups=m)`` on ``(K, m * R)`` rows gives the bits of the ``K * m``
     repeated policies on their own groups of ``R`` rows (what a softmin over instances
     evaluated before): every layer kind (elementwise, contiguous BLAS over all groups,
-    torch's scalar loop and the transposed view group by group), with zeros and -0."""
+    torch's scalar loop and the transposed view group by group, the chain layer over all
+    groups where it gives their bits), with zeros and -0."""
     g = torch.Generator().manual_seed(obs_dim * 100 + rows)
     for (hidden, action_dim, k), groups in itertools.product(
             (((30, 30), 2, 61), ((16, 64), 1, 3), ((30, 30), 3, 1)), (2, 6)):
@@ -298,14 +300,81 @@ def test_a_blas_layout_is_used_only_where_this_machine_gives_the_plain_bits(monk
             torch.get_num_threads()) in checked
 
 
-def test_the_blas_check_moves_no_random_stream():
+def test_the_blas_check_moves_no_random_stream(kernels_now):
     from spectrl_dsl.learn.policy import _blas_agrees
 
     _blas_agrees.cache_clear()
+    _chain_agrees.cache_clear()
     before = torch.get_rng_state()
     assert isinstance(_blas_agrees(61, 6, 5, 30, 30, 1082, 90, True, torch.float32, 1), bool)
+    assert isinstance(_chain_agrees(61, 5, 30, 30, 1082, 90, True, True, 1), bool)
     assert torch.equal(torch.get_rng_state(), before)
     assert _blas_agrees(3, 1, 5, 30, 30, 1082, 90, True, torch.float16, 1) is False
+
+
+def _chain_layer_calls(monkeypatch, verdict=None):
+    """Spies on the chain layer: the ``rows`` of each call a forward makes (the checks'
+    own calls not counted) and each check's verdict (``verdict`` forces one)."""
+    from spectrl_dsl.learn import policy as policy_module
+
+    calls, verdicts, checking = [], {}, []
+    real_kernel, real_agrees = policy_module.kernel, _chain_agrees.__wrapped__   # unpatched
+
+    def spy(name):
+        found = real_kernel(name)
+        if name != "chain_layer" or found is None:
+            return found
+
+        def counted(*args):
+            if not checking:
+                calls.append(args[4])
+            return found(*args)
+        return counted
+
+    def agrees(*key):
+        checking.append(key)
+        try:
+            verdicts[key] = real_agrees(*key) if verdict is None else verdict
+        finally:
+            checking.pop()
+        return verdicts[key]
+
+    monkeypatch.setattr(policy_module, "kernel", spy)
+    monkeypatch.setattr(policy_module, "_chain_agrees", agrees)
+    return calls, verdicts
+
+
+@pytest.mark.parametrize("family", ["mlp", "odd"])
+def test_the_chain_layer_replaces_a_product_where_it_gives_its_bits(family, kernels_now,
+                                                                      monkeypatch):
+    """Issue 14 (twelfth round): a layer runs the compiled chain layer exactly where its
+    check (``_chain_agrees``, per sizes, on this machine) found the product's bits, once
+    per forward, and the actions are the plain products' either way; refused everywhere,
+    the kernel never runs."""
+    from spectrl_dsl import jit
+
+    if jit.kernels() is None:
+        pytest.skip("no compiled kernels here")
+    g = torch.Generator().manual_seed(12)
+    shape = PolicyShape(4, 2, (30, 30), family=family)
+    params = torch.randn(61, shape.num_params, generator=g)
+    obs = torch.randn(61, 5, 4, generator=g)
+    calls, verdicts = _chain_layer_calls(monkeypatch)
+    prepared = shape.prepare(params)
+    got = prepared(obs)
+    assert torch.equal(got.view(torch.int32), plain_products(shape, params, obs).view(torch.int32))
+    # one check per layer of at most 32 outputs: (k, rows, in, out, P, offset, bias, fused, threads)
+    assert sorted((key[2], key[3], key[7]) for key in verdicts) == [(4, 30, True), (30, 2, False),
+                                                                    (30, 30, True)]
+    if not any(verdicts.values()):
+        pytest.skip("the chain layer gives no layer's bits on this machine")
+    assert calls == [5] * sum(verdicts.values())
+    prepared(obs)
+    assert calls == [5] * 2 * sum(verdicts.values())   # checked once, laid out once
+    calls, verdicts = _chain_layer_calls(monkeypatch, verdict=False)
+    got = shape.prepare(params)(obs)
+    assert calls == [] and len(verdicts) == 3
+    assert torch.equal(got.view(torch.int32), plain_products(shape, params, obs).view(torch.int32))
 
 
 @pytest.mark.parametrize("family", ["mlp", "odd"])

@@ -217,10 +217,13 @@ def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
             return super().__getattr__(name)
 
     monkeypatch.setitem(jit._state, "kernels", Logged(numba))
+    # all in this process: no compile helper (jit._compile_beside, a child of compile_for
+    # that is no worker and is tested in tests/test_jit.py)
+    monkeypatch.setattr(jit, "_BESIDE_FROM", 99)
     train_to_artifact(_ir(), tmp_path / "w2.genrl", seed=3, method="genrl", workers=2)
     compiles = [line.split() for line in log.read_text().splitlines()]
     assert {pid for pid, _ in compiles} == {str(os.getpid())}
-    assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer"}
+    assert {name for _, name in compiles} == {"car2d_step", "elementwise_layer", "chain_layer"}
     # The evaluation's pool of workers (generator/batched.py) compiles nothing up front:
     # its workers inherit this process's kernels, and each compiles one only once its numpy
     # form has cost jit.COMPILE_AFTER_S; eight instances of ten rollouts are far from that.
@@ -236,9 +239,12 @@ def test_no_worker_compiles_a_kernel(tmp_path, monkeypatch):
     assert not log.exists()
 
 
-def test_a_policy_shape_names_the_layer_kernel_where_a_layer_has_fan_in_1_or_2():
+def test_a_policy_shape_names_the_layer_kernels_its_layers_may_run():
+    """The elementwise layer where a layer has fan-in 1 or 2, the chain layer where one has
+    at most 32 outputs."""
     from spectrl_dsl.learn.policy import PolicyShape
 
-    assert PolicyShape(2, 2, (30, 30)).compiled_kernels == ("elementwise_layer",)
-    assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ()
-    assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer",)
+    assert PolicyShape(2, 2, (30, 30)).compiled_kernels == ("elementwise_layer", "chain_layer")
+    assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ("chain_layer",)
+    assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer", "chain_layer")
+    assert PolicyShape(4, 40, (64, 33)).compiled_kernels == ()
