@@ -362,16 +362,16 @@ def _chain_weights(params: torch.Tensor, offset: int, fan_out: int, fan_in: int)
     """``W^T (K, in, 32)`` of the layer at ``offset``, padded with zero columns, as the chain
     layer reads it."""
     k = params.shape[0]
+    flat = params.numpy()[:, offset:offset + fan_out * fan_in]   # numpy: 0.65x torch's time
     w = np.zeros((k, fan_in, CHAIN_LAYER_COLUMNS), dtype=np.float32)
-    w[:, :, :fan_out] = params[:, offset:offset + fan_out * fan_in].reshape(
-        k, fan_out, fan_in).transpose(1, 2).numpy()
+    w[:, :, :fan_out] = flat.reshape(k, fan_out, fan_in).transpose(0, 2, 1)
     return w
 
 
 def _chain_biases(params: torch.Tensor, offset: int, fan_out: int, fan_in: int) -> np.ndarray:
     end = offset + fan_out * fan_in
     b = np.zeros((params.shape[0], CHAIN_LAYER_COLUMNS), dtype=np.float32)
-    b[:, :fan_out] = params[:, end:end + fan_out].numpy()
+    b[:, :fan_out] = params.numpy()[:, end:end + fan_out]
     return b
 
 
@@ -455,12 +455,10 @@ class PreparedPolicy:
         fan_in = view.shape[1]
         kind = self._kind(index, rows)
         if kind == "contiguous":   # checked for contiguous rows: others take the view
-            w = self._layout(index, "contiguous")
-            if b is None:
-                return self._chain_product(
-                    index, rows, lambda h: torch.bmm(h, w if h.is_contiguous() else view), True)
-            return self._chain_product(
-                index, rows, lambda h: torch.baddbmm(b, h, w if h.is_contiguous() else view), True)
+            def blas(h):   # the layout made on first use: where the chain layer runs, never
+                w = self._layout(index, "contiguous") if h.is_contiguous() else view
+                return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
+            return self._chain_product(index, rows, blas, True)
         if kind != "elementwise":
             w = view
         else:
