@@ -399,7 +399,7 @@ class PreparedPolicy:
     """
 
     __slots__ = ("shape", "k", "single", "groups", "params", "views", "biases", "_plans",
-                 "_tensors", "_repeated", "_forwards")
+                 "_tensors", "_repeated", "_forwards", "_last")
 
     def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool, groups: int = 1):
         self.shape, self.params, self.single, self.groups = shape, params, single, groups
@@ -420,6 +420,9 @@ class PreparedPolicy:
         # the same shape: the checks and the plan's lookup run on its first step only)
         self._forwards: dict[torch.Size, object] = {}
         self._tensors: dict[tuple, object] = {}  # the layouts made so far, by layer
+        # the last compiled layer's output (its tensor, and the same memory as (rows, out)
+        # for numpy): the next layer gets it back, activated in place, without conversions
+        self._last: tuple | None = None
 
     def _layout(self, index: int, kind: str):
         key = (index, kind)
@@ -497,9 +500,14 @@ class PreparedPolicy:
         laid_out: list = []   # the kernel's W^T and b, or None where it disagrees
 
         def chains(h):
-            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
+            last = self._last
+            if last is not None and h is last[0] and last[1].shape == (k * rows, fan_in):
+                x = last[1]   # the previous kernel's output, activated in place
+            elif h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
                     or h.shape[0] != k or h.shape[1] != rows:
                 return product(h)
+            else:
+                x = None
             layer = kernel("chain_layer")
             if layer is None:
                 return numpy_form("chain_layer", product, h)
@@ -513,11 +521,18 @@ class PreparedPolicy:
             if laid_out[0] is None:
                 return product(h)
             w, b = laid_out[0]
-            out = torch.empty(k, rows, fan_out)
-            layer(h.numpy().reshape(-1, fan_in), w, b, out.numpy().reshape(-1, fan_out), rows,
-                  fused)
-            return out
+            out = np.empty((k * rows, fan_out), dtype=np.float32)   # with from_numpy: half
+            layer(h.numpy().reshape(-1, fan_in) if x is None else x, w, b, out, rows, fused)
+            return self._output(out, k, rows)
         return chains
+
+    def _output(self, out: np.ndarray, k: int, rows: int) -> torch.Tensor:
+        """A compiled layer's output ``(k * rows, n)`` as the tensor ``(k, rows, n)``, kept
+        as :attr:`_last` for the next layer (torch's ``empty`` and ``numpy`` cost twice as
+        much)."""
+        result = torch.from_numpy(out.reshape(k, rows, out.shape[1]))
+        self._last = (result, out)
+        return result
 
     def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
         """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
@@ -540,9 +555,9 @@ class PreparedPolicy:
                 laid_out.append(np.ascontiguousarray(rows))
                 laid_out.append(_NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :]))
             w, bias = laid_out   # (in, K, out), (K, out)
-            out = torch.empty(h.shape[:2] + (w.shape[2],), dtype=torch.float32)
-            layer(h.numpy(), w, bias, plus_zero, out.numpy())   # torch's (aligned) memory
-            return out
+            out = np.empty((h.shape[0] * h.shape[1], w.shape[2]), dtype=np.float32)
+            layer(h.numpy(), w, bias, plus_zero, out.reshape(h.shape[0], h.shape[1], -1))
+            return self._output(out, h.shape[0], h.shape[1])
         return compiled
 
     def _plan(self, rows: int) -> tuple:
