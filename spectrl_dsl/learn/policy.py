@@ -501,7 +501,8 @@ class PreparedPolicy:
 
         def chains(h):
             last = self._last
-            if last is not None and h is last[0] and last[1].shape == (k * rows, fan_in):
+            if last is not None and h is last[0] and last[1].shape == (k * rows, fan_in) \
+                    and not h.requires_grad:
                 x = last[1]   # the previous kernel's output, activated in place
             elif h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
                     or h.shape[0] != k or h.shape[1] != rows:
