@@ -131,8 +131,8 @@ def compile_for(*users) -> None:
         _compiled(name)
 
 
-#: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh round):
-#: how :func:`compile_for` shares them out.
+#: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh and twelfth
+#: rounds): how :func:`compile_for` shares them out.
 _COMPILE_COST = {"acrobot_rk4": 1.0, "detour_next": 1.2, "chain_layer": 0.9,
                  "elementwise_layer": 0.5, "car2d_step": 0.4, "goal_frame": 0.35,
                  "car2d_frame_action": 0.3, "arm_step": 0.25, "arm_observe": 0.25}

@@ -343,14 +343,13 @@ def _fused(x: np.float32, w: np.float32, acc: np.float32) -> np.float32:
 def _chains(h, w, b, fused: bool):
     """The chain layer's definition, one output at a time: from +0, ``fma(h_j, w_j, acc)`` (or
     ``acc + h_j * w_j`` in float32) over the inputs in order, then ``+ b``."""
-    k, fan_in, _ = w.shape
+    k, fan_in, fan_out = w.shape
     rows = h.shape[0] // k
-    fan_out = b.shape[1] if b.size else None
     out = []
     for n, row in enumerate(h):
         policy = n // rows
         values = []
-        for o in range(fan_out or w.shape[2]):
+        for o in range(fan_out):
             acc = np.float32(0.0)
             for j in range(fan_in):
                 acc = _fused(row[j], w[policy, j, o], acc) if fused else \
