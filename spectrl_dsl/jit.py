@@ -502,6 +502,23 @@ def _arm_kernel(numba):
     return arm_observe
 
 
+def _acrobot_observe_kernel(numba):
+    signature = _float64_rows(numba, 2)
+
+    @numba.njit(signature, nogil=True)
+    def acrobot_observe(states, out):
+        """``Acrobot.observe_arrays`` of states ``(B, 4)``: ``(cos t1, sin t1, cos t2, sin t2,
+        dt1, dt2)`` per row (LLVM calls the C library's ``sincos`` for each angle's pair:
+        its ``cos`` and ``sin`` bits, at about the cost of one of them)."""
+        for i in range(states.shape[0]):
+            t1, t2 = states[i, 0], states[i, 1]
+            out[i, 0], out[i, 1] = math.cos(t1), math.sin(t1)
+            out[i, 2], out[i, 3] = math.cos(t2), math.sin(t2)
+            out[i, 4], out[i, 5] = states[i, 2], states[i, 3]
+
+    return acrobot_observe
+
+
 def _acrobot_kernel(numba):
     half_pi = np.pi / 2.0
     lo, hi = -np.pi, np.pi
@@ -800,7 +817,8 @@ def _chain_layer_kernel(numba):
 
     return chain_layer
 
-_FACTORIES = {"acrobot_rk4": _acrobot_kernel, "car2d_step": _car2d_kernel,
+_FACTORIES = {"acrobot_rk4": _acrobot_kernel, "acrobot_observe": _acrobot_observe_kernel,
+              "car2d_step": _car2d_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
               "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel,
               "goal_frame": _goal_frame_kernel, "car2d_frame_action": _car2d_frame_action_kernel,

@@ -124,6 +124,25 @@ def test_arm_observation_kernel_is_the_numpy_formula_bit_for_bit(per_row):
         assert got.shape == (n, 4) and same_bits(got, want), trial
 
 
+def test_acrobot_observation_kernel_is_the_numpy_formula_bit_for_bit():
+    """A batch ``(B, 4)`` takes the kernel (its angles' cos and sin by one ``sincos`` each);
+    the same states as a trajectory ``(B, 1, 4)`` take the numpy formulas."""
+    rng = np.random.default_rng(17)
+    env = make_env("acrobot")
+    env.observe(np.zeros((1, 4)))
+    assert "acrobot_observe" in vars(jit.kernels())   # the batch took the kernel
+    for trial in range(30):
+        n = int(rng.integers(1, 700))
+        states = rng.uniform(-1, 1, (n, 4)) * rng.choice([1.0, 40.0, 1e6, 1e300], (n, 4))
+        states[rng.integers(0, n, 3), rng.integers(0, 4, 3)] = rng.choice(
+            [np.nan, np.inf, -np.inf, 0.0, -0.0, np.pi], 3)
+        got = env.observe(states)
+        want = env.observe_arrays(states[:, None, :])[:, 0]
+        assert got.shape == (n, 6) and same_bits(got, want), trial
+    odd = states[:, :3]   # not a state's width: the numpy formulas, whatever they make of it
+    assert same_bits(env.observe(odd), env.observe_arrays(odd))
+
+
 def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
     rng = np.random.default_rng(13)
     env = make_env("arm2link")

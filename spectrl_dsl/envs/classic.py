@@ -181,7 +181,7 @@ class Acrobot(BuiltinEnv):
 
     name = "acrobot"
     state_dim = 4
-    compiled_kernels = ("acrobot_rk4",)
+    compiled_kernels = ("acrobot_rk4", "acrobot_observe")
 
     def _default_init(self, n, rng):
         return rng.uniform(low=-0.1, high=0.1, size=(n, 4)).astype(np.float32).astype(np.float64)
@@ -373,6 +373,22 @@ class Acrobot(BuiltinEnv):
         return ns.T
 
     def observe(self, states, params: Params | None = None):
+        """The compiled kernel of ``spectrl_dsl/jit.py`` for a batch ``(B, 4)`` (a rollout's
+        step: the same bits, half the time), else :meth:`observe_arrays`."""
+        s = np.asarray(states, dtype=np.float64)
+        if s.ndim != 2 or s.shape[1] != 4:
+            return self.observe_arrays(s)
+        observe = kernel("acrobot_observe")
+        if observe is None:
+            return numpy_form("acrobot_observe", self.observe_arrays, s)
+        out = np.empty((s.shape[0], 6))
+        observe(np.ascontiguousarray(s), out)
+        return out
+
+    @staticmethod
+    def observe_arrays(states, params: Params | None = None):
+        """:meth:`observe` as numpy array operations on any leading shape (the kernel's
+        reference)."""
         s = np.asarray(states, dtype=np.float64)
         out = np.empty(s.shape[:-1] + (6,))
         np.cos(s[..., 0], out=out[..., 0])
