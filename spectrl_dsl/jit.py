@@ -502,6 +502,44 @@ def _arm_kernel(numba):
     return arm_observe
 
 
+def _pendulum_step_kernel(numba):
+    signature = _float64_rows(numba, 2, 2, 1, 1, 1, 1, 1, 2)
+    larger, smaller = _larger(numba), _smaller(numba)
+
+    @numba.njit(signature, nogil=True)
+    def pendulum_step(states, actions, c1, c2, dt, max_torque, max_speed, observed, out):
+        """``Pendulum.step_arrays`` per row: ``c1 = 3 g / (2 l)``, ``c2 = 3 / (m l^2)``, ``dt``,
+        ``max_torque``, ``max_speed`` ``(B,)`` or ``(1,)``; ``observed (B, 3)``: the rows'
+        observations (their ``sin th``), or ``(0, 3)`` to compute it."""
+        given = observed.shape[0] > 0
+        for i in range(states.shape[0]):
+            a, b = c1[i if c1.shape[0] > 1 else 0], c2[i if c2.shape[0] > 1 else 0]
+            step = dt[i if dt.shape[0] > 1 else 0]
+            torque = max_torque[i if max_torque.shape[0] > 1 else 0]
+            speed = max_speed[i if max_speed.shape[0] > 1 else 0]
+            u = torque * smaller(larger(actions[i, 0], -1.0), 1.0)
+            u = smaller(larger(u, -torque), torque)
+            th = states[i, 0]
+            sin_th = observed[i, 1] if given else math.sin(th)
+            thdot = states[i, 1] + (a * sin_th + b * u) * step
+            thdot = smaller(larger(thdot, -speed), speed)
+            out[i, 0], out[i, 1] = thdot * step + th, thdot
+
+    return pendulum_step
+
+
+def _pendulum_observe_kernel(numba):
+    @numba.njit(_float64_rows(numba, 2), nogil=True)
+    def pendulum_observe(states, out):
+        """``Pendulum.observe_arrays`` of states ``(B, 2)``: ``(cos th, sin th, th_dot)`` (one
+        ``sincos``, as :func:`_acrobot_observe_kernel`'s)."""
+        for i in range(states.shape[0]):
+            th = states[i, 0]
+            out[i, 0], out[i, 1], out[i, 2] = math.cos(th), math.sin(th), states[i, 1]
+
+    return pendulum_observe
+
+
 def _acrobot_observe_kernel(numba):
     signature = _float64_rows(numba, 2)
 
@@ -819,6 +857,7 @@ def _chain_layer_kernel(numba):
 
 _FACTORIES = {"acrobot_rk4": _acrobot_kernel, "acrobot_observe": _acrobot_observe_kernel,
               "car2d_step": _car2d_kernel,
+              "pendulum_step": _pendulum_step_kernel, "pendulum_observe": _pendulum_observe_kernel,
               "arm_observe": _arm_kernel, "arm_step": _arm_step_kernel,
               "elementwise_layer": _elementwise_layer_kernel, "detour_next": _detour_kernel,
               "goal_frame": _goal_frame_kernel, "car2d_frame_action": _car2d_frame_action_kernel,

@@ -49,6 +49,37 @@ def test_acrobot_kernel_is_the_numpy_step_bit_for_bit(per_row, observed):
         assert same_bits(got, want), trial
 
 
+@pytest.mark.parametrize("per_row", [False, True])
+@pytest.mark.parametrize("observed", [False, True])
+def test_pendulum_kernels_are_the_numpy_step_and_observation_bit_for_bit(per_row, observed):
+    """Clipped torques and speeds, NaN and infinite entries, per-row or scalar parameters
+    (every one of them), the observation given or not; the observation of a batch by the
+    kernel, of a trajectory ``(B, 1, 2)`` by the numpy formulas."""
+    rng = np.random.default_rng(31 + 2 * per_row + observed)
+    env = make_env("pendulum", {"g": 9.5, "l": 1.3})
+    for trial in range(40):
+        n = int(rng.integers(1, 700))
+        states = rng.uniform(-1, 1, (n, 2)) * np.array([np.pi, 8.0]) * rng.uniform(0.01, 40)
+        actions = rng.uniform(-1.3, 1.3, (n, 1))
+        if trial % 5 == 0:
+            states[rng.integers(0, n, 3), rng.integers(0, 2, 3)] = rng.choice(
+                [np.nan, np.inf, -np.inf], 3)
+            actions[rng.integers(0, n, 2)] = np.nan
+        params = None
+        if per_row:
+            params = {name: rng.uniform(low, high, n) for name, low, high in (
+                ("g", 5, 15), ("m", 0.5, 2), ("l", 0.5, 2), ("dt", 0.01, 0.1),
+                ("max_torque", 0.5, 3), ("max_speed", 4, 12))}
+        with np.errstate(invalid="ignore"):   # the cos and sin of an infinite angle
+            obs = env.observe(states)
+            assert same_bits(obs, env.observe_arrays(states[:, None, :])[:, 0]), trial
+            extra = {"observed": obs} if observed else {}
+            want = env.step_arrays(states, actions, None, params)
+            got = env.step(states, actions, None, params, **extra)
+        assert got.shape == (n, 2) and same_bits(got, want), trial
+    assert {"pendulum_step", "pendulum_observe"} <= set(vars(jit.kernels()))
+
+
 def test_acrobot_kernel_follows_a_whole_rollout():
     """500 closed-loop steps (the actions depend on the states): any difference would
     grow."""
@@ -156,7 +187,7 @@ def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
                      env.step_arrays(states, actions, None, params)), trial
 
 
-@pytest.mark.parametrize("name", ["car2d", "arm2link", "acrobot"])
+@pytest.mark.parametrize("name", ["car2d", "arm2link", "acrobot", "pendulum"])
 def test_read_only_inputs_take_the_kernel_too(name):
     """One signature per kernel, compiled ahead of the call: read-only arrays (a frozen
     batch, a memory-mapped file) are accepted as inputs, with the same bits."""

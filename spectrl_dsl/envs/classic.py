@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params
-from spectrl_dsl.jit import kernel, numpy_form
+from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
 
@@ -98,12 +98,38 @@ class Pendulum(BuiltinEnv):
 
     name = "pendulum"
     state_dim = 2
+    compiled_kernels = ("pendulum_step", "pendulum_observe")
+    #: :meth:`step` takes ``observed``, the observations of ``states`` (their ``sin th``;
+    #: see :class:`Acrobot`).
+    steps_observed = True
 
     def _default_init(self, n, rng):
         high = np.array([np.pi, 1.0])
         return rng.uniform(low=-high, high=high, size=(n, 2))
 
-    def step(self, states, actions, rng=None, params: Params | None = None):
+    def step(self, states, actions, rng=None, params: Params | None = None, observed=None):
+        """One step of gymnasium's Pendulum-v1. ``observed``: :meth:`observe` of ``states``,
+        if the caller has it (its ``sin th`` is the step's: the same bits).
+
+        Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits,
+        one pass over the rows instead of about 15 numpy calls), else :meth:`step_arrays`."""
+        step = kernel("pendulum_step")
+        if step is None:
+            return numpy_form("pendulum_step", self.step_arrays, states, actions, rng, params)
+        n = states.shape[0]
+        p = self.resolve(params, n)
+        g, m, l = p["g"], p["m"], p["l"]
+        out = np.empty((n, 2))
+        seen = _NOT_OBSERVED_PENDULUM if observed is None else np.ascontiguousarray(
+            observed, dtype=np.float64)
+        step(np.ascontiguousarray(states, dtype=np.float64),
+             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 1),
+             row_values(3 * g / (2 * l)), row_values(3.0 / (m * l**2)), row_values(p["dt"]),
+             row_values(p["max_torque"]), row_values(p["max_speed"]), seen, out)
+        return out
+
+    def step_arrays(self, states, actions, rng=None, params: Params | None = None):
+        """:meth:`step` as numpy array operations (the kernel's reference)."""
         n = states.shape[0]
         p = self.resolve(params, n)
         g, m, l, dt = p["g"], p["m"], p["l"], p["dt"]
@@ -123,6 +149,21 @@ class Pendulum(BuiltinEnv):
         return out.T
 
     def observe(self, states, params: Params | None = None):
+        """The compiled kernel for a batch ``(B, 2)`` (a rollout's step), else
+        :meth:`observe_arrays`."""
+        s = np.asarray(states, dtype=np.float64)
+        if s.ndim != 2 or s.shape[1] != 2:
+            return self.observe_arrays(s)
+        observe = kernel("pendulum_observe")
+        if observe is None:
+            return numpy_form("pendulum_observe", self.observe_arrays, s)
+        out = np.empty((s.shape[0], 3))
+        observe(np.ascontiguousarray(s), out)
+        return out
+
+    @staticmethod
+    def observe_arrays(states, params: Params | None = None):
+        """:meth:`observe` as numpy array operations on any leading shape."""
         s = np.asarray(states, dtype=np.float64)
         out = np.empty(s.shape[:-1] + (3,))
         np.cos(s[..., 0], out=out[..., 0])
@@ -156,6 +197,7 @@ def _stack_constants(c: tuple, n: int) -> np.ndarray:
 
 #: ``observed`` for the kernel when the caller has no observations (it computes them).
 _NOT_OBSERVED = np.empty((0, 6))
+_NOT_OBSERVED_PENDULUM = np.empty((0, 3))
 
 
 def _wrap(x, m, M):
