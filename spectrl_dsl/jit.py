@@ -1,5 +1,6 @@
 """Compiled per-row kernels (numba) for work that numpy or torch runs as many small array
-passes: the acrobot's, car2d's and the arm's dynamics, a policy layer of fan-in 1-2, a
+passes: the acrobot's, the pendulum's, car2d's and the arm's dynamics, the acrobot's,
+the pendulum's and the arm's observations, a policy layer of fan-in 1-2, a
 policy layer of up to 32 outputs (the chain layer), and genrl-ir's waypoint, goal frame
 and car action.
 
@@ -131,11 +132,12 @@ def compile_for(*users) -> None:
         _compiled(name)
 
 
-#: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh and twelfth
+#: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh to thirteenth
 #: rounds): how :func:`compile_for` shares them out.
 _COMPILE_COST = {"acrobot_rk4": 1.0, "detour_next": 1.2, "chain_layer": 0.9,
-                 "elementwise_layer": 0.5, "car2d_step": 0.4, "goal_frame": 0.35,
-                 "car2d_frame_action": 0.3, "arm_step": 0.25, "arm_observe": 0.25}
+                 "elementwise_layer": 0.5, "pendulum_step": 0.5, "car2d_step": 0.4,
+                 "goal_frame": 0.35, "car2d_frame_action": 0.3, "arm_step": 0.25,
+                 "arm_observe": 0.25, "acrobot_observe": 0.2, "pendulum_observe": 0.15}
 #: From this many kernels on, :func:`compile_for` compiles in two processes: each pays
 #: numba's start-up (about half a second), so fewer gain nothing.
 _BESIDE_FROM = 3
