@@ -716,7 +716,7 @@ def _detour_kernel(numba):
 #: Output columns of :func:`_chain_layer_kernel`: four vectors of eight float32 (AVX2's
 #: width); a layer of up to this many outputs is laid out padded to it.
 CHAIN_LAYER_COLUMNS = 32
-_CHAIN_VECTORS, _CHAIN_LANES, _CHAIN_ROWS = 4, 8, 2
+_CHAIN_VECTORS, _CHAIN_LANES, _CHAIN_ROWS, _CHAIN_NARROW_ROWS = 4, 8, 2, 4
 
 
 def _chain_layer_kernel(numba):
@@ -753,8 +753,6 @@ def _chain_layer_kernel(numba):
             fan_out = cgutils.unpack_tuple(builder, out_a.shape, 2)[1]
             fma = cgutils.get_or_insert_function(
                 builder.module, ir.FunctionType(vec, [vec, vec, vec]), "llvm.fma.v8f32")
-            acc = [[cgutils.alloca_once(builder, vec) for _ in range(_CHAIN_VECTORS)]
-                   for _ in range(_CHAIN_ROWS)]   # registers, once LLVM promotes them
             width = ir.Constant(i64, CHAIN_LAYER_COLUMNS)
 
             def const(n):
@@ -777,26 +775,29 @@ def _chain_layer_kernel(numba):
             def plain_step(x, w, a):
                 return builder.fadd(a, builder.fmul(x, w))
 
-            def tile(step, policy, first_row, n_rows):
-                """Rows ``first_row .. + n_rows`` of ``policy``: the chains, then the store."""
+            def tile(step, policy, first_row, n_rows, n_vectors):
+                """Rows ``first_row .. + n_rows`` of ``policy``, the outputs of ``n_vectors``
+                vectors: the chains, then the store."""
+                acc = [[cgutils.alloca_once(builder, vec) for _ in range(n_vectors)]
+                       for _ in range(n_rows)]   # registers, once LLVM promotes them
                 for t in range(n_rows):
-                    for v in range(_CHAIN_VECTORS):
+                    for v in range(n_vectors):
                         builder.store(ir.Constant(vec, None), acc[t][v])
                 w_policy = builder.mul(policy, builder.mul(fan_in, width))
                 with cgutils.for_range(builder, fan_in) as loop:
                     w_row = builder.add(w_policy, builder.mul(loop.index, width))
                     weights = [load_vector(w_a, builder.add(w_row, const(_CHAIN_LANES * v)))
-                               for v in range(_CHAIN_VECTORS)]
+                               for v in range(n_vectors)]
                     for t in range(n_rows):
                         row = builder.add(first_row, const(t))
                         x = splat(builder.load(at(h_a, builder.add(builder.mul(row, fan_in),
                                                                     loop.index))))
-                        for v in range(_CHAIN_VECTORS):
+                        for v in range(n_vectors):
                             builder.store(step(x, weights[v], builder.load(acc[t][v])), acc[t][v])
                 b_policy = builder.mul(policy, width)
                 for t in range(n_rows):
                     out_row = builder.mul(builder.add(first_row, const(t)), fan_out)
-                    for v in range(_CHAIN_VECTORS):
+                    for v in range(n_vectors):
                         with builder.if_then(has_bias):
                             bias = load_vector(b_a, builder.add(b_policy, const(_CHAIN_LANES * v)))
                             builder.store(builder.fadd(builder.load(acc[t][v]), bias), acc[t][v])
@@ -816,23 +817,31 @@ def _chain_layer_kernel(numba):
                                             builder.extract_element(value, ir.Constant(i32, lane)),
                                             at(out_a, builder.add(out_row, column)))
 
-            def policies(step):
-                pair_rows = const(_CHAIN_ROWS)
+            def policies(step, tile_rows, n_vectors):
+                """Each policy's rows, ``tile_rows`` at a time, then one by one."""
                 with cgutils.for_range(builder, n_policies) as loop:
                     first = builder.mul(loop.index, rows_per_policy)
-                    pairs = builder.sdiv(rows_per_policy, pair_rows)
-                    with cgutils.for_range(builder, pairs) as pair:
-                        pair_first = builder.add(first, builder.mul(pair.index, pair_rows))
-                        tile(step, loop.index, pair_first, _CHAIN_ROWS)
-                    done = builder.mul(pairs, pair_rows)
+                    tiles = builder.sdiv(rows_per_policy, const(tile_rows))
+                    with cgutils.for_range(builder, tiles) as whole:
+                        tile_first = builder.add(first, builder.mul(whole.index, const(tile_rows)))
+                        tile(step, loop.index, tile_first, tile_rows, n_vectors)
+                    done = builder.mul(tiles, const(tile_rows))
                     with cgutils.for_range(builder, builder.sub(rows_per_policy, done)) as rest:
-                        tile(step, loop.index, builder.add(builder.add(first, done), rest.index), 1)
+                        tile(step, loop.index, builder.add(builder.add(first, done), rest.index), 1,
+                             n_vectors)
 
+            # Up to 8 outputs (a policy's output layer): one vector per row, four rows at a
+            # time (four independent chains, where two rows of one vector would wait on the
+            # multiply-adds' latency); more: all four vectors, two rows at a time.
+            narrow = builder.icmp_signed("<=", fan_out, const(_CHAIN_LANES))
             with builder.if_else(args[5]) as (with_fma, without):
-                with with_fma:
-                    policies(fused_step)
-                with without:
-                    policies(plain_step)
+                for branch, step in ((with_fma, fused_step), (without, plain_step)):
+                    with branch:
+                        with builder.if_else(narrow) as (few, many):
+                            with few:
+                                policies(step, _CHAIN_NARROW_ROWS, 1)
+                            with many:
+                                policies(step, _CHAIN_ROWS, _CHAIN_VECTORS)
             return context.get_dummy_value()
 
         return signature, codegen

@@ -410,15 +410,16 @@ def _chains(h, w, b, fused: bool):
 
 
 @pytest.mark.parametrize("fused", [True, False])
-@pytest.mark.parametrize("fan_out", [2, 8, 13, 32])
+@pytest.mark.parametrize("fan_out", [1, 2, 8, 9, 13, 32])
 @pytest.mark.parametrize("bias", [True, False])
-def test_chain_layer_is_its_definition_bit_for_bit(fused, fan_out, bias):
+@pytest.mark.parametrize("rows", [3, 9])
+def test_chain_layer_is_its_definition_bit_for_bit(fused, fan_out, bias, rows):
     """Issue 14 (twelfth round): the chain layer's outputs, against its definition computed
-    exactly (fractions): every row of a pair and the odd one out, whole and partial vectors
-    of outputs, zeros of both signs, subnormal and large products; it writes nothing past
-    its output."""
-    rng = np.random.default_rng(fan_out + 2 * fused + bias)
-    k, rows, fan_in = 2, 3, 5
+    exactly (fractions): every row of a tile (two rows, four up to 8 outputs) and those one
+    by one after the tiles, whole and partial vectors of outputs, zeros of both signs,
+    subnormal and large products; it writes nothing past its output."""
+    rng = np.random.default_rng(fan_out + 2 * fused + bias + 7 * rows)
+    k, fan_in = 2, 5
     h = rng.standard_normal((k * rows, fan_in)).astype(np.float32)
     w = np.zeros((k, fan_in, jit.CHAIN_LAYER_COLUMNS), dtype=np.float32)
     w[:, :, :fan_out] = rng.standard_normal((k, fan_in, fan_out)) * 10.0 ** rng.integers(
