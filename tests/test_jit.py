@@ -167,11 +167,13 @@ def test_acrobot_observation_kernel_is_the_numpy_formula_bit_for_bit():
         states = rng.uniform(-1, 1, (n, 4)) * rng.choice([1.0, 40.0, 1e6, 1e300], (n, 4))
         states[rng.integers(0, n, 3), rng.integers(0, 4, 3)] = rng.choice(
             [np.nan, np.inf, -np.inf, 0.0, -0.0, np.pi], 3)
-        got = env.observe(states)
-        want = env.observe_arrays(states[:, None, :])[:, 0]
+        with np.errstate(invalid="ignore"):   # the cos and sin of an infinite angle
+            got = env.observe(states)
+            want = env.observe_arrays(states[:, None, :])[:, 0]
         assert got.shape == (n, 6) and same_bits(got, want), trial
     odd = states[:, :3]   # not a state's width: the numpy formulas, whatever they make of it
-    assert same_bits(env.observe(odd), env.observe_arrays(odd))
+    with np.errstate(invalid="ignore"):
+        assert same_bits(env.observe(odd), env.observe_arrays(odd))
 
 
 def test_arm_step_kernel_is_the_numpy_step_bit_for_bit():
