@@ -257,6 +257,12 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
 # --------------------------------------------------------------------------- waypoints
 
 
+def _broadcast(a: np.ndarray, shape: tuple) -> np.ndarray:
+    """``np.broadcast_to(a, shape)``, or ``a`` itself where it has that shape already (the
+    usual case at a rollout's step, where ``broadcast_to`` would cost about 3 us)."""
+    return a if a.shape == shape else np.broadcast_to(a, shape)
+
+
 def _hits(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Whether the segment ``a -> b`` passes through the open box ``(lo, hi)``
     (slab test, broadcast over leading axes; a NaN box is never hit):
@@ -404,7 +410,7 @@ class DetourPlan:
             self._rows = (self.gx.reshape(-1), self.gy.reshape(-1),
                           np.stack([np.stack([a.reshape(-1) for a in box]) for box in self.boxes]),
                           self.cx.reshape(-1, m), self.cy.reshape(-1, m), self.dist.reshape(-1, m))
-        pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
+        pos = _broadcast(np.asarray(pos, dtype=np.float64), self.lead + (2,))
         out = np.empty(self.lead + (2,))
         compiled(np.ascontiguousarray(pos).reshape(-1, 2), *self._rows, out.reshape(-1, 2))
         return out
@@ -600,12 +606,13 @@ class ObservedEnv(InputEnv):
         """The clipped vector, the goal frame's axes and the vector in that frame, by the
         compiled kernel ``compiled`` (``goal_frame``: the numpy formulas' bits, row by row)."""
         goal = np.asarray(goal, dtype=np.float64)
-        lead = np.broadcast_shapes(pos.shape, goal.shape)[:-1]
-        pos, goal = (np.ascontiguousarray(np.broadcast_to(a, lead + (2,))).reshape(-1, 2)
+        lead = (pos.shape if pos.shape == goal.shape
+                else np.broadcast_shapes(pos.shape, goal.shape))[:-1]
+        pos, goal = (np.ascontiguousarray(_broadcast(a, lead + (2,))).reshape(-1, 2)
                      for a in (pos, goal))
         clip = np.asarray(clip, dtype=np.float64)
         clip = (clip.reshape(1) if clip.size == 1 else
-                np.ascontiguousarray(np.broadcast_to(clip, lead + (1,))).reshape(-1))
+                np.ascontiguousarray(_broadcast(clip, lead + (1,))).reshape(-1))
         vector, u, v, turned = (np.empty(pos.shape) for _ in range(4))
         compiled(pos, goal, clip, vector, u, v, turned)
         shape = lead + (2,)
