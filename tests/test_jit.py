@@ -78,6 +78,11 @@ def test_pendulum_kernels_are_the_numpy_step_and_observation_bit_for_bit(per_row
             got = env.step(states, actions, None, params, **extra)
         assert got.shape == (n, 2) and same_bits(got, want), trial
     assert {"pendulum_step", "pendulum_observe"} <= set(vars(jit.kernels()))
+    with pytest.raises(IndexError):   # a state too narrow: numpy's error, no read past it
+        env.step(np.zeros((3, 1)), np.zeros((3, 1)))
+    with np.errstate(invalid="ignore"):
+        wrong = env.step(states, actions, None, params, observed=obs[:, :2])   # ignored
+        assert same_bits(wrong, env.step_arrays(states, actions, None, params))
 
 
 def test_acrobot_kernel_follows_a_whole_rollout():

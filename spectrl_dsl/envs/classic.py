@@ -113,10 +113,12 @@ class Pendulum(BuiltinEnv):
 
         Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits,
         one pass over the rows instead of about 15 numpy calls), else :meth:`step_arrays`."""
-        step = kernel("pendulum_step")
-        if step is None:
-            return numpy_form("pendulum_step", self.step_arrays, states, actions, rng, params)
         n = states.shape[0]
+        step = kernel("pendulum_step")
+        if step is None or np.shape(states) != (n, 2) or (observed is not None
+                                                         and np.shape(observed) != (n, 3)):
+            # (the kernel reads without bounds checks: other shapes take the numpy form)
+            return numpy_form("pendulum_step", self.step_arrays, states, actions, rng, params)
         p = self.resolve(params, n)
         g, m, l = p["g"], p["m"], p["l"]
         out = np.empty((n, 2))
