@@ -85,6 +85,18 @@ def test_pendulum_kernels_are_the_numpy_step_and_observation_bit_for_bit(per_row
         assert same_bits(wrong, env.step_arrays(states, actions, None, params))
 
 
+def test_acrobot_kernel_leaves_other_shapes_to_the_numpy_form():
+    """The kernel reads without bounds checks: a state too narrow gets numpy's error, an
+    observation too narrow that of the numpy step, never a read past either."""
+    env = make_env("acrobot")
+    env.step(np.zeros((3, 4)), np.zeros((3, 1)))
+    assert "acrobot_rk4" in vars(jit.kernels())
+    with pytest.raises(ValueError):
+        env.step(np.zeros((3, 3)), np.zeros((3, 1)))
+    with pytest.raises(IndexError):
+        env.step(np.zeros((3, 4)), np.zeros((3, 1)), observed=np.zeros((3, 2)))
+
+
 def test_acrobot_kernel_follows_a_whole_rollout():
     """500 closed-loop steps (the actions depend on the states): any difference would
     grow."""

@@ -366,11 +366,13 @@ class Acrobot(BuiltinEnv):
 
         Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits, one
         pass over the rows instead of about 150 numpy calls), else :meth:`step_arrays`."""
+        n = states.shape[0]
         rk4 = kernel("acrobot_rk4")
-        if rk4 is None:
+        if rk4 is None or np.shape(states) != (n, 4) or (observed is not None
+                                                        and np.shape(observed) != (n, 6)):
+            # (the kernel reads without bounds checks: other shapes take the numpy form)
             return numpy_form("acrobot_rk4", self.step_arrays, states, actions, rng, params,
                               observed)
-        n = states.shape[0]
         kept = self._step_constants(params, n, stacked=True)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
         out = np.empty((n, 4))
