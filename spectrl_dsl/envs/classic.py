@@ -153,15 +153,7 @@ class Pendulum(BuiltinEnv):
     def observe(self, states, params: Params | None = None):
         """The compiled kernel for a batch ``(B, 2)`` (a rollout's step), else
         :meth:`observe_arrays`."""
-        s = np.asarray(states, dtype=np.float64)
-        if s.ndim != 2 or s.shape[1] != 2:
-            return self.observe_arrays(s)
-        observe = kernel("pendulum_observe")
-        if observe is None:
-            return numpy_form("pendulum_observe", self.observe_arrays, s)
-        out = np.empty((s.shape[0], 3))
-        observe(np.ascontiguousarray(s), out)
-        return out
+        return _observe_batch(states, 2, 3, "pendulum_observe", self.observe_arrays)
 
     @staticmethod
     def observe_arrays(states, params: Params | None = None):
@@ -200,6 +192,21 @@ def _stack_constants(c: tuple, n: int) -> np.ndarray:
 #: ``observed`` for the kernel when the caller has no observations (it computes them).
 _NOT_OBSERVED = np.empty((0, 6))
 _NOT_OBSERVED_PENDULUM = np.empty((0, 3))
+
+
+def _observe_batch(states, state_dim: int, obs_dim: int, name: str, arrays):
+    """The observation of ``states`` by the compiled kernel ``name`` for a batch
+    ``(B, state_dim)``, else by ``arrays`` (its numpy form: any leading shape, and what a
+    state of another width gets, since the kernel reads without bounds checks)."""
+    s = np.asarray(states, dtype=np.float64)
+    if s.ndim != 2 or s.shape[1] != state_dim:
+        return arrays(s)
+    observe = kernel(name)
+    if observe is None:
+        return numpy_form(name, arrays, s)
+    out = np.empty((s.shape[0], obs_dim))
+    observe(np.ascontiguousarray(s), out)
+    return out
 
 
 def _wrap(x, m, M):
@@ -421,15 +428,7 @@ class Acrobot(BuiltinEnv):
     def observe(self, states, params: Params | None = None):
         """The compiled kernel of ``spectrl_dsl/jit.py`` for a batch ``(B, 4)`` (a rollout's
         step: the same bits, half the time), else :meth:`observe_arrays`."""
-        s = np.asarray(states, dtype=np.float64)
-        if s.ndim != 2 or s.shape[1] != 4:
-            return self.observe_arrays(s)
-        observe = kernel("acrobot_observe")
-        if observe is None:
-            return numpy_form("acrobot_observe", self.observe_arrays, s)
-        out = np.empty((s.shape[0], 6))
-        observe(np.ascontiguousarray(s), out)
-        return out
+        return _observe_batch(states, 4, 6, "acrobot_observe", self.observe_arrays)
 
     @staticmethod
     def observe_arrays(states, params: Params | None = None):
