@@ -458,10 +458,7 @@ class PreparedPolicy:
         fan_in = view.shape[1]
         kind = self._kind(index, rows)
         if kind == "contiguous":   # checked for contiguous rows: others take the view
-            def blas(h):   # the layout made on first use: where the chain layer runs, never
-                w = self._layout(index, "contiguous") if h.is_contiguous() else view
-                return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
-            return self._chain_product(index, rows, blas, True)
+            return self._chain_product(index, rows, self._contiguous_product(index), True)
         if kind != "elementwise":
             w = view
         else:
@@ -481,6 +478,16 @@ class PreparedPolicy:
             return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
         product = (lambda h: torch.bmm(h, w)) if b is None else (lambda h: torch.baddbmm(b, h, w))
         return self._chain_product(index, rows, product, kind == "view")   # view: BLAS; loop
+
+    def _contiguous_product(self, index: int):
+        """Layer ``index`` by BLAS on the contiguous ``W^T`` (made on first use: where the
+        chain layer runs, never), on the transposed view for rows that are not contiguous."""
+        view, b = self.views[index], self.biases[index]
+
+        def blas(h):
+            w = self._layout(index, "contiguous") if h.is_contiguous() else view
+            return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
+        return blas
 
     def _chain_product(self, index: int, rows: int, product, fused: bool,
                        checked: tuple[int, int] | None = None):
@@ -599,7 +606,7 @@ class PreparedPolicy:
         grouped = by_group
         if (kind == "contiguous" and self.views[index].shape[1] >= _GROUPED_FAN_IN_MIN
                 and self._blas_agrees(index, m, rows)):
-            together = self._product(index, rows)
+            together = self._contiguous_product(index)   # all rows at once, by BLAS itself
             grouped = lambda h: together(h) if h.is_contiguous() else by_group(h)  # noqa: E731
         # each row's chains are its own: the kernel on all rows gives each group's product
         return self._chain_product(index, m * rows, grouped, kind != "loop", checked=(k * m, rows))
