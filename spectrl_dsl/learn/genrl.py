@@ -519,7 +519,8 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
 
     trained: dict[Key, EdgeResult] = {}   # this run's, as they finish
     # Guards (a decision tree per branching vertex) are learned once every edge is; with
-    # worker processes, this process imports their learner while it waits for the workers.
+    # worker processes and a CPU none of them needs, this process imports their learner
+    # while it waits for the workers (else the guards import it if a tree is to be fit).
     prefetch = import_learner if any(len(table.out_edges(u)) > 1 for u in table.order) else None
     # A vertex is visited once every edge into it is learned and measured, and its out-edges
     # are learned from then on (learn/parallel.py), whatever else still trains. The waiting

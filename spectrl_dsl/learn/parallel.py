@@ -1,6 +1,6 @@
 """The edges of Algorithm 1, trained in worker processes as soon as their start states exist.
 
-    results = train_edges(method, jobs, seed, report, workers, finished, more=more, rank=rank)
+    train_edges(method, jobs, seed, report, workers, finished, more=more, rank=rank)
 
 Algorithm 1 (``learn/genrl.py``) learns an edge from the start states at its source
 vertex, and those come only from the edges into that vertex: once they are all learned
@@ -63,15 +63,17 @@ def usable_cpus() -> int:
 def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, workers: int,
                 finished: MutableMapping, idle: Callable[[], None] | None = None,
                 more: Callable[[object], Sequence[tuple]] | None = None,
-                rank: Callable[[object], int] | None = None) -> bool:
+                rank: Callable[[object], int] | None = None) -> None:
     """Train ``jobs`` (``(key, problem)`` pairs) with ``method``, storing each result in
     ``finished[key]``, and then the jobs that ``more(key)`` returns after each one (see
     the module docstring); the waiting jobs go first by ``rank(key)`` (default: as given).
     In up to ``workers`` processes when the method allows it, else here, one after the other.
 
-    ``idle``: work this process does once the first workers have started (it would otherwise
-    only wait), e.g. an import it needs later; it runs in this thread, before any result is
-    read, and never in the workers. Returns whether it ran (not when training in-process)."""
+    ``idle``: work this process may do once the first workers have started (it would
+    otherwise only wait), e.g. an import it may need later; it runs in this thread, before
+    any result is read, and never in the workers, and only where fewer workers run than
+    there are CPUs: beside as many workers, it would take their time (choice: scikit-learn's
+    import, 1.1-1.4 s of CPU, made the run 0.4-1.1 s longer; its guard needs no tree)."""
     more = more or (lambda key: ())
     waiting = list(jobs)
     if (int(workers) <= 1 or not getattr(method, "parallel", False)
@@ -79,9 +81,8 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
             or multiprocessing.current_process().daemon):
         while waiting:
             _train_here(method, _next(waiting, rank), seed, report, finished, more, waiting)
-        return False
+        return
     _run(method, waiting, seed, report, int(workers), finished, idle, more, rank)
-    return idle is not None
 
 
 def _next(waiting: list, rank) -> tuple:
@@ -121,9 +122,10 @@ def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> 
                 with interrupts.forking():
                     process.start()
                     running[index] = process
-            if idle is not None:
+            if idle is not None:   # once, and only on a CPU no worker needs
                 idle, prepare = None, idle
-                prepare()
+                if len(running) < usable_cpus():
+                    prepare()
             try:
                 kind, index, payload = messages.get(timeout=_POLL)
             except queue_module.Empty:

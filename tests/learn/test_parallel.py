@@ -103,8 +103,9 @@ def test_an_edge_starts_once_its_source_is_measured_while_others_still_train(tmp
 
 
 def test_the_guard_learner_is_imported_while_the_first_workers_train(monkeypatch):
-    """With workers, this process imports scikit-learn (guards) while it waits for the first
-    edges, once, and never in a worker; in-process training leaves it for the guards."""
+    """With workers and a CPU none of them needs, this process imports scikit-learn (guards)
+    while it waits for the first edges, once, and never in a worker; with as many workers
+    as CPUs, or in-process training, it leaves the import for the guards."""
     import os
 
     from spectrl_dsl.learn import parallel
@@ -119,9 +120,14 @@ def test_the_guard_learner_is_imported_while_the_first_workers_train(monkeypatch
         return original(method, jobs, *args)
 
     monkeypatch.setattr(parallel, "_run", run)
-    genrl.train(_ir(), seed=3, method="genrl-ir", workers=2)
+    monkeypatch.setattr(parallel, "usable_cpus", lambda: 3)
+    spare = genrl.train(_ir(), seed=3, method="genrl-ir", workers=2)
     assert calls == [os.getpid()] and started == [[("v0", "v1"), ("v0", "v2")]]   # one import
     calls.clear()
+    monkeypatch.setattr(parallel, "usable_cpus", lambda: 2)
+    busy = genrl.train(_ir(), seed=3, method="genrl-ir", workers=2)
+    assert calls == [] and len(started) == 2
+    assert busy.guards == spare.guards
     genrl.train(_ir(), seed=3, method="genrl-ir", workers=1)
     assert calls == []
 
