@@ -83,8 +83,8 @@ def _check_method(method: str) -> None:
 def train_settings(ir, method: str = DEFAULT_METHOD, settings: Mapping[str, object] | None = None,
                    seed: int | None = None) -> dict:
     """The effective learn settings: the spec's ``learn { }``, then ``settings``, then
-    ``seed`` (``learn.genrl.SettingError`` for a bad one)."""
-    from spectrl_dsl.learn.genrl import effective_settings
+    ``seed`` (``learn.settings.SettingError`` for a bad one)."""
+    from spectrl_dsl.learn.settings import effective_settings
 
     _check_method(method)
     if method in ("genrl", "genrl-ir"):
@@ -133,7 +133,7 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
     at once (``learn/parallel.py``; default ``$SPECTRL_TRAIN_WORKERS``, else 1; the
     artifact is the same for any number).
 
-    Raises ``learn.genrl.SettingError`` (a bad setting), :class:`EnvironmentProblem`,
+    Raises ``learn.settings.SettingError`` (a bad setting), :class:`EnvironmentProblem`,
     ``learn.genrl.TrainingError``, ``learn.genrl.TrainingInterrupted`` (Ctrl-C; its
     ``checkpoint`` attribute names the checkpoint, or None for a baseline) and
     ``generator.ArtifactError``.

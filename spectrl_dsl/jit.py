@@ -54,8 +54,8 @@ import numpy as np
 
 from spectrl_dsl import interrupts
 
-__all__ = ["kernels", "kernel", "numpy_form", "compile_for", "row_values", "COMPILE_AFTER_S",
-           "CHAIN_LAYER_COLUMNS"]
+__all__ = ["kernels", "kernel", "numpy_form", "compile_for", "compile_ahead", "cancel_ahead",
+           "row_values", "COMPILE_AFTER_S", "CHAIN_LAYER_COLUMNS"]
 
 #: Seconds of a kernel's numpy form in one process after which the kernel is compiled
 #: (about one compile's cost; see the module's docstring).
@@ -116,20 +116,124 @@ def compile_for(*users) -> None:
     process about to fork workers for a training calls it: every worker inherits what is
     compiled here, where each would otherwise compile its own (choice: 0.7-0.9 s in each
     of four), and a training's rollouts are many (choice's edges call each kernel some
-    6,000-12,000 times)."""
+    6,000-12,000 times). A helper that :func:`compile_ahead` started is waited for here (it
+    is told to skip what no user names; its kernels are installed), and the needed kernels
+    it has not begun are compiled here meanwhile; else three or more are shared with a
+    helper forked now (:func:`_compile_beside`)."""
     names = sorted({name for user in users for name in getattr(user, "compiled_kernels", ())})
-    compiled = kernels() if names else None
+    ahead = _state.pop("ahead", None)
+    compiled = kernels() if names or ahead is not None else None
     if compiled is None:
         return
     todo = [name for name in names if name not in vars(compiled) and compiled.usable(name)]
-    if len(todo) >= _BESIDE_FROM and hasattr(os, "fork"):
-        theirs = _halves(todo)
-        try:
+    try:
+        if ahead is not None:
+            ahead.finish(compiled, todo)   # (with nothing to do, it ends the helper at once)
+        elif len(todo) >= _BESIDE_FROM and hasattr(os, "fork"):
+            theirs = _halves(todo)
             _compile_beside(compiled, theirs, [name for name in todo if name not in theirs])
-        except Exception:  # noqa: BLE001 - numba's internals moved, or the helper failed
-            pass   # whatever did not arrive is compiled here, below
+    except Exception:  # noqa: BLE001 - numba's internals moved, or the helper failed
+        pass   # whatever did not arrive is compiled here, below
     for name in names:
         _compiled(name)
+
+
+def compile_ahead(likely) -> None:
+    """Start compiling kernels now in a forked helper, for a process that has other work on
+    one CPU before its :func:`compile_for` (``spectrl train``: the imports of the learners
+    and of torch, 1.2-1.7 s): ``likely()``, called in the helper, names them, likeliest and
+    costliest first (it may import modules this process has not, and name a kernel no user
+    will). The next :func:`compile_for` takes what the helper has compiled; call
+    :func:`cancel_ahead` where none follows. Nothing where the kernels are off, without
+    ``fork``, or while a helper runs."""
+    compiled = kernels()   # numba's import, here before the fork: this process needs it too
+    if compiled is None or "ahead" in _state or not hasattr(os, "fork"):
+        return
+    _state["ahead"] = _Ahead(compiled, likely)
+
+
+def cancel_ahead() -> None:
+    """End the helper :func:`compile_ahead` started, if no :func:`compile_for` took it."""
+    ahead = _state.pop("ahead", None)
+    if ahead is not None:
+        ahead.kill()
+
+
+#: The states of a kernel in :class:`_Ahead`'s shared table.
+_OPEN, _HELPER, _HERE, _SKIPPED = 0, 1, 2, 3
+
+
+class _Ahead:
+    """A helper forked by :func:`compile_ahead`, and the table it shares with this process
+    (one byte per kernel of ``_FACTORIES``, under a lock): each side claims a kernel
+    before compiling it, the helper in its own order, this process (in
+    :func:`compile_for`, cheapest first) only what the helper has not claimed, so none is
+    compiled twice; kernels no user names are marked skipped. The helper sends its
+    kernels' machine code, as :func:`_compile_beside`'s helper does, when it runs out."""
+
+    def __init__(self, compiled: "_Kernels", likely) -> None:
+        import mmap
+        import multiprocessing
+
+        self.names = sorted(_FACTORIES)
+        self.table = mmap.mmap(-1, len(self.names))   # anonymous and shared with the child
+        self.lock = multiprocessing.get_context("fork").Lock()
+        read_end, write_end = os.pipe()
+        with interrupts.forking():
+            self.pid = os.fork()
+        if self.pid == 0:
+            os.close(read_end)
+            _helper(compiled, lambda: (n for n in likely()
+                                       if n not in vars(compiled) and self._claim(n, _HELPER)),
+                    write_end)
+        os.close(write_end)
+        self.reader = os.fdopen(read_end, "rb")
+
+    def _claim(self, name: str, side: int) -> bool:
+        """Claim kernel ``name`` for ``side`` if nobody has (a name of no kernel: False)."""
+        if name not in _FACTORIES:
+            return False
+        index = self.names.index(name)
+        if not self.lock.acquire(timeout=10):   # the other side died holding it
+            return False
+        try:
+            if self.table[index] != _OPEN:
+                return False
+            self.table[index] = side
+            return True
+        finally:
+            self.lock.release()
+
+    def finish(self, compiled: "_Kernels", todo: list[str]) -> None:
+        """Skip what is not in ``todo``, compile here what of it the helper has not claimed,
+        then install what the helper sends once it has run out (at most one kernel it was
+        too early to know is not needed delays it); with nothing of ``todo`` claimed by
+        it, end it at once."""
+        waited, sent = False, []
+        try:
+            for name in self.names:
+                if name not in todo:
+                    self._claim(name, _SKIPPED)
+            for name in sorted(todo, key=lambda n: _COMPILE_COST.get(n, 0.5)):
+                if self._claim(name, _HERE):
+                    getattr(compiled, name)
+            if any(self.table[self.names.index(n)] == _HELPER for n in todo):
+                waited = True
+                sent = _received(self.reader, self.pid)
+        finally:
+            if not waited:
+                self.kill()
+        _install_sent(compiled, sent)
+
+    def kill(self) -> None:
+        import signal
+
+        self.reader.close()
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:   # pragma: no cover - it had ended and been reaped
+            pass
+        os.waitpid(self.pid, 0)
 
 
 #: Compile seconds of each kernel, roughly (the AMD EPYC of issue 14's eleventh to thirteenth
@@ -158,42 +262,68 @@ def _compile_beside(compiled: "_Kernels", theirs: list[str], ours: list[str]) ->
     machine code (numba's own serialised form, the one its disk cache would write: no file
     is involved, and the bytes come from this process's own child), installed here as if
     compiled here. The kernels are the same code either way."""
-    import pickle
-
-    from numba.core.serialize import dumps
-
     read_end, write_end = os.pipe()
     with interrupts.forking():
         pid = os.fork()
-    if pid == 0:   # the helper: compile, send, and leave without any cleanup of the parent's
-        code = 1
-        try:
-            interrupts.worker()
-            os.close(read_end)
-            sent = []
-            for name in theirs:
-                dispatcher = getattr(compiled, name)
-                result = dispatcher.overloads[dispatcher.signatures[0]]
-                sent.append((name, dumps(result._reduce())))
-            with os.fdopen(write_end, "wb") as pipe:
-                pipe.write(pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL))
-            code = 0
-        finally:
-            os._exit(code)
+    if pid == 0:
+        os.close(read_end)
+        _helper(compiled, lambda: theirs, write_end)
     os.close(write_end)
     reader = os.fdopen(read_end, "rb")
     try:
         for name in ours:
             getattr(compiled, name)
+    finally:
+        sent = _received(reader, pid)
+    _install_sent(compiled, sent)
+
+
+def _helper(compiled: "_Kernels", names, write_end: int) -> None:
+    """A forked compile helper: compile the kernels ``names()`` yields, then send their
+    machine code through ``write_end`` (all at once: the parent reads only once it has
+    compiled its own, and the pipe holds 64 KiB, a kernel 20-100 KB), and leave without
+    any cleanup of the parent's."""
+    code = 1
+    try:
+        import pickle
+
+        from numba.core.serialize import dumps
+
+        interrupts.worker()
+        sent = []
+        for name in names():
+            if not compiled.usable(name):
+                continue
+            dispatcher = getattr(compiled, name)
+            result = dispatcher.overloads[dispatcher.signatures[0]]
+            sent.append((name, dumps(result._reduce())))
+        with os.fdopen(write_end, "wb") as pipe:
+            pipe.write(pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL))
+        code = 0
+    finally:
+        os._exit(code)
+
+
+def _received(reader, pid: int) -> list[tuple[str, bytes]]:
+    """What helper ``pid`` sends through ``reader``, once it has ended (then reaped)."""
+    import pickle
+
+    try:
         data = reader.read()
     finally:
         reader.close()   # a helper still writing gets a broken pipe, and ends
         _, status = os.waitpid(pid, 0)
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError("the compile helper failed")
-    for name, payload in pickle.loads(data):   # from this process's own child
-        with interrupts.shielded():
-            setattr(compiled, name, _installed(compiled._numba, name, payload))
+    return pickle.loads(data)   # from this process's own child
+
+
+def _install_sent(compiled: "_Kernels", sent: list[tuple[str, bytes]]) -> None:
+    """Install the kernels a helper sent (not one compiled here meanwhile)."""
+    for name, payload in sent:
+        if name not in vars(compiled):
+            with interrupts.shielded():
+                setattr(compiled, name, _installed(compiled._numba, name, payload))
 
 
 def _installed(numba, name: str, payload: bytes):

@@ -508,3 +508,102 @@ def test_the_chain_layer_compiled_by_the_helper_is_the_same_code():
     done = subprocess.run([sys.executable, "-c", _CHAIN_BESIDE], capture_output=True, text=True,
                           env=env, timeout=180)
     assert done.returncode == 0 and done.stdout.split() == ["chain_layer", "True"], done
+
+
+_AHEAD = """
+import os, sys, time
+import numpy as np
+from spectrl_dsl import jit
+
+log, scenario = sys.argv[1], sys.argv[2]
+compile_here = jit._Kernels.__getattr__
+def logged(self, name):
+    if name in jit._FACTORIES:
+        with open(log, "a") as handle:
+            handle.write(f"{os.getpid()} {name}\\n")
+    return compile_here(self, name)
+jit._Kernels.__getattr__ = logged
+
+class User:
+    compiled_kernels = ("arm_step", "acrobot_rk4", "pendulum_step")
+
+def no_children():
+    try:
+        os.waitpid(-1, os.WNOHANG)
+    except ChildProcessError:
+        return True
+    return False
+
+if scenario == "share":
+    # arm_step, then the costly acrobot_rk4; chain_layer is never needed, nope is no kernel
+    jit.compile_ahead(lambda: ["arm_step", "nope", "acrobot_rk4", "chain_layer"])
+    ahead = jit._state["ahead"]
+    while sum(ahead.table[:]) < 2:   # the helper is on acrobot_rk4 (about a second)
+        time.sleep(0.01)
+    jit.compile_for(User())
+    compiled = jit.kernels()
+    fresh = jit._FACTORIES["arm_step"](compiled._numba)   # compiled here, for the bits
+    rng = np.random.default_rng(0)
+    states, actions = rng.standard_normal((50, 2)), 3 * rng.standard_normal((50, 2))
+    a, b = np.empty((50, 2)), np.empty((50, 2))
+    compiled.arm_step(states, actions, np.array([0.3]), a)
+    fresh(states, actions, np.array([0.3]), b)
+    print(os.getpid(), np.array_equal(a, b), all(n in vars(compiled) for n in User.compiled_kernels),
+          "chain_layer" in vars(compiled), no_children())
+elif scenario == "cancel":
+    jit.compile_ahead(lambda: ["acrobot_rk4"])
+    jit.cancel_ahead()
+    print(os.getpid(), "ahead" not in jit._state, no_children())
+elif scenario == "fails":
+    jit.compile_ahead(lambda: 1 / 0)
+    jit.compile_for(User())
+    print(os.getpid(), all(n in vars(jit.kernels()) for n in User.compiled_kernels), no_children())
+else:   # nothing to compile: the helper is ended at once
+    jit.compile_ahead(lambda: ["acrobot_rk4"])
+    jit.compile_for()
+    print(os.getpid(), "ahead" not in jit._state, no_children())
+"""
+
+
+def _ahead(tmp_path, scenario: str) -> tuple[list[str], list[tuple[str, str]]]:
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    log = tmp_path / f"{scenario}.log"
+    done = subprocess.run([sys.executable, "-c", _AHEAD, str(log), scenario], capture_output=True,
+                          text=True, env=env, timeout=180)
+    assert done.returncode == 0, done
+    compiles = [tuple(line.split()) for line in log.read_text().splitlines()] \
+        if log.exists() else []
+    return done.stdout.split(), compiles
+
+
+@pytest.mark.skipif(jit.kernels() is None or not hasattr(os, "fork"), reason="no kernels here")
+def test_compile_ahead_shares_the_kernels_with_compile_for(tmp_path):
+    """The helper started ahead compiles what it claims first (arm_step, then acrobot_rk4
+    while compile_for arrives), compile_for compiles the rest here (pendulum_step) and skips
+    what no user names (chain_layer); no kernel is compiled twice, the helper's give the
+    bits of the same kernel compiled here, and the helper is reaped."""
+    out, compiles = _ahead(tmp_path, "share")
+    main = out[0]
+    assert out[1:] == ["True", "True", "False", "True"]
+    by_name = {}
+    for pid, name in compiles:
+        by_name.setdefault(name, []).append(pid)
+    helper = set(by_name["arm_step"] + by_name["acrobot_rk4"])
+    assert len(helper) == 1 and main not in helper
+    assert by_name == {"arm_step": list(helper), "acrobot_rk4": list(helper),
+                       "pendulum_step": [main]}
+
+
+@pytest.mark.skipif(jit.kernels() is None or not hasattr(os, "fork"), reason="no kernels here")
+@pytest.mark.parametrize("scenario", ["cancel", "fails", "nothing"])
+def test_compile_ahead_ends_its_helper(tmp_path, scenario):
+    """A cancelled helper, a helper whose list fails, and one compile_for has nothing for:
+    each is ended and reaped, and compile_for compiles here whatever it needs."""
+    out, compiles = _ahead(tmp_path, scenario)
+    assert out[1:] == ["True", "True"]
+    if scenario == "fails":
+        assert sorted(compiles) == sorted((out[0], n) for n in ("arm_step", "acrobot_rk4",
+                                                                "pendulum_step"))
+    if scenario == "nothing":
+        assert all(pid != out[0] for pid, _ in compiles)   # none compiled here

@@ -178,7 +178,7 @@ def traceback_option(f: Callable) -> Callable:
 def set_option(ctx, param, values) -> dict:
     """Callback of ``--set KEY=VALUE`` (repeatable): learn-setting overrides, checked like
     the spec's own ``learn { }`` settings; a bad one is a usage error (exit 2)."""
-    from ..learn.genrl import SettingError, parse_override
+    from ..learn.settings import SettingError, parse_override
 
     out = {}
     for text in values:

@@ -5,7 +5,9 @@ SIGINT/SIGTERM handlers are installed. The imports that follow (click, torch,
 ...) run as a deferred section: an interrupt meanwhile is honoured as soon as
 they are done, with one line and exit 130/143, never a traceback (torch's
 import, cut half-way by ``KeyboardInterrupt``, was seen to abort the
-interpreter). Then it runs the command's ``main``.
+interpreter). Then it runs the command's ``main``. ``run`` and ``train`` import torch
+themselves, in the same kind of section (``interrupts.shielded``), once they have compiled
+the spec and started their kernels' compile beside the import (``cli/spectrl.py``).
 
     python -m spectrl_dsl.cli.entry spectrl eval build/tower.genrl
 """
@@ -21,11 +23,24 @@ from spectrl_dsl import interrupts
 _TEXT_ONLY = ("-h", "--help", "--version")
 
 
+#: Commands that import torch themselves, once they have started their kernels' compile
+#: (``cli/spectrl.py``'s ``_train``: the compile runs beside the import).
+_OWN_BACKEND = ("run", "train")
+
+
 def needs_backend(argv: list[str]) -> bool:
     """Whether ``spectrl ARGV`` runs a command that will import torch: not for no
     arguments, ``--help``/``-h`` or ``--version`` anywhere (``spectrl``, ``spectrl
     --version``, ``spectrl render --help``), which print and exit in a tenth of a second."""
     return bool(argv) and not any(arg in _TEXT_ONLY for arg in argv)
+
+
+def imports_backend_here(argv: list[str]) -> bool:
+    """Whether :func:`_start` imports torch before ``spectrl ARGV`` runs: where it will
+    be needed (:func:`needs_backend`), but not for ``run`` and ``train``, which import it
+    themselves, as this does, in a section no signal cuts (``interrupts.shielded``)."""
+    command = next((arg for arg in argv if not arg.startswith("-")), None)
+    return needs_backend(argv) and command not in _OWN_BACKEND
 
 
 def _start(module: str) -> None:
@@ -39,7 +54,7 @@ def _start(module: str) -> None:
             from spectrl_dsl.cli.spectrlc import main
         else:
             from spectrl_dsl.cli.spectrl import main
-            if needs_backend(sys.argv[1:]):
+            if imports_backend_here(sys.argv[1:]):
                 import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
     try:  # a signal just after the deferred section, before main's own handling begins
         if interrupts.received() is None:

@@ -113,7 +113,7 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
            log_dir: Path | None = None, show_guards: bool = True,
            jobs: int | None = None) -> tuple[Path, dict]:
     """``api.train_artifact`` with progress bars, notes on stderr and CLI errors."""
-    from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted
+    from .. import jit
     from ..pipeline import compile_file
 
     _refuse_artifact_as_spec(spec_file)
@@ -122,11 +122,44 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
         raise click.UsageError(f"--resume continues a GenRL training; the baseline {method} "
                                f"keeps no checkpoint (train it again without --resume)")
     ir = compile_file(spec_file)
+    path = _default_artifact(spec_file, method) if output is None else output
+    workers = _train_workers(jobs)
+    if genrl_like and workers > 1 and not (reuse and not retrain and _is_file(path)):
+        # Training in worker processes compiles its kernels first (jit.compile_for): a
+        # helper starts them now, on a CPU this process leaves idle while it imports the
+        # learners and torch (1.2-1.7 s).
+        from ..learn.parallel import likely_kernels
+
+        jit.compile_ahead(lambda: likely_kernels(ir, method))
+    try:
+        return _train_compiled(ir, spec_file, path, seed, overrides, retrain, resume, quiet,
+                               as_json, reuse, method, log_dir, show_guards, workers)
+    finally:
+        jit.cancel_ahead()   # if the training never compiled (an error, a reused artifact)
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:   # e.g. a name too long: the output check says so
+        return False
+
+
+def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: bool,
+                    resume: bool, quiet: bool, as_json: bool, reuse: bool, method: str,
+                    log_dir: Path | None, show_guards: bool, workers: int) -> tuple[Path, dict]:
+    from .. import interrupts
+
+    # torch's import, cut half-way by a signal, can abort the interpreter (cli/entry.py)
+    with interrupts.shielded():
+        import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
+        from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted
+
+    genrl_like = method in ("genrl", "genrl-ir")
     try:
         _api.train_settings(ir, method, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
-    path = _default_artifact(spec_file, method) if output is None else output
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
     if log_dir is not None:
         # Before any training, like the output: a log that cannot be written must not cost the run.
@@ -139,7 +172,7 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
             outcome = _api.train_artifact(
                 ir, path, method=method, settings=overrides, seed=seed, progress=ui,
                 resume=resume, reuse=reuse and not retrain, log_dir=log_dir,
-                workers=_train_workers(jobs),
+                workers=workers,
                 before_training=lambda: check_output_path(path, ".ckpt"))
     except _api.EnvironmentProblem as err:
         raise UserError(str(err)) from None

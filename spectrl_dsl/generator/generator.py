@@ -676,9 +676,11 @@ def open_block(last: int, failures: int, max_failures: int, rollouts: int) -> in
 
 #: A few instances are spread over the evaluation's worker processes (rather than left in
 #: one block of ``batched.BLOCK``) when they hold at least this many transitions (rows x
-#: test_horizon): acrobot's 5 instances of 1000 x 500 (seconds of work) are, car2d's of
-#: 1000 x 60 stay together, where starting a pool would cost more than it saves.
-PARALLEL_TRANSITIONS = 2_000_000
+#: test_horizon): acrobot's 5 instances of 1000 x 500 (seconds of work) are, and so are
+#: choice's 10 of 1000 x 60 (0.83-0.96 s in one process, 0.50-0.75 s in two, in a fresh
+#: process; 0.62-0.72 against 0.45-0.50 s with the kernels compiled, as after training);
+#: 6 stay together (0.51-0.53 against 0.50-0.53 s), 2 lose (0.21 against 0.24-0.27 s).
+PARALLEL_TRANSITIONS = 500_000
 
 
 def _spread(generator, count: int, rollouts: int, processes: int) -> int | None:

@@ -476,6 +476,13 @@ def _same_values(kept: tuple, params) -> bool:
     return len(kept) == len(current) and all(a is b for a, b in zip(kept, current))
 
 
+def possible_kernels(env) -> tuple[str, ...]:
+    """Every kernel an :class:`ObservedEnv` over ``env`` (an environment, or its class) may
+    name, whatever its layout: the environment's, the waypoints' and the goal frame's."""
+    return (tuple(getattr(env, "compiled_kernels", ())) + ("detour_next", "goal_frame")
+            + tuple(getattr(env, "frame_kernels", ())))
+
+
 class ObservedEnv(InputEnv):
     """``env`` observed through ``layout``; the layout's per-row parameters are stripped
     before the environment sees its parameters (dynamics, reset, quantities)."""
@@ -500,7 +507,8 @@ class ObservedEnv(InputEnv):
     @property
     def compiled_kernels(self) -> tuple[str, ...]:
         """The wrapped environment's kernels, the waypoints' where they detour, and the goal
-        frame's (with the environment's action from it, where it has one)."""
+        frame's (with the environment's action from it, where it has one): some of
+        :func:`possible_kernels`."""
         detours = ("detour_next",) if self.layout.detour and self.layout.obstacles else ()
         frame = (("goal_frame",) + tuple(getattr(self.env, "frame_kernels", ()))
                  if self.transforms_actions else ())

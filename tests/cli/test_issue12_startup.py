@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from spectrl_dsl import __version__
-from spectrl_dsl.cli.entry import needs_backend
+from spectrl_dsl.cli.entry import imports_backend_here, needs_backend
 
 _PROBE = """
 import sys
@@ -38,6 +38,13 @@ def test_a_command_imports_torch_up_front():
     assert needs_backend(["eval", "build/x.genrl"])
     assert not needs_backend(["--version"]) and not needs_backend([])
     assert not needs_backend(["run", "x.spec", "--help"])
+    # run and train import it themselves, in a shielded section, once their kernels'
+    # compile has started beside it (cli/spectrl.py's _train)
+    assert imports_backend_here(["eval", "build/x.genrl"])
+    assert imports_backend_here(["--traceback", "render", "x.spec"])
+    assert not imports_backend_here(["run", "x.spec"])
+    assert not imports_backend_here(["--traceback", "train", "x.spec", "--jobs", "2"])
+    assert not imports_backend_here(["run", "x.spec", "--help"]) and not imports_backend_here([])
 
 
 def test_python_m_spectrl_dsl_is_the_spectrl_command():

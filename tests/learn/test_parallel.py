@@ -254,3 +254,36 @@ def test_a_policy_shape_names_the_layer_kernels_its_layers_may_run():
     assert PolicyShape(4, 2, (30, 30)).compiled_kernels == ("chain_layer",)
     assert PolicyShape(4, 2, (30, 2)).compiled_kernels == ("elementwise_layer", "chain_layer")
     assert PolicyShape(4, 40, (64, 33)).compiled_kernels == ()
+
+
+class _Stopped(Exception):
+    """Raised in place of compile_for: the training goes no further."""
+
+
+@pytest.mark.parametrize("method", ["genrl", "genrl-ir"])
+def test_likely_kernels_name_every_kernel_a_training_compiles(monkeypatch, method):
+    """What ``spectrl train`` starts compiling ahead (``likely_kernels``, without the learners
+    or torch) covers what each shipped example's training asks ``compile_for`` for."""
+    from pathlib import Path
+
+    from spectrl_dsl import jit
+    from spectrl_dsl.learn.parallel import likely_kernels
+    from spectrl_dsl.pipeline import compile_file
+
+    asked = []
+
+    def stop(*users):
+        asked.append({name for user in users for name in getattr(user, "compiled_kernels", ())})
+        raise _Stopped
+
+    monkeypatch.setattr(jit, "compile_for", stop)
+    examples = sorted((Path(__file__).parents[2] / "examples").glob("*.spec"))
+    assert len(examples) >= 19
+    for spec in examples:
+        ir = compile_file(spec)
+        asked.clear()
+        with pytest.raises(_Stopped):
+            genrl.train(ir, seed=0, method=method, workers=2)
+        likely = likely_kernels(ir, method)
+        assert asked[0] and asked[0] <= set(likely), (spec.name, asked[0], likely)
+        assert len(set(likely)) == len(likely)
