@@ -150,7 +150,9 @@ def test_open_range_rolls_out_nothing_past_its_end(monkeypatch):
     monkeypatch.setattr(batched, "can_batch", lambda generator: True)
     stub = _Stub(passing)
     stub.settings = {"max_failures": 5, "rollouts": 1000, "test_horizon": 60}
-    results = list(evaluate_instances(stub, [(0, None)]))
+    # in this process (a costly block would be spread over the workers, whose calls of the
+    # fake are theirs: tests/generator/test_batched.py)
+    results = list(evaluate_instances(stub, [(0, None)], workers=1))
     assert [r.index for r in results] == list(range(19))    # 14..18: five failures
     assert blocks == [list(range(5)), list(range(5, 15)), list(range(15, 19))]
     assert stub.asked == []
