@@ -273,9 +273,11 @@ def _compile_beside(compiled: "_Kernels", theirs: list[str], ours: list[str]) ->
     try:
         for name in ours:
             getattr(compiled, name)
-    finally:
-        sent = _received(reader, pid)
-    _install_sent(compiled, sent)
+    except BaseException:   # e.g. a Ctrl-C held through the compile: it goes on, unmasked
+        reader.close()   # a helper still writing gets a broken pipe, and ends
+        os.waitpid(pid, 0)
+        raise
+    _install_sent(compiled, _received(reader, pid))
 
 
 def _helper(compiled: "_Kernels", names, write_end: int) -> None:

@@ -54,7 +54,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
-from spectrl_dsl import catalog
 from spectrl_dsl.learn.task_env import make_task_env
 from spectrl_dsl.ir.instantiate import Instance, instantiate
 from spectrl_dsl.learn.ars import ARSConfig, IterationRecord
