@@ -141,7 +141,7 @@ def compile_for(*users) -> None:
 def compile_ahead(likely) -> None:
     """Start compiling kernels now in a forked helper, for a process that has other work on
     one CPU before its :func:`compile_for` (``spectrl train``: the imports of the learners
-    and of torch, 1.2-1.7 s): ``likely()``, called in the helper, names them, likeliest and
+    and of torch, 1.2-2.2 s): ``likely()``, called in the helper, names them, likeliest and
     costliest first (it may import modules this process has not, and name a kernel no user
     will). The next :func:`compile_for` takes what the helper has compiled; call
     :func:`cancel_ahead` where none follows. Nothing where the kernels are off, without

@@ -127,7 +127,7 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     if genrl_like and workers > 1 and not (reuse and not retrain and _is_file(path)):
         # Training in worker processes compiles its kernels first (jit.compile_for): a
         # helper starts them now, on a CPU this process leaves idle while it imports the
-        # learners and torch (1.2-1.7 s).
+        # learners and torch (1.2-2.2 s).
         from ..learn.parallel import likely_kernels
 
         jit.compile_ahead(lambda: likely_kernels(ir, method))
