@@ -88,18 +88,18 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
 def likely_kernels(ir, method: str) -> list[str]:
     """The kernels a training of ``ir`` by ``method`` (``genrl`` or ``genrl-ir``) will
     likely ask :func:`~spectrl_dsl.jit.compile_for` for before it forks its workers (those
-    its problems' environment and policy shape name), the certain and the costliest first:
+    its problems' environment and policy shape name), the certain first:
     for :func:`~spectrl_dsl.jit.compile_ahead`, which runs this before the learners are
     imported (without torch: the layout and the policy's widths are not known yet), so it
-    may name a kernel too many (``compile_for`` skips it). The environment's own kernels,
-    the policy's chain layer, ``genrl-ir``'s waypoints and goal frame, and the policy's
-    elementwise layer (for a layer of fan-in 1-2)."""
+    may name a kernel too many (``compile_for`` skips it). The environment's own kernels
+    (in its order: the step, the costlier, first), the policy's chain layer, ``genrl-ir``'s
+    waypoints and goal frame, and the policy's elementwise layer (for a layer of fan-in
+    1-2)."""
     from spectrl_dsl.envs import BUILTINS
-    from spectrl_dsl.jit import _COMPILE_COST
     from spectrl_dsl.learn.observation import possible_kernels
 
     env = BUILTINS.get(ir.env.name)
-    own = sorted(getattr(env, "compiled_kernels", ()), key=lambda n: -_COMPILE_COST.get(n, 0.5))
+    own = list(getattr(env, "compiled_kernels", ()))
     frame = [n for n in possible_kernels(env) if n not in own] if method == "genrl-ir" else []
     return [*own, "chain_layer", *frame, "elementwise_layer"]
 
