@@ -17,6 +17,9 @@ Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
   run on the softmin over every reachable training instance (Base2's
   objective, on the IR-informed observation); ``ir_fit = refine`` (default):
   ``base``, then ARS on the softmin from there, kept unless it is worse;
+* ``ir_stop``: ``plateau`` (default) ends the ARS on the softmin once its rate is at
+  ``final_step_size`` and its reward has not improved for ``patience`` iterations
+  (``ARSConfig.early_stopping``); ``off`` runs all ``kappa_iterations``;
 * ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
   not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
   reverses above it), ``odd_relu`` or the paper's ``mlp``;
@@ -128,6 +131,8 @@ class IRInformed(genrl.EdgeMethod):
 
         label = genrl.edge_id(key)
         config = genrl.ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
+        if self.settings["ir_stop"] == "plateau":
+            config = replace(config, early_stopping=True)
         rng, gen = genrl._generators(seed, f"ir-{'all' if start is None else 'refine'}:{label}")
         theta0 = problem.shape.init_params(gen) if start is None else start.base
         phase = "base" if start is None else "kappa"

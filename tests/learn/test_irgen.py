@@ -203,3 +203,29 @@ def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
     method.setup(ir, on, {i: instantiate(ir, i) for i in (0, 1)}, env)
     assert method.layout.env_params == ("length",) and method.structure == "biases"
     assert method.shape.obs_dim == env.obs_dim + 1
+
+
+def test_plateau_stop_only_cuts_the_refine_short():
+    """``ir_stop = plateau`` ends the ARS over every training instance once its rate is at
+    its floor and the softmin reward has not improved for ``patience`` iterations: the same
+    iterations as a full run up to there, then none (the base policy runs in full)."""
+    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.ars import StepDecay
+
+    ir = compile_source(TOWER_SMALL, "tower_small.spec")
+    budget = 90
+    runs = {stop: genrl.train(ir, {"kappa_iterations": budget, "ir_stop": stop}, 0,
+                              method="genrl-ir", workers=1)
+            for stop in ("plateau", "off")}
+    patience, delta = StepDecay.patience, StepDecay.min_delta
+    cut = 0
+    for key, full in runs["off"].edges.items():
+        short = runs["plateau"].edges[key]
+        assert len(full.kappa_curve) == budget and full.base_curve == short.base_curve
+        n = len(short.kappa_curve)
+        assert short.kappa_curve == full.kappa_curve[:n]
+        if n < budget:
+            cut += 1
+            best = max(short.kappa_curve[:n - patience])
+            assert all(r <= best + delta * max(1.0, abs(best)) for r in short.kappa_curve[-patience:])
+    assert cut >= 1
