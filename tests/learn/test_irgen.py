@@ -205,6 +205,7 @@ def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
     assert method.shape.obs_dim == env.obs_dim + 1
 
 
+@pytest.mark.slow
 def test_plateau_stop_only_cuts_the_refine_short():
     """``ir_stop = plateau`` ends the ARS over every training instance once its rate is at
     its floor and the softmin reward has not improved for ``patience`` iterations: the same
