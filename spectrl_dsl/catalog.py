@@ -324,10 +324,12 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "genrl-ir: train each edge policy on instance 0 (base), on every reachable "
       "training instance at once (all, softmin), or on instance 0 and then on all of "
       "them from there (refine)", ("base", "all", "refine")),
-    L("ir_stop", "plateau", "word", "any",
-      "genrl-ir: stop the ARS over every training instance (ir_fit all or refine) once "
-      "its rate is at final_step_size and its softmin reward has not improved for 10 "
-      "iterations (plateau), or run all its iterations (off)", ("off", "plateau")),
+    L("ir_stop", "all", "word", "any",
+      "genrl-ir, environments with a position: stop an edge's ARS once its rate is at "
+      "final_step_size and its reward has not improved for 10 iterations, in every run "
+      "of the edge (all: the base policy on instance 0 too), only in the run over every "
+      "training instance (softmin: ir_fit all or refine), or never (off)",
+      ("off", "softmin", "all")),
     L("ir_env_inputs", "off", "word", "any",
       "genrl-ir, environments without a position (classic control): also observe the "
       "environment parameters that vary across instances", ("off", "on")),

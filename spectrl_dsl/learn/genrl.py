@@ -549,7 +549,8 @@ def _ars_reporter(report: Progress, phase: str, label: str, total: int):
 
 
 def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, settings,
-                seed: int, report: Progress, kappa_off: bool = False) -> EdgeResult:
+                seed: int, report: Progress, kappa_off: bool = False,
+                stop_base: bool = False) -> EdgeResult:
     """An edge's base policy (ARS on instance 0) and kappa coefficients.
 
     ``structure``: the kappa template (``learn/kappa.py:structured_template``);
@@ -560,6 +561,8 @@ def _train_edge(problem: EdgeProblem, key: Key, structure: str, degree: int, set
     """
     label = edge_id(key)
     base_config = ars_config(settings, "iterations")
+    if stop_base:   # genrl-ir's ir_stop = all
+        base_config = replace(base_config, early_stopping=True)
     rollouts = int(settings["train_rollouts"])
     rng, gen = _generators(seed, f"base:{label}")
     theta0 = problem.shape.init_params(gen)

@@ -17,9 +17,10 @@ Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
   run on the softmin over every reachable training instance (Base2's
   objective, on the IR-informed observation); ``ir_fit = refine`` (default):
   ``base``, then ARS on the softmin from there, kept unless it is worse;
-* ``ir_stop``: ``plateau`` (default) ends the ARS on the softmin once its rate is at
-  ``final_step_size`` and its reward has not improved for ``patience`` iterations
-  (``ARSConfig.early_stopping``); ``off`` runs all ``kappa_iterations``;
+* ``ir_stop`` (relative layouts): ``all`` (default) ends every ARS run of an edge, the
+  base policy's and the softmin's, once its rate is at ``final_step_size`` and its reward
+  has not improved for ``patience`` iterations (``ARSConfig.early_stopping``);
+  ``softmin`` only the softmin's; ``off`` runs every iteration;
 * ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
   not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
   reverses above it), ``odd_relu`` or the paper's ``mlp``;
@@ -96,6 +97,8 @@ class IRInformed(genrl.EdgeMethod):
                                  family=family)
         self.degree = int(settings["degree"])
         self.fit = str(settings["ir_fit"]) if relative else "base"
+        stop = str(settings["ir_stop"]) if relative else "off"
+        self.stop_base, self.stop_softmin = stop == "all", stop in ("all", "softmin")
         kappa = str(settings["ir_kappa"]) if relative else str(settings["kappa_template"])
         self.kappa_off = kappa == "off"
         self.structure = "full" if self.kappa_off else kappa
@@ -117,7 +120,8 @@ class IRInformed(genrl.EdgeMethod):
             result = self._train_all(problem, key, seed, report)
         else:
             result = genrl._train_edge(problem, key, self.structure, self.degree, self.settings,
-                                       seed, report, kappa_off=self.kappa_off)
+                                       seed, report, kappa_off=self.kappa_off,
+                                       stop_base=self.stop_base)
             if self.fit == "refine" and len(problem.instances) > 1:
                 result = self._train_all(problem, key, seed, report, start=result)
         return replace(result, observation=observation, fit=self.fit)
@@ -131,7 +135,7 @@ class IRInformed(genrl.EdgeMethod):
 
         label = genrl.edge_id(key)
         config = genrl.ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
-        if self.settings["ir_stop"] == "plateau":
+        if self.stop_softmin:
             config = replace(config, early_stopping=True)
         rng, gen = genrl._generators(seed, f"ir-{'all' if start is None else 'refine'}:{label}")
         theta0 = problem.shape.init_params(gen) if start is None else start.base

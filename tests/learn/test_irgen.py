@@ -206,27 +206,35 @@ def test_without_a_position_the_method_is_genrl_with_the_env_kappa_settings():
 
 
 @pytest.mark.slow
-def test_plateau_stop_only_cuts_the_refine_short():
-    """``ir_stop = plateau`` ends the ARS over every training instance once its rate is at
-    its floor and the softmin reward has not improved for ``patience`` iterations: the same
-    iterations as a full run up to there, then none (the base policy runs in full)."""
+def test_plateau_stops_only_cut_the_runs_short():
+    """``ir_stop`` ends an ARS run once its rate is at its floor and its reward has not
+    improved for ``patience`` iterations: ``softmin`` the run over every training instance
+    (the same iterations as a full run up to there, then none), ``all`` the base policy's on
+    instance 0 as well (likewise against a full base run)."""
     from spectrl_dsl.learn import genrl
     from spectrl_dsl.learn.ars import StepDecay
 
     ir = compile_source(TOWER_SMALL, "tower_small.spec")
     budget = 90
-    runs = {stop: genrl.train(ir, {"kappa_iterations": budget, "ir_stop": stop}, 0,
-                              method="genrl-ir", workers=1)
-            for stop in ("plateau", "off")}
-    patience, delta = StepDecay.patience, StepDecay.min_delta
-    cut = 0
-    for key, full in runs["off"].edges.items():
-        short = runs["plateau"].edges[key]
-        assert len(full.kappa_curve) == budget and full.base_curve == short.base_curve
-        n = len(short.kappa_curve)
-        assert short.kappa_curve == full.kappa_curve[:n]
-        if n < budget:
-            cut += 1
-            best = max(short.kappa_curve[:n - patience])
-            assert all(r <= best + delta * max(1.0, abs(best)) for r in short.kappa_curve[-patience:])
-    assert cut >= 1
+    runs = {stop: genrl.train(ir, {"iterations": budget, "kappa_iterations": budget,
+                                   "ir_stop": stop}, 0, method="genrl-ir", workers=1).edges
+            for stop in ("all", "softmin", "off")}
+
+    def cut_short(curve, full) -> bool:
+        """Whether ``curve`` is ``full`` stopped at a plateau (False: it is all of it)."""
+        n = len(curve)
+        assert len(full) == budget and curve == full[:n]
+        if n == budget:
+            return False
+        best = max(curve[:n - StepDecay.patience])
+        assert all(r <= best + StepDecay.min_delta * max(1.0, abs(best))
+                   for r in curve[-StepDecay.patience:])
+        return True
+
+    cut = {"base": 0, "softmin": 0}
+    for key, full in runs["off"].items():
+        softmin, both = runs["softmin"][key], runs["all"][key]
+        assert softmin.base_curve == full.base_curve
+        cut["softmin"] += cut_short(softmin.kappa_curve, full.kappa_curve)
+        cut["base"] += cut_short(both.base_curve, full.base_curve)
+    assert cut["softmin"] >= 1 and cut["base"] >= 1
