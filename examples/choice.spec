@@ -27,7 +27,7 @@
 # (0.9 x 60 steps) through instance 55.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 47 (47, 47, 46, 47, 47;
+# counts in parentheses): genrl-ir, the default method, All / 47 (47, 56, 46, 46, 47;
 # with ir_stop = off, 47, 56, 47, 55, 47); genrl-ir before the goal frame and the
 # waypoint detours (1a18cb4), All / 24; genrl, the paper's algorithm at its default
 # settings (run at 95d1505), All / 7; genrl with kappa_template = io_biases and

@@ -21,10 +21,11 @@
 # steps) through instance 35.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 33 (33, 33, 33, 33, 33);
-# genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 3; genrl, the
-# paper's algorithm at its default settings (run at 95d1505), All / 0; genrl with
-# kappa_template = io_biases and kappa_noise = 0.2 All / 2 (2, 3, 1, 1:0, 2).
+# counts in parentheses): genrl-ir, the default method, All / 33 (33, 33, 34, 33, 33;
+# with ir_stop = off, 33 on every seed); genrl-ir before the goal frame and the waypoint
+# detours (1a18cb4), All / 3; genrl, the paper's algorithm at its default settings (run
+# at 95d1505), All / 0; genrl with kappa_template = io_biases and kappa_noise = 0.2 All
+# / 2 (2, 3, 1, 1:0, 2).
 
 env car2d
 

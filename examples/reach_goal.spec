@@ -16,11 +16,11 @@
 # through instance 99 (goal at (53.5, 8)).
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 106 (107, 106, 106, 106,
-# 107; with ir_stop = off, 107, 106, 107, 106, 107); genrl-ir before the goal frame and
-# the waypoint detours (1a18cb4), All / 83; genrl, the paper's algorithm at its default
-# settings (run at 95d1505), All / 5; genrl with kappa_template = io_biases and
-# kappa_noise = 0.2 All / 6 (2, 4, 15, 10, 6).
+# counts in parentheses): genrl-ir, the default method, All / 107 (107, 106, 107, 106,
+# 107, the same with ir_stop = off); genrl-ir before the goal frame and the waypoint
+# detours (1a18cb4), All / 83; genrl, the paper's algorithm at its default settings (run
+# at 95d1505), All / 5; genrl with kappa_template = io_biases and kappa_noise = 0.2 All
+# / 6 (2, 4, 15, 10, 6).
 
 env car2d
 

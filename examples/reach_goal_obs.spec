@@ -16,7 +16,7 @@
 # along y = 8, never into the obstacle, and the path stays under 54 through instance 99.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 107 (107, 106, 107, 107,
+# counts in parentheses): genrl-ir, the default method, All / 106 (105, 105, 107, 107,
 # 106; with ir_stop = off, 106, 107, 107, 107, 106); genrl-ir before the goal frame and
 # the waypoint detours (1a18cb4), All / 2; genrl, the paper's algorithm at its default
 # settings (run at 95d1505), 5/6 / 0; genrl with kappa_template = io_biases and

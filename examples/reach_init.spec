@@ -20,10 +20,11 @@
 # instances 0..115 are reachable in a test episode.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 123 (123, 120, 123, 122,
-# 123); genrl-ir before the goal frame and the waypoint detours (1a18cb4), All / 13;
-# genrl, the paper's algorithm at its default settings (run at 95d1505), All / 20; genrl
-# with kappa_template = io_biases and kappa_noise = 0.2 All / 8 (9, 7, 17, 4, 8).
+# counts in parentheses): genrl-ir, the default method, All / 122 (123, 120, 121, 123,
+# 122; with ir_stop = off, 123, 120, 123, 122, 123); genrl-ir before the goal frame and
+# the waypoint detours (1a18cb4), All / 13; genrl, the paper's algorithm at its default
+# settings (run at 95d1505), All / 20; genrl with kappa_template = io_biases and
+# kappa_noise = 0.2 All / 8 (9, 7, 17, 4, 8).
 
 env car2d
 

@@ -21,7 +21,7 @@
 # 54 through instance 115.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 122 (123, 122, 123, 122,
+# counts in parentheses): genrl-ir, the default method, All / 122 (118, 122, 123, 122,
 # 122; with ir_stop = off, 123, 118, 123, 122, 120); genrl-ir before the goal frame and
 # the waypoint detours (1a18cb4), All / 10; genrl, the paper's algorithm at its default
 # settings (run at 95d1505), All / 4; genrl with kappa_template = io_biases and

@@ -30,9 +30,10 @@
 # are all feasible; there are no blocks beyond instance 7.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 4 (4, 3, 4, 4, 4); genrl,
-# the paper's algorithm at its default settings (run at 09df955), All / 0; genrl with
-# kappa_template = io_biases and kappa_noise = 0.2 All / 0 (0, 0, 0, 0, 0).
+# counts in parentheses): genrl-ir, the default method, All / 4 (4, 2, 4, 4, 4; with
+# ir_stop = off, 4, 3, 4, 4, 4); genrl, the paper's algorithm at its default settings
+# (run at 09df955), All / 0; genrl with kappa_template = io_biases and kappa_noise = 0.2
+# All / 0 (0, 0, 0, 0, 0).
 
 env arm2link(l1 = 10, l2 = 10)
 

@@ -21,7 +21,7 @@
 # 0.2 rad per leg, at most 18.5 for a whole instance.  Instances 0..7 are all feasible.
 #
 # Measured here (docs/results.md; median of seeds 0-4, train / unseen, the seeds' unseen
-# counts in parentheses): genrl-ir, the default method, All / 4 (4, 4, 4, 4, 3; with
+# counts in parentheses): genrl-ir, the default method, All / 4 (4, 4, 4, 4, 4; with
 # ir_stop = off, 4, 4, 4, 3, 2); genrl, the paper's algorithm at its default settings
 # (run at 09df955), All / 0; genrl with kappa_template = io_biases and kappa_noise = 0.2
 # 3/4 / 0 (0, 1:0, 3:0, 3:0, 0).
