@@ -39,9 +39,10 @@ learn { iterations = 2  kappa_iterations = 2  edge_rollouts = 10  train_rollouts
 """
 
 #: Long enough (about a minute and a half on a 2-core AMD EPYC) that a signal sent once
-#: torch is loaded lands in training, also the retry's (``_interrupt_training``).
+#: torch is loaded lands in training, also the retry's (``_interrupt_training``): every
+#: iteration runs (``ir_stop = off``; genrl-ir's default stops a run at a plateau).
 SLOW = TINY.replace("iterations = 2  kappa_iterations = 2",
-                    "iterations = 20000  kappa_iterations = 2")
+                    "iterations = 20000  kappa_iterations = 2  ir_stop = off")
 
 
 def spectrl_process(*args, cwd=None, env=None, timeout=120):
