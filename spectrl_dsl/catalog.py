@@ -326,9 +326,10 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "them from there (refine)", ("base", "all", "refine")),
     L("ir_stop", "all", "word", "any",
       "genrl-ir, environments with a position: stop an edge's ARS once its rate is at "
-      "final_step_size and its reward has not improved for 10 iterations, in every run "
-      "of the edge (all: the base policy on instance 0 too), only in the run over every "
-      "training instance (softmin: ir_fit all or refine), or never (off)",
+      "final_step_size and its reward has not improved for 10 iterations: the base "
+      "policy's run on instance 0 and the run over every training instance (all), only "
+      "the latter (softmin: ir_fit all or refine), or never (off); a kappa on top "
+      "(ir_kappa) runs every iteration",
       ("off", "softmin", "all")),
     L("ir_env_inputs", "off", "word", "any",
       "genrl-ir, environments without a position (classic control): also observe the "

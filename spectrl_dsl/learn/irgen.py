@@ -17,10 +17,10 @@ Per edge (one :class:`~spectrl_dsl.learn.genrl.EdgeResult`, as for GenRL):
   run on the softmin over every reachable training instance (Base2's
   objective, on the IR-informed observation); ``ir_fit = refine`` (default):
   ``base``, then ARS on the softmin from there, kept unless it is worse;
-* ``ir_stop`` (relative layouts): ``all`` (default) ends every ARS run of an edge, the
-  base policy's and the softmin's, once its rate is at ``final_step_size`` and its reward
-  has not improved for ``patience`` iterations (``ARSConfig.early_stopping``);
-  ``softmin`` only the softmin's; ``off`` runs every iteration;
+* ``ir_stop`` (relative layouts): ``all`` (default) ends the base policy's ARS and the
+  softmin's once the rate is at ``final_step_size`` and the reward has not improved for
+  ``patience`` iterations (``ARSConfig.early_stopping``); ``softmin`` only the softmin's;
+  ``off`` runs every iteration (a kappa on top always does);
 * ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
   not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
   reverses above it), ``odd_relu`` or the paper's ``mlp``;
