@@ -80,11 +80,11 @@ def build(spec: Path) -> tuple[EdgeProblem, list]:
     instances = [instantiate(ir, i) for i in range(INSTANCES)]
     env = make_env(ir.env.name, instances[0].params, ir.env.gym_id)
     shape = PolicyShape(env.obs_dim, env.action_dim, (30, 30))
-    try:
+    try:   # a checkout that has numba kernels (up to 6fded06; --compare against one)
         from spectrl_dsl.jit import compile_for
-    except ImportError:   # a checkout from before the compiled kernels
+    except ImportError:   # this one, and any without them
         pass
-    else:   # as a training does before it forks: the kernels run from the first iteration
+    else:   # as such a training did before it forked: kernels from the first iteration
         compile_for(env, shape)
     key = ir.edges[0].key
     rng = np.random.default_rng(0)

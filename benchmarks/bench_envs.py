@@ -23,7 +23,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 from spectrl_dsl.envs import make_env  # noqa: E402
-from spectrl_dsl.jit import compile_for  # noqa: E402
 
 GYM_IDS = {"car2d": "spectrl/Car2D-v0", "arm2link": "spectrl/Arm2Link-v0",
            "cartpole": "CartPole-v1", "pendulum": "Pendulum-v1", "acrobot": "Acrobot-v1"}
@@ -42,7 +41,6 @@ def _rate(fn, states_per_call: int, min_time: float) -> float:
 
 def bench_batched(name: str, B: int, min_time: float) -> float:
     env = make_env(name)
-    compile_for(env)   # its compiled kernels, as a training's rollouts run them
     rng = np.random.default_rng(0)
     box = {"s": env.reset(rng, n=B)}
     actions = rng.uniform(-1, 1, (B, env.action_dim))

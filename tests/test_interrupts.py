@@ -1,5 +1,5 @@
 """``interrupts.shielded``: a signal that lands where a C library calls back into Python
-(numba's compiler) is held and raised when the section ends, not dropped."""
+(torch's import, for one) is held and raised when the section ends, not dropped."""
 
 import os
 import signal
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from spectrl_dsl import interrupts, jit
+from spectrl_dsl import interrupts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -107,59 +107,3 @@ def test_an_error_in_the_section_gives_way_to_the_interrupt(installed_handlers):
     assert isinstance(caught.value.__context__, ValueError)
 
 
-def test_a_kernel_is_compiled_in_the_shield_and_kept_when_interrupted(monkeypatch):
-    """A Ctrl-C while a kernel compiles: raised after the compile, and the kernel is kept
-    (the next read does not compile it again)."""
-    numba = pytest.importorskip("numba")
-    built = []
-
-    def factory(numba_module):
-        os.kill(os.getpid(), signal.SIGINT)   # would raise here, without the shield
-        built.append(numba_module)
-        return "the kernel"
-
-    monkeypatch.setitem(jit._FACTORIES, "car2d_step", factory)
-    kernels = jit._Kernels(numba)
-    with pytest.raises(KeyboardInterrupt):
-        kernels.car2d_step
-    assert built == [numba] and kernels.car2d_step == "the kernel" and len(built) == 1
-    with pytest.raises(AttributeError):
-        kernels.no_such_kernel
-
-
-_COMPILE = """
-import os, signal, sys, threading, time
-from spectrl_dsl import interrupts, jit
-
-interrupts.install()
-kernels = jit.kernels()            # numba imported; no kernel compiled yet
-kernels.arm_step                   # numba's first compile (its own start-up) is behind us
-sent = []
-
-def send():
-    time.sleep(0.15)
-    sent.append(time.perf_counter())
-    os.kill(os.getpid(), signal.SIGINT)
-
-threading.Thread(target=send).start()
-start = time.perf_counter()
-try:
-    kernels.acrobot_rk4            # about 0.5 s of LLVM: the signal lands in it
-except KeyboardInterrupt:
-    end = time.perf_counter()
-    kept = "acrobot_rk4" in vars(kernels)
-    print("raised", kept, start < sent[0] < end)
-    sys.exit(3)
-print("not raised")
-"""
-
-
-@pytest.mark.skipif(os.environ.get("SPECTRL_JIT", "1") == "0", reason="no kernels")
-def test_a_ctrl_c_during_a_real_compile_is_raised_after_it():
-    pytest.importorskip("numba")
-    env = dict(os.environ,
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    done = subprocess.run([sys.executable, "-c", _COMPILE], capture_output=True, text=True,
-                          env=env, timeout=120)
-    assert done.returncode == 3 and done.stdout.split() == ["raised", "True", "True"], done
-    assert "Exception ignored" not in done.stderr, done.stderr

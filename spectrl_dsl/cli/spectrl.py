@@ -113,7 +113,6 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
            log_dir: Path | None = None, show_guards: bool = True,
            jobs: int | None = None) -> tuple[Path, dict]:
     """``api.train_artifact`` with progress bars, notes on stderr and CLI errors."""
-    from .. import jit
     from ..pipeline import compile_file
 
     _refuse_artifact_as_spec(spec_file)
@@ -124,18 +123,8 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     ir = compile_file(spec_file)
     path = _default_artifact(spec_file, method) if output is None else output
     workers = _train_workers(jobs)
-    if genrl_like and workers > 1 and not (reuse and not retrain and _is_file(path)):
-        # Training in worker processes compiles its kernels first (jit.compile_for): a
-        # helper starts them now, on a CPU this process leaves idle while it imports the
-        # learners and torch (1.2-2.2 s).
-        from ..learn.parallel import likely_kernels
-
-        jit.compile_ahead(lambda: likely_kernels(ir, method))
-    try:
-        return _train_compiled(ir, spec_file, path, seed, overrides, retrain, resume, quiet,
-                               as_json, reuse, method, log_dir, show_guards, workers)
-    finally:
-        jit.cancel_ahead()   # if the training never compiled (an error, a reused artifact)
+    return _train_compiled(ir, spec_file, path, seed, overrides, retrain, resume, quiet,
+                           as_json, reuse, method, log_dir, show_guards, workers)
 
 
 def _is_file(path: Path) -> bool:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, per_row
-from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["Arm2Link", "forward_kinematics", "inverse_kinematics"]
 
@@ -53,7 +52,6 @@ class Arm2Link(BuiltinEnv):
 
     name = "arm2link"
     state_dim = 2
-    compiled_kernels = ("arm_step", "arm_observe")
 
     def _default_init(self, n, rng):
         x, y = forward_kinematics(0.0, np.pi / 2, self.params["l1"], self.params["l2"])
@@ -67,22 +65,7 @@ class Arm2Link(BuiltinEnv):
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
-        """Each joint moves by ``max_step * a``; the compiled kernel of ``spectrl_dsl/jit.py`` where
-        there is one (the same bits), else :meth:`step_arrays`."""
-        step = kernel("arm_step")
-        if step is None:
-            return numpy_form("arm_step", self.step_arrays, states, actions, rng, params)
-        n = states.shape[0]
-        out = np.empty((n, 2))
-        step(np.ascontiguousarray(states, dtype=np.float64),
-             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
-             row_values(self.resolve(params, n)["max_step"]), out)
-        return out
-
-    def step_arrays(self, states: np.ndarray, actions: np.ndarray,
-                    rng: np.random.Generator | None = None,
-                    params: Params | None = None) -> np.ndarray:
-        """:meth:`step` as numpy array operations (the kernel's reference)."""
+        """Each joint moves by ``max_step * a`` (``a`` clipped to [-1, 1])."""
         n = states.shape[0]
         p = self.resolve(params, n)
         a = self._actions(actions, n, 2)
@@ -91,24 +74,9 @@ class Arm2Link(BuiltinEnv):
 
     def _observation(self, states, params) -> np.ndarray:
         """``(x, y, t1, t2)`` per state: :func:`forward_kinematics` written into one array
-        (the same operations in the same order, ``t1 + t2`` once, no stacking copies); for a
-        batch ``(B, 2)``, the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the
-        same bits)."""
+        (the same operations in the same order, ``t1 + t2`` once, no stacking copies)."""
         s = np.asarray(states, dtype=np.float64)
         p = self.resolve(params, s.shape[0])
-        if s.ndim != 2:
-            return self._observation_arrays(s, p)
-        observe = kernel("arm_observe")   # a batch of states (a rollout's step)
-        if observe is None:
-            return numpy_form("arm_observe", self._observation_arrays, s, p)
-        out = np.empty((s.shape[0], 4))
-        observe(np.ascontiguousarray(s), row_values(p["l1"]), row_values(p["l2"]), out)
-        return out
-
-    @staticmethod
-    def _observation_arrays(s: np.ndarray, p) -> np.ndarray:
-        """:meth:`_observation` of float64 states ``s`` with resolved parameters ``p`` as
-        numpy array operations (the kernel's reference)."""
         l1, l2 = per_row(p["l1"], s), per_row(p["l2"], s)
         t1, t2 = s[..., 0], s[..., 1]
         t12 = t1 + t2

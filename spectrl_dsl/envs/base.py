@@ -123,9 +123,6 @@ class BuiltinEnv:
 
     name: str = ""
     state_dim: int = 0
-    #: The kernels of ``spectrl_dsl/jit.py`` that ``step`` and ``observe`` run: a process
-    #: compiles them before it forks workers (``jit.compile_for``), which inherit them.
-    compiled_kernels: tuple[str, ...] = ()
 
     def __init__(self, params: Mapping[str, float] | None = None):
         sig = catalog.ENVIRONMENTS[self.name]

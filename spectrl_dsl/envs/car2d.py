@@ -18,12 +18,10 @@ import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise, frame_displacement
 from spectrl_dsl.envs.distributions import truncated_standard_normal
-from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["Car2D"]
 
 _START_STD = 0.3
-_NO_NOISE = np.empty((0, 2))   # the kernel's ``z`` where no noise is added
 
 
 class Car2D(BuiltinEnv):
@@ -31,29 +29,9 @@ class Car2D(BuiltinEnv):
 
     name = "car2d"
     state_dim = 2
-    compiled_kernels = ("car2d_step",)
 
     def _default_init(self, n, rng):
         return _START_STD * truncated_standard_normal((n, 2), 1.0, rng)
-
-    def step(self, states: np.ndarray, actions: np.ndarray,
-             rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
-        """One step (the module's formulas); the compiled kernel of ``spectrl_dsl/jit.py`` where
-        there is one (the same bits), else :meth:`step_arrays`."""
-        step = kernel("car2d_step")
-        if step is None:
-            return numpy_form("car2d_step", self.step_arrays, states, actions, rng, params)
-        n = states.shape[0]
-        p = self.resolve(params, n)
-        noise = p["noise"]
-        z = _NO_NOISE
-        if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
-            z = np.ascontiguousarray(self._noise(rng, n), dtype=np.float64)
-        out = np.empty((n, 2))
-        step(np.ascontiguousarray(states, dtype=np.float64),
-             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 2),
-             row_values(p["max_speed"]), row_values(noise), z, out)
-        return out
 
     @staticmethod
     def _noise(rng, n: int) -> np.ndarray:
@@ -63,11 +41,9 @@ class Car2D(BuiltinEnv):
         return rng.z if isinstance(rng, PreDrawnNoise) else \
             truncated_standard_normal((n, 2), 1.0, rng)
 
-    def step_arrays(self, states: np.ndarray, actions: np.ndarray,
-                    rng: np.random.Generator | None = None,
-                    params: Params | None = None) -> np.ndarray:
-        """:meth:`step` as numpy array operations (the reference the kernel is checked
-        against, and what runs without it)."""
+    def step(self, states: np.ndarray, actions: np.ndarray,
+             rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
+        """One step of the module's formulas for a batch ``(B, 2)``."""
         n = states.shape[0]
         p = self.resolve(params, n)
         a = self._actions(actions, n, 2)
@@ -108,24 +84,7 @@ class Car2D(BuiltinEnv):
         np.divide(np.arctan2(dy, dx), np.pi, out=out[..., 1])
         return out
 
-    #: The kernel of :meth:`frame_action` (genrl-ir's goal frame names it, ``ObservedEnv``).
-    frame_kernels = ("car2d_frame_action",)
-
     def frame_action(self, actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """:meth:`position_action` of the displacement ``actions (N, 2)`` (clipped to [-1, 1])
-        along the axes ``u``, ``v`` ``(N, 2)``: ``d_0 u + d_1 v``. The compiled kernel of
-        ``spectrl_dsl/jit.py`` where numpy's ``arctan2`` is the C library's (the same bits),
-        else :meth:`frame_action_arrays`."""
-        compiled = kernel("car2d_frame_action")
-        if compiled is None:
-            return numpy_form("car2d_frame_action", self.frame_action_arrays, actions, u, v)
-        rows = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2) for a in (actions, u, v))
-        out = np.empty(np.shape(u))
-        compiled(*rows, out.reshape(-1, 2))
-        return out
-
-    def frame_action_arrays(self, actions: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """:meth:`frame_action` as numpy array operations (the kernel's reference)."""
         return self.position_action(frame_displacement(actions, u, v))
 
     def observe(self, states: np.ndarray, params: Params | None = None) -> np.ndarray:

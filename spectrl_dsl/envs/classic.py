@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 
 from spectrl_dsl.envs.base import BuiltinEnv, Params
-from spectrl_dsl.jit import kernel, numpy_form, row_values
 
 __all__ = ["CartPole", "Pendulum", "Acrobot", "ACROBOT_DT"]
 
@@ -98,40 +97,13 @@ class Pendulum(BuiltinEnv):
 
     name = "pendulum"
     state_dim = 2
-    compiled_kernels = ("pendulum_step", "pendulum_observe")
-    #: :meth:`step` takes ``observed``, the observations of ``states`` (their ``sin th``;
-    #: see :class:`Acrobot`).
-    steps_observed = True
 
     def _default_init(self, n, rng):
         high = np.array([np.pi, 1.0])
         return rng.uniform(low=-high, high=high, size=(n, 2))
 
-    def step(self, states, actions, rng=None, params: Params | None = None, observed=None):
-        """One step of gymnasium's Pendulum-v1. ``observed``: :meth:`observe` of ``states``,
-        if the caller has it (its ``sin th`` is the step's: the same bits).
-
-        Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits,
-        one pass over the rows instead of about 15 numpy calls), else :meth:`step_arrays`."""
-        n = states.shape[0]
-        step = kernel("pendulum_step")
-        if step is None or np.shape(states) != (n, 2) or (observed is not None
-                                                         and np.shape(observed) != (n, 3)):
-            # (the kernel reads without bounds checks: other shapes take the numpy form)
-            return numpy_form("pendulum_step", self.step_arrays, states, actions, rng, params)
-        p = self.resolve(params, n)
-        g, m, l = p["g"], p["m"], p["l"]
-        out = np.empty((n, 2))
-        seen = _NOT_OBSERVED_PENDULUM if observed is None else np.ascontiguousarray(
-            observed, dtype=np.float64)
-        step(np.ascontiguousarray(states, dtype=np.float64),
-             np.ascontiguousarray(actions, dtype=np.float64).reshape(n, 1),
-             row_values(3 * g / (2 * l)), row_values(3.0 / (m * l**2)), row_values(p["dt"]),
-             row_values(p["max_torque"]), row_values(p["max_speed"]), seen, out)
-        return out
-
-    def step_arrays(self, states, actions, rng=None, params: Params | None = None):
-        """:meth:`step` as numpy array operations (the kernel's reference)."""
+    def step(self, states, actions, rng=None, params: Params | None = None):
+        """One step of gymnasium's Pendulum-v1."""
         n = states.shape[0]
         p = self.resolve(params, n)
         g, m, l, dt = p["g"], p["m"], p["l"], p["dt"]
@@ -150,14 +122,9 @@ class Pendulum(BuiltinEnv):
         out[0] += th     # th + newthdot * dt
         return out.T
 
-    def observe(self, states, params: Params | None = None):
-        """The compiled kernel for a batch ``(B, 2)`` (a rollout's step), else
-        :meth:`observe_arrays`."""
-        return _observe_batch(states, 2, 3, "pendulum_observe", self.observe_arrays)
-
     @staticmethod
-    def observe_arrays(states, params: Params | None = None):
-        """:meth:`observe` as numpy array operations on any leading shape."""
+    def observe(states, params: Params | None = None):
+        """``(cos th, sin th, th_dot)`` of states of any leading shape."""
         s = np.asarray(states, dtype=np.float64)
         out = np.empty(s.shape[:-1] + (3,))
         np.cos(s[..., 0], out=out[..., 0])
@@ -177,36 +144,6 @@ class Pendulum(BuiltinEnv):
 def acrobot_torque(a: np.ndarray) -> np.ndarray:
     """Acrobot's torque in {-1, 0, +1} for actions ``a`` in [-1, 1]: the thirds of the range."""
     return np.rint(1.5 * np.asarray(a, dtype=np.float64))   # = np.round(x), without its wrapper
-
-
-def _stack_constants(c: tuple, n: int) -> np.ndarray:
-    """The acrobot's constants as the kernel reads them: ``(14, n)``, or ``(14, 1)`` where
-    every one is a scalar (the same float64 values)."""
-    rows = n if any(np.ndim(v) for v in c) else 1
-    out = np.empty((len(c), rows))
-    for k, v in enumerate(c):
-        out[k] = v
-    return out
-
-
-#: ``observed`` for the kernel when the caller has no observations (it computes them).
-_NOT_OBSERVED = np.empty((0, 6))
-_NOT_OBSERVED_PENDULUM = np.empty((0, 3))
-
-
-def _observe_batch(states, state_dim: int, obs_dim: int, name: str, arrays):
-    """The observation of ``states`` by the compiled kernel ``name`` for a batch
-    ``(B, state_dim)``, else by ``arrays`` (its numpy form: any leading shape, and what a
-    state of another width gets, since the kernel reads without bounds checks)."""
-    s = np.asarray(states, dtype=np.float64)
-    if s.ndim != 2 or s.shape[1] != state_dim:
-        return arrays(s)
-    observe = kernel(name)
-    if observe is None:
-        return numpy_form(name, arrays, s)
-    out = np.empty((s.shape[0], obs_dim))
-    observe(np.ascontiguousarray(s), out)
-    return out
 
 
 def _wrap(x, m, M):
@@ -232,7 +169,6 @@ class Acrobot(BuiltinEnv):
 
     name = "acrobot"
     state_dim = 4
-    compiled_kernels = ("acrobot_rk4", "acrobot_observe")
 
     def _default_init(self, n, rng):
         return rng.uniform(low=-0.1, high=0.1, size=(n, 4)).astype(np.float32).astype(np.float64)
@@ -335,30 +271,23 @@ class Acrobot(BuiltinEnv):
         out[1] = dtheta2
         return out
 
-    def _step_constants(self, params: Params | None, n: int, stacked: bool = False):
+    def _step_constants(self, params: Params | None, n: int):
         """:meth:`_constants` of ``params`` for ``n`` rows, kept for the last mapping seen
         while it holds the same values (training steps one mapping of read-only per-row
         arrays, ``RowParams.rows``, for a whole rollout); a mapping with an array that could
-        change (writable, or a view of another array) is computed afresh each time.
-        ``stacked``: as the compiled kernel reads them, one row per constant, ``(14, n)``
-        (``(14, 1)`` where every one is a scalar), kept with them."""
+        change (writable, or a view of another array) is computed afresh each time."""
         values = tuple(params.values()) if params else ()
         if any(isinstance(v, np.ndarray) and (v.flags.writeable or not v.flags.owndata)
                for v in values):
-            c = self._constants(self.resolve(params, n))
-            return _stack_constants(c, n) if stacked else c
+            return self._constants(self.resolve(params, n))
         key = (n, tuple(self.params.items()), tuple(params) if params else (),
                tuple(map(id, values)))
         kept = getattr(self, "_kept_constants", None)
         if kept is None or kept[0] != key:
             c = self._constants(self.resolve(params, n))
-            kept = [key, values, c, None]   # the values held: their ids stay theirs
+            kept = (key, values, c)   # the values held: their ids stay theirs
             self._kept_constants = kept
-        if not stacked:
-            return kept[2]
-        if kept[3] is None:
-            kept[3] = _stack_constants(kept[2], n)
-        return kept[3]
+        return kept[2]
 
     #: :meth:`step` takes ``observed``, the observations of ``states`` (a rollout observes
     #: every state before it steps it; looked up on the class, so a wrapper that observes
@@ -366,32 +295,10 @@ class Acrobot(BuiltinEnv):
     steps_observed = True
 
     def step(self, states, actions, rng=None, params: Params | None = None, observed=None):
-        """One RK4 step of 0.2 s. ``observed``: :meth:`observe` of ``states``, if the caller
-        has it: its ``cos t2`` and ``sin t2`` are those the first stage needs (numpy's
-        float64 ``cos`` and ``sin`` do not depend on the layout: the same bits), two of
-        the step's 16 transcendental calls.
-
-        Runs the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits, one
-        pass over the rows instead of about 150 numpy calls), else :meth:`step_arrays`."""
-        n = states.shape[0]
-        rk4 = kernel("acrobot_rk4")
-        if rk4 is None or np.shape(states) != (n, 4) or (observed is not None
-                                                        and np.shape(observed) != (n, 6)):
-            # (the kernel reads without bounds checks: other shapes take the numpy form)
-            return numpy_form("acrobot_rk4", self.step_arrays, states, actions, rng, params,
-                              observed)
-        kept = self._step_constants(params, n, stacked=True)
-        torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
-        out = np.empty((n, 4))
-        seen = _NOT_OBSERVED if observed is None else np.ascontiguousarray(observed,
-                                                                           dtype=np.float64)
-        rk4(np.ascontiguousarray(states, dtype=np.float64), torque, kept, seen, out)
-        return out
-
-    def step_arrays(self, states, actions, rng=None, params: Params | None = None,
-                    observed=None):
-        """:meth:`step` as numpy array operations on the components (the reference the
-        compiled kernel is checked against, and what runs without it)."""
+        """One RK4 step of 0.2 s, as numpy array operations on the components. ``observed``:
+        :meth:`observe` of ``states``, if the caller has it: its ``cos t2`` and ``sin t2``
+        are those the first stage needs (numpy's float64 ``cos`` and ``sin`` do not depend
+        on the layout: the same bits), two of the step's 16 transcendental calls."""
         n = states.shape[0]
         c = self._step_constants(params, n)
         torque = acrobot_torque(self._actions(actions, n, 1)[:, 0])
@@ -425,15 +332,9 @@ class Acrobot(BuiltinEnv):
         np.minimum(velocities, _ACROBOT_MAX_VEL, out=velocities)
         return ns.T
 
-    def observe(self, states, params: Params | None = None):
-        """The compiled kernel of ``spectrl_dsl/jit.py`` for a batch ``(B, 4)`` (a rollout's
-        step: the same bits, half the time), else :meth:`observe_arrays`."""
-        return _observe_batch(states, 4, 6, "acrobot_observe", self.observe_arrays)
-
     @staticmethod
-    def observe_arrays(states, params: Params | None = None):
-        """:meth:`observe` as numpy array operations on any leading shape (the kernel's
-        reference)."""
+    def observe(states, params: Params | None = None):
+        """``(cos t1, sin t1, cos t2, sin t2, dt1, dt2)`` of states of any leading shape."""
         s = np.asarray(states, dtype=np.float64)
         out = np.empty(s.shape[:-1] + (6,))
         np.cos(s[..., 0], out=out[..., 0])

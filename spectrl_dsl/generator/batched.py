@@ -293,9 +293,6 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
         tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
         from spectrl_dsl import interrupts
 
-        # No compile here: the workers inherit the kernels this process has, and each
-        # compiles one only once its numpy form has cost as much (``jit.kernel``; choice's
-        # ten instances spend about 0.1 s in its four kernels, their compiles 4.5 s).
         with interrupts.forking():
             pool = ctx.Pool(workers, initializer=interrupts.worker)
         with pool:

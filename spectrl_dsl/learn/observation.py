@@ -53,7 +53,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from spectrl_dsl.envs.base import InputEnv, frame_displacement
-from spectrl_dsl.jit import kernel, numpy_form
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
@@ -257,12 +256,6 @@ def goal_clip(layout: ObservationLayout, env, starts: np.ndarray, edge, factor: 
 # --------------------------------------------------------------------------- waypoints
 
 
-def _broadcast(a: np.ndarray, shape: tuple) -> np.ndarray:
-    """``np.broadcast_to(a, shape)``, or ``a`` itself where it has that shape already (the
-    usual case at a rollout's step, where ``broadcast_to`` would cost about 3 us)."""
-    return a if a.shape == shape else np.broadcast_to(a, shape)
-
-
 def _hits(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Whether the segment ``a -> b`` passes through the open box ``(lo, hi)``
     (slab test, broadcast over leading axes; a NaN box is never hit):
@@ -369,7 +362,7 @@ class DetourPlan:
     components a box at a time: the same operations on the same numbers as before the
     plan was kept, so the same bits."""
 
-    __slots__ = ("lead", "goal", "gx", "gy", "boxes", "cx", "cy", "dist", "_rows")
+    __slots__ = ("lead", "goal", "gx", "gy", "boxes", "cx", "cy", "dist")
 
     def __init__(self, lead: tuple[int, ...], goal: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  margin: float, graph: tuple[np.ndarray, np.ndarray] | None = None):
@@ -394,29 +387,9 @@ class DetourPlan:
         m = corners.shape[-2]
         self.cx, self.cy = rows(corners[..., 0], (m,)), rows(corners[..., 1], (m,))
         self.dist = rows(dist, (m,))
-        self._rows = None   # the compiled kernel's layout of the same numbers (on first use)
 
     def next(self, pos: np.ndarray) -> np.ndarray:
-        """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows):
-        the compiled kernel of ``spectrl_dsl/jit.py`` where there is one (the same bits),
-        else :meth:`next_arrays`."""
-        if not self.boxes:
-            return self.next_arrays(pos)
-        compiled = kernel("detour_next")
-        if compiled is None:
-            return numpy_form("detour_next", self.next_arrays, pos)
-        if self._rows is None:
-            m = self.cx.shape[-1]
-            self._rows = (self.gx.reshape(-1), self.gy.reshape(-1),
-                          np.stack([np.stack([a.reshape(-1) for a in box]) for box in self.boxes]),
-                          self.cx.reshape(-1, m), self.cy.reshape(-1, m), self.dist.reshape(-1, m))
-        pos = _broadcast(np.asarray(pos, dtype=np.float64), self.lead + (2,))
-        out = np.empty(self.lead + (2,))
-        compiled(np.ascontiguousarray(pos).reshape(-1, 2), *self._rows, out.reshape(-1, 2))
-        return out
-
-    def next_arrays(self, pos: np.ndarray) -> np.ndarray:
-        """:meth:`next` as numpy array operations (the kernel's reference)."""
+        """The next waypoint ``(*lead, 2)`` from positions ``pos`` (broadcast to the rows)."""
         pos = np.broadcast_to(np.asarray(pos, dtype=np.float64), self.lead + (2,))
         px, py = pos[..., 0], pos[..., 1]
         # First the straight segment to the goal, then, only on the rows it does not clear,
@@ -476,13 +449,6 @@ def _same_values(kept: tuple, params) -> bool:
     return len(kept) == len(current) and all(a is b for a, b in zip(kept, current))
 
 
-def possible_kernels(env) -> tuple[str, ...]:
-    """Every kernel an :class:`ObservedEnv` over ``env`` (an environment, or its class) may
-    name, whatever its layout: the environment's, the waypoints' and the goal frame's."""
-    return (tuple(getattr(env, "compiled_kernels", ())) + ("detour_next", "goal_frame")
-            + tuple(getattr(env, "frame_kernels", ())))
-
-
 class ObservedEnv(InputEnv):
     """``env`` observed through ``layout``; the layout's per-row parameters are stripped
     before the environment sees its parameters (dynamics, reset, quantities)."""
@@ -503,16 +469,6 @@ class ObservedEnv(InputEnv):
 
     def __repr__(self) -> str:
         return f"ObservedEnv({self.env!r}, {self.layout.describe()})"
-
-    @property
-    def compiled_kernels(self) -> tuple[str, ...]:
-        """The wrapped environment's kernels, the waypoints' where they detour, and the goal
-        frame's (with the environment's action from it, where it has one): some of
-        :func:`possible_kernels`."""
-        detours = ("detour_next",) if self.layout.detour and self.layout.obstacles else ()
-        frame = (("goal_frame",) + tuple(getattr(self.env, "frame_kernels", ()))
-                 if self.transforms_actions else ())
-        return tuple(getattr(self.env, "compiled_kernels", ())) + detours + frame
 
     def _value(self, params, name: str, states: np.ndarray) -> np.ndarray:
         """Parameter ``name`` shaped ``(..., 1)`` against ``states (..., state_dim)``."""
@@ -580,16 +536,8 @@ class ObservedEnv(InputEnv):
             goal = plan.next(pos)
         elif graph is not None:
             goal = waypoints(pos, goal, lo, hi, self.layout.detour, graph)
-        in_frame = self.layout.frame == "goal"
-        compiled = kernel("goal_frame") if in_frame else None
-        if compiled is not None:
-            vector, axes, turned = self._goal_frame(compiled, pos, goal, clip)
-        elif in_frame:
-            vector, axes = numpy_form("goal_frame", self._frame_arrays, pos, goal, clip, True)
-            turned = None
-        else:
-            (vector, axes), turned = self._frame_arrays(pos, goal, clip, False), None
-        out = (pos, vector, lo, hi, axes, turned)
+        vector, axes = self._frame(pos, goal, clip, self.layout.frame == "goal")
+        out = (pos, vector, lo, hi, axes)
         if keep:
             if len(self._last) >= 16:
                 self._last.pop(next(iter(self._last)))
@@ -598,34 +546,15 @@ class ObservedEnv(InputEnv):
         return out
 
     @classmethod
-    def _frame_arrays(cls, pos: np.ndarray, goal: np.ndarray, clip, in_frame: bool):
+    def _frame(cls, pos: np.ndarray, goal: np.ndarray, clip, in_frame: bool):
         """The vector from ``pos`` to ``goal`` scaled down to length ``clip`` where longer,
-        and (``in_frame``) the goal frame's axes, else ``None``: numpy array operations (the
-        ``goal_frame`` kernel's reference)."""
+        and (``in_frame``) the goal frame's axes, else ``None``."""
         vector = goal - pos
         vx, vy = vector[..., 0], vector[..., 1]
         length = np.sqrt(vx * vx + vy * vy)[..., None]
         scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
         vector = vector * scale
         return vector, (cls._axes(vector) if in_frame else None)
-
-    @staticmethod
-    def _goal_frame(compiled, pos: np.ndarray, goal: np.ndarray, clip):
-        """The clipped vector, the goal frame's axes and the vector in that frame, by the
-        compiled kernel ``compiled`` (``goal_frame``: the numpy formulas' bits, row by row)."""
-        goal = np.asarray(goal, dtype=np.float64)
-        lead = (pos.shape if pos.shape == goal.shape
-                else np.broadcast_shapes(pos.shape, goal.shape))[:-1]
-        pos, goal = (np.ascontiguousarray(_broadcast(a, lead + (2,))).reshape(-1, 2)
-                     for a in (pos, goal))
-        clip = np.asarray(clip, dtype=np.float64)
-        clip = (clip.reshape(1) if clip.size == 1 else
-                np.ascontiguousarray(_broadcast(clip, lead + (1,))).reshape(-1))
-        vector, u, v, turned = (np.empty(pos.shape) for _ in range(4))
-        compiled(pos, goal, clip, vector, u, v, turned)
-        shape = lead + (2,)
-        return (vector.reshape(shape), (u.reshape(shape), v.reshape(shape)),
-                turned.reshape(shape))
 
     @staticmethod
     def _axes(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -659,7 +588,7 @@ class ObservedEnv(InputEnv):
         if self.layout.kind == "env":
             parts.append(self.env.observe(states, self._strip(params)))
         else:
-            pos, vector, lo, hi, axes, turned = self._vector(states, params, keep)
+            pos, vector, lo, hi, axes = self._vector(states, params, keep)
             goal_frame = axes is not None
             if goal_frame:
                 u, v = axes
@@ -670,7 +599,7 @@ class ObservedEnv(InputEnv):
             else:
                 def rotate(x):
                     return x
-            parts.append(rotate(vector) if turned is None else turned)
+            parts.append(rotate(vector))
             for k in range(self.layout.observed_obstacles):
                 box_lo, box_hi = lo[..., k, :], hi[..., k, :]
                 if goal_frame:  # the nearest point and the centre: both turn with the scene
@@ -700,7 +629,7 @@ class ObservedEnv(InputEnv):
             axes = self._vector(np.asarray(states, dtype=np.float64), params)[4]
         u, v = axes
         frame_action = getattr(self.env, "frame_action", None)
-        if frame_action is not None:   # the environment's own (car2d: a compiled kernel)
+        if frame_action is not None:   # the environment's own (car2d's)
             return frame_action(actions, u, v)
         return self.env.position_action(frame_displacement(actions, u, v))
 

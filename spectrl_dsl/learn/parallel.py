@@ -85,25 +85,6 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
     _run(method, waiting, seed, report, int(workers), finished, idle, more, rank)
 
 
-def likely_kernels(ir, method: str) -> list[str]:
-    """The kernels a training of ``ir`` by ``method`` (``genrl`` or ``genrl-ir``) will
-    likely ask :func:`~spectrl_dsl.jit.compile_for` for before it forks its workers (those
-    its problems' environment and policy shape name), the certain first:
-    for :func:`~spectrl_dsl.jit.compile_ahead`, which runs this before the learners are
-    imported (without torch: the layout and the policy's widths are not known yet), so it
-    may name a kernel too many (``compile_for`` skips it). The environment's own kernels
-    (in its order: the step, the costlier, first), the policy's chain layer, ``genrl-ir``'s
-    waypoints and goal frame, and the policy's elementwise layer (for a layer of fan-in
-    1-2)."""
-    from spectrl_dsl.envs import BUILTINS
-    from spectrl_dsl.learn.observation import possible_kernels
-
-    env = BUILTINS.get(ir.env.name)
-    own = list(getattr(env, "compiled_kernels", ()))
-    frame = [n for n in possible_kernels(env) if n not in own] if method == "genrl-ir" else []
-    return [*own, "chain_layer", *frame, "elementwise_layer"]
-
-
 def _next(waiting: list, rank) -> tuple:
     """The first waiting job by ``rank`` (removed from ``waiting``)."""
     if rank is not None:
@@ -120,15 +101,12 @@ def _train_here(method, job, seed, report, finished, more, waiting) -> None:
 
 def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> None:
     from spectrl_dsl import interrupts
-    from spectrl_dsl.jit import compile_for
 
     ctx = multiprocessing.get_context("fork")
     messages = ctx.Queue()
     jobs: list = []   # every job started, by index (a forked worker finds its own here)
     _STATE.update(method=method, jobs=jobs, seed=seed, queue=messages)
     running: dict[int, multiprocessing.Process] = {}
-    compile_for(*(part for _, problem in waiting
-                  for part in (getattr(problem, "env", None), getattr(problem, "shape", None))))
     try:
         while waiting or running:
             if len(waiting) == 1 and not running:   # alone: nothing could start beside it

@@ -41,8 +41,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from spectrl_dsl.jit import CHAIN_LAYER_COLUMNS, kernel, numpy_form
-
 __all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
 
 #: Policy families: ``mlp`` (ReLU hidden layers, biases), ``odd`` (tanh, no biases) and
@@ -78,16 +76,6 @@ class PolicyShape:
     @property
     def has_biases(self) -> bool:
         return self.family != "odd"
-
-    @property
-    def compiled_kernels(self) -> tuple[str, ...]:
-        """The kernels of ``spectrl_dsl/jit.py`` its forward may run: the elementwise layer,
-        for a layer of fan-in 1-2 (:meth:`PreparedPolicy._kind`), and the chain layer for
-        one of up to 32 outputs (:meth:`PreparedPolicy._chain_product`)."""
-        sizes = self.layer_sizes
-        small = any(fan_in <= _ELEMENTWISE_FAN_IN for fan_in in sizes[:-1])
-        chains = any(fan_out <= CHAIN_LAYER_COLUMNS for fan_out in sizes[1:])
-        return ("elementwise_layer",) * small + ("chain_layer",) * chains
 
     @property
     def centered_inputs(self) -> bool:
@@ -264,15 +252,8 @@ _CONTIGUOUS_FAN_IN_MAX, _CONTIGUOUS_FAN_OUT_MIN, _CONTIGUOUS_ROWS_MIN = 40, 12, 
 #: :func:`_blas_agrees` finds that the rows' product gives each group's own bits.
 _GROUPED_FAN_IN_MIN = 2
 
-#: The compiled chain layer (``spectrl_dsl/jit.py``, ``chain_layer``) is tried for a layer of
-#: up to ``CHAIN_LAYER_COLUMNS`` outputs that torch's own loop multiplies (products, then
-#: sums) and for a BLAS layer (fused multiply-adds) of at least this many, where
-#: :func:`_chain_agrees` finds the product's bits (MKL's small-output GEMMs differ).
-_FUSED_FAN_OUT_MIN = 8
-
 #: ``-0.0`` as float32 bits read as an int32.
 _NEGATIVE_ZERO_BITS = -2 ** 31
-_NO_BIAS = np.empty((0, 0), dtype=np.float32)   # the compiled layer's ``b`` without biases
 
 
 def _has_negative_zero(t: torch.Tensor) -> bool:
@@ -336,45 +317,6 @@ def _blas_agrees(k: int, groups: int, rows: int, fan_in: int, fan_out: int, num_
     return True
 
 
-@functools.lru_cache(maxsize=1024)
-def _chain_agrees(k: int, rows: int, fan_in: int, fan_out: int, num_params: int, offset: int,
-                  bias: bool, fused: bool, threads: int) -> bool:
-    """Whether the compiled chain layer (``fused`` or not) gives the plain products' bits
-    (``torch.baddbmm`` on the transposed view, BLAS or torch's loop by size) for ``k``
-    float32 policies of ``rows`` rows each and a layer of these sizes, on this machine and
-    thread count: MKL's GEMM computes each output as fused chains for most sizes (for 1-3
-    rows, or a few outputs, it does not), torch's loop as plain ones. Checked once per sizes
-    on :func:`_probes`; the kernel must be compiled."""
-    layer = kernel("chain_layer")
-    if layer is None:
-        return False
-    for params, h in _probes(k, rows, fan_in, num_params, torch.float32):
-        w = _chain_weights(params, offset, fan_out, fan_in)
-        b = _chain_biases(params, offset, fan_out, fan_in) if bias else _NO_BIAS
-        fast = torch.empty(k, rows, fan_out)
-        layer(h.numpy().reshape(-1, fan_in), w, b, fast.numpy().reshape(-1, fan_out), rows, fused)
-        if not _same_bits(fast, _plain_layer(params, h, offset, fan_out, fan_in, bias)):
-            return False
-    return True
-
-
-def _chain_weights(params: torch.Tensor, offset: int, fan_out: int, fan_in: int) -> np.ndarray:
-    """``W^T (K, in, 32)`` of the layer at ``offset``, padded with zero columns, as the chain
-    layer reads it."""
-    k = params.shape[0]
-    flat = params.numpy()[:, offset:offset + fan_out * fan_in]   # numpy: 0.65x torch's time
-    w = np.zeros((k, fan_in, CHAIN_LAYER_COLUMNS), dtype=np.float32)
-    w[:, :, :fan_out] = flat.reshape(k, fan_out, fan_in).transpose(0, 2, 1)
-    return w
-
-
-def _chain_biases(params: torch.Tensor, offset: int, fan_out: int, fan_in: int) -> np.ndarray:
-    end = offset + fan_out * fan_in
-    b = np.zeros((params.shape[0], CHAIN_LAYER_COLUMNS), dtype=np.float32)
-    b[:, :fan_out] = params.numpy()[:, end:end + fan_out]
-    return b
-
-
 @functools.lru_cache(maxsize=64)
 def _transpose_index(offset: int, fan_out: int, fan_in: int) -> torch.Tensor:
     """Flat indices of ``W^T`` (``(in, out)``, row-major) for a layer at ``offset``."""
@@ -399,7 +341,7 @@ class PreparedPolicy:
     """
 
     __slots__ = ("shape", "k", "single", "groups", "params", "views", "biases", "_plans",
-                 "_tensors", "_repeated", "_forwards", "_last")
+                 "_tensors", "_repeated", "_forwards")
 
     def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool, groups: int = 1):
         self.shape, self.params, self.single, self.groups = shape, params, single, groups
@@ -420,9 +362,6 @@ class PreparedPolicy:
         # the same shape: the checks and the plan's lookup run on its first step only)
         self._forwards: dict[torch.Size, object] = {}
         self._tensors: dict[tuple, object] = {}  # the layouts made so far, by layer
-        # the last compiled layer's output (its tensor, and the same memory as (rows, out)
-        # for numpy): the next layer gets it back, activated in place, without conversions
-        self._last: tuple | None = None
 
     def _layout(self, index: int, kind: str):
         key = (index, kind)
@@ -458,7 +397,7 @@ class PreparedPolicy:
         fan_in = view.shape[1]
         kind = self._kind(index, rows)
         if kind == "contiguous":   # checked for contiguous rows: others take the view
-            return self._chain_product(index, rows, self._contiguous_product(index), True)
+            return self._contiguous_product(index)
         if kind != "elementwise":
             w = view
         else:
@@ -475,9 +414,9 @@ class PreparedPolicy:
                 if plus_zero:
                     acc += 0.0
                 return acc if b is None else acc.add_(b)
-            return self._compiled_elementwise(w_rows, b, plus_zero, elementwise)
+            return elementwise
         product = (lambda h: torch.bmm(h, w)) if b is None else (lambda h: torch.baddbmm(b, h, w))
-        return self._chain_product(index, rows, product, kind == "view")   # view: BLAS; loop
+        return product   # view: BLAS; loop: torch's scalar loop
 
     def _contiguous_product(self, index: int):
         """Layer ``index`` by BLAS on the contiguous ``W^T`` (made on first use: where the
@@ -488,85 +427,6 @@ class PreparedPolicy:
             w = self._layout(index, "contiguous") if h.is_contiguous() else view
             return torch.bmm(h, w) if b is None else torch.baddbmm(b, h, w)
         return blas
-
-    def _chain_product(self, index: int, rows: int, product, fused: bool,
-                       checked: tuple[int, int] | None = None):
-        """``product``, layer ``index`` on ``rows`` rows per policy (by BLAS where ``fused``,
-        else by torch's loop), as the compiled chain layer (``spectrl_dsl/jit.py``; 2-5x
-        faster at a rollout's sizes) for float32 policies without gradients on contiguous
-        float32 input, once the kernel is there (:func:`spectrl_dsl.jit.kernel`) and where
-        it gives the plain products' bits (:func:`_chain_agrees` for ``checked``, the
-        ``(policies, rows)`` of the products ``product`` stands for: ``(K, rows)`` unless
-        grouped); ``product`` itself elsewhere."""
-        offset, fan_out, fan_in = self.shape.layers[index]
-        if fan_out > CHAIN_LAYER_COLUMNS or (fused and fan_out < _FUSED_FAN_OUT_MIN) \
-                or self.params.dtype != torch.float32 or self.params.requires_grad:
-            return product
-        k, bias = self.k, self.shape.has_biases
-        policies, check_rows = checked or (k, rows)
-        laid_out: list = []   # the kernel's W^T and b, or None where it disagrees
-
-        def chains(h):
-            last = self._last
-            if last is not None and h is last[0] and last[1].shape == (k * rows, fan_in) \
-                    and not h.requires_grad:
-                x = last[1]   # the previous kernel's output, activated in place
-            elif h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
-                    or h.shape[0] != k or h.shape[1] != rows:
-                return product(h)
-            else:
-                x = None
-            layer = kernel("chain_layer")
-            if layer is None:
-                return numpy_form("chain_layer", product, h)
-            if not laid_out:
-                agrees = _chain_agrees(policies, check_rows, fan_in, fan_out,
-                                       self.shape.num_params, offset, bias, fused,
-                                       torch.get_num_threads())
-                laid_out.append((_chain_weights(self.params, offset, fan_out, fan_in),
-                                 _chain_biases(self.params, offset, fan_out, fan_in) if bias
-                                 else _NO_BIAS) if agrees else None)
-            if laid_out[0] is None:
-                return product(h)
-            w, b = laid_out[0]
-            out = np.empty((k * rows, fan_out), dtype=np.float32)   # with from_numpy: half
-            layer(h.numpy().reshape(-1, fan_in) if x is None else x, w, b, out, rows, fused)
-            return self._output(out, k, rows)
-        return chains
-
-    def _output(self, out: np.ndarray, k: int, rows: int) -> torch.Tensor:
-        """A compiled layer's output ``(k * rows, n)`` as the tensor ``(k, rows, n)``, kept
-        as :attr:`_last` for the next layer (torch's ``empty`` and ``numpy`` cost twice as
-        much)."""
-        result = torch.from_numpy(out.reshape(k, rows, out.shape[1]))
-        self._last = (result, out)
-        return result
-
-    def _compiled_elementwise(self, w_rows, b, plus_zero: bool, elementwise):
-        """``elementwise`` as one compiled loop (``spectrl_dsl/jit.py``: the same float32 operations
-        in the same order, 3-4x faster than its 4-5 torch calls at a rollout's sizes) for
-        float32 policies without gradients on contiguous float32 input, once the kernel is
-        there (:func:`spectrl_dsl.jit.kernel`); ``elementwise`` itself elsewhere."""
-        if self.params.dtype != torch.float32 or self.params.requires_grad:
-            return elementwise
-        laid_out: list = []   # the kernel's layout of W^T and b, made on its first call
-
-        def compiled(h):
-            if h.dtype != torch.float32 or h.requires_grad or not h.is_contiguous() \
-                    or h.shape[0] != self.k:
-                return elementwise(h)
-            layer = kernel("elementwise_layer")
-            if layer is None:
-                return numpy_form("elementwise_layer", elementwise, h)
-            if not laid_out:
-                rows = np.stack([t.numpy()[:, 0, :] for t in w_rows])
-                laid_out.append(np.ascontiguousarray(rows))
-                laid_out.append(_NO_BIAS if b is None else np.ascontiguousarray(b.numpy()[:, 0, :]))
-            w, bias = laid_out   # (in, K, out), (K, out)
-            out = np.empty((h.shape[0] * h.shape[1], w.shape[2]), dtype=np.float32)
-            layer(h.numpy(), w, bias, plus_zero, out.reshape(h.shape[0], h.shape[1], -1))
-            return self._output(out, h.shape[0], h.shape[1])
-        return compiled
 
     def _plan(self, rows: int) -> tuple:
         """The products of every layer for ``rows`` rows per policy (grouped: per group)."""
@@ -608,8 +468,7 @@ class PreparedPolicy:
                 and self._blas_agrees(index, m, rows)):
             together = self._contiguous_product(index)   # all rows at once, by BLAS itself
             grouped = lambda h: together(h) if h.is_contiguous() else by_group(h)  # noqa: E731
-        # each row's chains are its own: the kernel on all rows gives each group's product
-        return self._chain_product(index, m * rows, grouped, kind != "loop", checked=(k * m, rows))
+        return grouped
 
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         forward = self._forwards.get(obs.shape)

@@ -126,15 +126,14 @@ def _acrobot_reference_step(s, torque, m1, m2):
     return ns
 
 
-@pytest.mark.parametrize("method", ["step", "step_arrays"])
-def test_acrobot_is_gymnasiums_formulas_bit_for_bit(method):
+def test_acrobot_is_gymnasiums_formulas_bit_for_bit():
     """The batched acrobot (parameter-only parts once per step, components as rows; the
-    compiled kernel of ``spectrl_dsl/jit.py`` by default) computes every value with gymnasium's
+    numpy forms) computes every value with gymnasium's
     operations in gymnasium's order: the same bits, per-row masses included; its
     quantities read ``cos t1`` off the observations."""
     rng = np.random.default_rng(7)
     env = make_env("acrobot")
-    step = getattr(env, method)
+    step = env.step
     n = 500
     m1, m2 = rng.uniform(0.2, 1.5, n), rng.uniform(0.2, 1.5, n)
     states = env.reset(rng, n=n)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from spectrl_dsl.learn.policy import EdgePolicy, ObsNormalizer, PolicyShape, _chain_agrees
+from spectrl_dsl.learn.policy import EdgePolicy, ObsNormalizer, PolicyShape
 
 
 def reference_forward(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
@@ -203,11 +203,9 @@ def plain_products(shape: PolicyShape, params: torch.Tensor, obs: torch.Tensor) 
 @pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
 @pytest.mark.parametrize("obs_dim", [1, 2, 4, 6])
 @pytest.mark.parametrize("rows", [1, 2, 5, 7, 100, 1000])
-def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family, obs_dim, rows,
-                                                                         kernel_form):
+def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family, obs_dim, rows):
     """Issue 14: the prepared layer tensors (contiguous W^T for BLAS, the elementwise form
-    of torch's scalar loop for fan-in <= 2, as torch operations or as the compiled kernel
-    of ``spectrl_dsl/jit.py``) change no bit of the actions, so artifacts trained before and
+    of torch's scalar loop for fan-in <= 2) change no bit of the actions, so artifacts trained before and
     after are byte-identical. Zeros (and -0) in the inputs and the parameters exercise the
     sign of zero of the elementwise sum (with and without biases that are -0, where the
     sum's +0 matters)."""
@@ -240,8 +238,7 @@ def test_issue14_prepared_forward_is_bit_identical_to_the_plain_products(family,
 @pytest.mark.parametrize("family", ["mlp", "odd", "odd_relu"])
 @pytest.mark.parametrize("obs_dim", [1, 2, 3, 6])
 @pytest.mark.parametrize("rows", [1, 2, 5, 20])
-def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_dim, rows,
-                                                                  kernel_form):
+def test_grouped_forward_is_bit_identical_to_the_repeated_policies(family, obs_dim, rows):
     """``prepare(params, groups=m)`` on ``(K, m * R)`` rows gives the bits of the ``K * m``
     repeated policies on their own groups of ``R`` rows (what a softmin over instances
     evaluated before): every layer kind (elementwise, contiguous BLAS over all groups,
@@ -300,81 +297,14 @@ def test_a_blas_layout_is_used_only_where_this_machine_gives_the_plain_bits(monk
             torch.get_num_threads()) in checked
 
 
-def test_the_blas_check_moves_no_random_stream(kernels_now):
+def test_the_blas_check_moves_no_random_stream():
     from spectrl_dsl.learn.policy import _blas_agrees
 
     _blas_agrees.cache_clear()
-    _chain_agrees.cache_clear()
     before = torch.get_rng_state()
     assert isinstance(_blas_agrees(61, 6, 5, 30, 30, 1082, 90, True, torch.float32, 1), bool)
-    assert isinstance(_chain_agrees(61, 5, 30, 30, 1082, 90, True, True, 1), bool)
     assert torch.equal(torch.get_rng_state(), before)
     assert _blas_agrees(3, 1, 5, 30, 30, 1082, 90, True, torch.float16, 1) is False
-
-
-def _chain_layer_calls(monkeypatch, verdict=None):
-    """Spies on the chain layer: the ``rows`` of each call a forward makes (the checks'
-    own calls not counted) and each check's verdict (``verdict`` forces one)."""
-    from spectrl_dsl.learn import policy as policy_module
-
-    calls, verdicts, checking = [], {}, []
-    real_kernel, real_agrees = policy_module.kernel, _chain_agrees.__wrapped__   # unpatched
-
-    def spy(name):
-        found = real_kernel(name)
-        if name != "chain_layer" or found is None:
-            return found
-
-        def counted(*args):
-            if not checking:
-                calls.append(args[4])
-            return found(*args)
-        return counted
-
-    def agrees(*key):
-        checking.append(key)
-        try:
-            verdicts[key] = real_agrees(*key) if verdict is None else verdict
-        finally:
-            checking.pop()
-        return verdicts[key]
-
-    monkeypatch.setattr(policy_module, "kernel", spy)
-    monkeypatch.setattr(policy_module, "_chain_agrees", agrees)
-    return calls, verdicts
-
-
-@pytest.mark.parametrize("family", ["mlp", "odd"])
-def test_the_chain_layer_replaces_a_product_where_it_gives_its_bits(family, kernels_now,
-                                                                      monkeypatch):
-    """Issue 14 (twelfth round): a layer runs the compiled chain layer exactly where its
-    check (``_chain_agrees``, per sizes, on this machine) found the product's bits, once
-    per forward, and the actions are the plain products' either way; refused everywhere,
-    the kernel never runs."""
-    from spectrl_dsl import jit
-
-    if jit.kernels() is None:
-        pytest.skip("no compiled kernels here")
-    g = torch.Generator().manual_seed(12)
-    shape = PolicyShape(4, 2, (30, 30), family=family)
-    params = torch.randn(61, shape.num_params, generator=g)
-    obs = torch.randn(61, 5, 4, generator=g)
-    calls, verdicts = _chain_layer_calls(monkeypatch)
-    prepared = shape.prepare(params)
-    got = prepared(obs)
-    assert torch.equal(got.view(torch.int32), plain_products(shape, params, obs).view(torch.int32))
-    # one check per layer of at most 32 outputs: (k, rows, in, out, P, offset, bias, fused, threads)
-    assert sorted((key[2], key[3], key[7]) for key in verdicts) == [(4, 30, True), (30, 2, False),
-                                                                    (30, 30, True)]
-    if not any(verdicts.values()):
-        pytest.skip("the chain layer gives no layer's bits on this machine")
-    assert calls == [5] * sum(verdicts.values())
-    prepared(obs)
-    assert calls == [5] * 2 * sum(verdicts.values())   # checked once, laid out once
-    calls, verdicts = _chain_layer_calls(monkeypatch, verdict=False)
-    got = shape.prepare(params)(obs)
-    assert calls == [] and len(verdicts) == 3
-    assert torch.equal(got.view(torch.int32), plain_products(shape, params, obs).view(torch.int32))
 
 
 @pytest.mark.parametrize("family", ["mlp", "odd"])

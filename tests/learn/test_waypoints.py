@@ -119,10 +119,9 @@ def _reference_waypoint(pos, goal, lo, hi, margin):
     return goal if best is None else best
 
 
-def test_a_kept_plan_gives_each_row_the_bits_of_a_plain_one_row_reference(kernel_form):
+def test_a_kept_plan_gives_each_row_the_bits_of_a_plain_one_row_reference():
     """DetourPlan (what a rollout keeps for its rows) against the algorithm written out for
-    one row at a time, bit for bit, by the compiled kernel (``detour_next``) and by the numpy
-    form: rows with and without detours, an absent box, a start inside a grown box, repeated
+    one row at a time, bit for bit: rows with and without detours, an absent box, a start inside a grown box, repeated
     steps."""
     rng = np.random.default_rng(3)
     rows = 64
@@ -323,64 +322,3 @@ def test_kept_constants_follow_a_mapping_changed_in_place():
     second = observed.observe(state, params)
     assert np.allclose(first[0], [np.hypot(0.5, 5.5), 0.0])   # round the box on the left
     assert np.allclose(second[0], [np.hypot(5.5, 2.5), 0.0])  # now on the right
-
-
-@pytest.mark.parametrize("detour", [0.5, 0.0])
-@pytest.mark.parametrize("clip", [float("inf"), 1.5])
-def test_goal_frame_kernels_give_the_numpy_formulas_bits(monkeypatch, detour, clip):
-    """The goal frame's compiled kernels (``jit.goal_frame``; ``jit.car2d_frame_action``
-    where numpy's arctan2 is the C library's) against the numpy formulas they replace:
-    observations, the frame's axes and the car's actions, with per-row goals, positions on
-    the goal (axes (1, 0)), closer than 1e-9, far beyond the clip, NaN, and actions past
-    [-1, 1], NaN and -0."""
-    from spectrl_dsl import jit
-    from spectrl_dsl.learn.rollout import RowParams
-
-    pytest.importorskip("numba")
-    if jit.kernels() is None:
-        pytest.skip("no compiled kernels here")
-    ir, env, layout, _ = _observed(detour=detour)
-    insts = [instantiate(ir, i) for i in range(3)]
-    table = [edge_features(layout, inst.edge("v0", "v1"), clip=clip) for inst in insts]
-    names = tuple(table[0])
-    rows = np.repeat(np.arange(3), 40)
-    mapping = RowParams(names, np.array([[row[n] for n in names] for row in table])).rows(rows)
-    goal = np.stack([mapping["__goal_x"], mapping["__goal_y"]], axis=-1)
-    calls = []
-    for name in ("goal_frame", "car2d_frame_action"):
-        kernel = getattr(jit.kernels(), name)
-        monkeypatch.setattr(jit.kernels(), name,
-                            lambda *a, kernel=kernel, name=name: calls.append(name) or kernel(*a))
-    rng = np.random.default_rng(int(10 * detour + (clip < 10)))
-    for trial in range(8):
-        states = rng.uniform(-40, 40, (rows.size, 2)) * rng.uniform(0.01, 1)
-        states[:5] = goal[:5]                                  # on the goal
-        states[5:8] = goal[5:8] + rng.uniform(-1, 1, (3, 2)) * 1e-11
-        states[8, trial % 2] = np.nan
-        actions = rng.uniform(-1.5, 1.5, (rows.size, 2)).astype(np.float32)
-        actions[:3] = np.array([np.nan, -0.0, 0.0])[:, None]
-        compiled = ObservedEnv(env, layout)
-        obs, axes = compiled.observe_frame(states, mapping)
-        kept_obs = compiled.observe(states, mapping)
-        native = compiled.native_actions(states, actions, mapping, axes)
-        compiled_kernels = jit._state["kernels"]
-        jit._state["kernels"] = None   # the numpy forms
-        try:
-            plain = ObservedEnv(env, layout)
-            want_obs, want_axes = plain.observe_frame(states, mapping)
-            want_native = plain.native_actions(states, actions, mapping, want_axes)
-        finally:
-            jit._state["kernels"] = compiled_kernels
-        for got, want in ((obs, want_obs), (kept_obs, want_obs), (axes[0], want_axes[0]),
-                          (axes[1], want_axes[1]), (native, want_native)):
-            assert same_bits(got, want), trial
-    assert calls.count("goal_frame") == 16   # observe_frame and observe, 8 times
-    assert calls.count("car2d_frame_action") == (8 if jit.kernels().exact_atan2 else 0)
-
-
-def test_the_observed_env_names_the_goal_frames_kernels():
-    """What ``jit.compile_for`` compiles before training forks: the car's step, the detour's
-    waypoint, the goal frame and the car's action from it (the world frame needs neither)."""
-    assert _observed()[3].compiled_kernels == (
-        "car2d_step", "detour_next", "goal_frame", "car2d_frame_action")
-    assert _observed(frame="world", detour=0.0)[3].compiled_kernels == ("car2d_step",)
