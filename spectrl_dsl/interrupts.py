@@ -72,9 +72,9 @@ def deferred():
 
 @contextmanager
 def shielded():
-    """A section whose Python code a C library calls back (numba's compiler: llvmlite's
-    ctypes callbacks): an exception raised in such a callback is printed and dropped, so
-    a Ctrl-C that lands there would be lost and training would run on. A signal that
+    """A section no signal may cut half-way (torch's import, interrupted, was seen to abort
+    the interpreter; a C library calling back into Python drops an exception raised in
+    the callback, so a Ctrl-C landing there would be lost). A signal that
     arrives meanwhile is held, and raised (:class:`KeyboardInterrupt`, or
     :class:`Terminated`) when the section ends, whether it ended normally or not.
 
