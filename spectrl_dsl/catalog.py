@@ -55,8 +55,16 @@ class ParamSpec:
 
 
 def check_constraint(value: float, constraint: str) -> str | None:
-    """Why ``value`` violates ``constraint``, or None when it is fine."""
-    if not math.isfinite(value):
+    """Why ``value`` violates ``constraint``, or None when it is fine.
+
+    ``value`` may be any real number, an int of any size included: one that no float
+    holds (``10**400``, from a JSON integer) is refused here, since every consumer
+    converts the value to a float (issue 31)."""
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an int (or Fraction) beyond the largest float
+        return "must be a number at most about 1.8e308 in magnitude (a float's range)"
+    if not finite:
         return "must be a finite number"
     if constraint == "positive" and not value > 0:
         return "must be > 0"

@@ -345,15 +345,23 @@ def read_artifact(path: os.PathLike | str) -> tuple[dict, dict[str, torch.Tensor
     """
     path = Path(path)
     with _open_bounded(path) as handle:
+        looks_like_zip = False
         try:
             looks_like_zip = handle.read(4) == b"PK\x03\x04"
             _check_end_record(handle, path)
             handle.seek(0)
             archive = zipfile.ZipFile(handle)
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError):
+        except ArtifactError:
+            raise
+        except NotImplementedError as exc:  # "zip file version 23.5": a feature zipfile lacks
+            raise ArtifactError(path, f"uses a zip feature this reader does not support "
+                                      f"({_reason(exc)}); an artifact is a plain zip of two "
+                                      f"stored members") from None
+        except Exception as exc:  # noqa: BLE001 - zipfile parsing hostile bytes: BadZipFile,
+            # ValueError, OverflowError, EOFError, struct.error, ...: each one a refusal
             if looks_like_zip:
-                raise ArtifactError(path, "truncated or corrupt artifact (its zip directory is "
-                                          "unreadable)") from None
+                raise ArtifactError(path, f"truncated or corrupt artifact (its zip directory is "
+                                          f"unreadable: {_reason(exc)})") from None
             raise ArtifactError(path, "not a policy-generator artifact (not a zip container)") from None
         manifest, blob = _read_members(archive, path)
     return _check_tensors(manifest, blob, path)
@@ -414,6 +422,12 @@ def _check_tensors(manifest: dict, blob: bytes, path) -> tuple[dict, dict[str, t
             and spec.get("sha256") != sha256_text(spec["source"]):
         raise ArtifactError(path, "the spec source does not match its sha256")
     return manifest, tensors
+
+
+def _reason(exc: BaseException) -> str:
+    """An exception's message on one line, cut short (or its type when it has none)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def _short(value, limit: int = 80) -> str:
@@ -562,9 +576,11 @@ def _member(archive: zipfile.ZipFile, name: str, path) -> bytes:
     try:
         return archive.read(name)
     except zipfile.BadZipFile as exc:  # bad CRC-32, bad local header
-        raise ArtifactError(path, f"member {name} is corrupt ({exc})") from None
-    except (EOFError, OSError, ValueError, NotImplementedError, RuntimeError) as exc:
-        raise ArtifactError(path, f"member {name} is truncated or unreadable ({exc})") from None
+        raise ArtifactError(path, f"member {name} is corrupt ({_reason(exc)})") from None
+    except Exception as exc:  # noqa: BLE001 - EOFError, OSError, ValueError, NotImplementedError,
+        # RuntimeError, OverflowError, zlib.error, ...: zipfile reading hostile bytes
+        raise ArtifactError(path, f"member {name} is truncated or unreadable "
+                                  f"({_reason(exc)})") from None
 
 
 def _load_tensors(blob: bytes, path) -> dict[str, torch.Tensor]:

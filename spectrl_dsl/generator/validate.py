@@ -92,14 +92,21 @@ class _Check:
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(f"{what} must be an integer, found {_brief(value)}")
         if value < low or (high is not None and value > high):
-            self.fail(f"{what} must be in {low}..{high if high is not None else ''}, found {value}")
+            self.fail(f"{what} must be in {low}..{high if high is not None else ''}, "
+                      f"found {_brief(value)}")
         return value
 
     def number(self, value, what: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(float(value)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(f"{what} must be a finite number, found {_brief(value)}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # a JSON integer no float holds (10**400): issue 31
+            self.fail(f"{what} must be a finite number, at most about 1.8e308 in magnitude "
+                      f"(a float's range), found {_brief(value)}")
+        if not math.isfinite(number):
+            self.fail(f"{what} must be a finite number, found {_brief(value)}")
+        return number
 
     def key(self, mapping: dict, key: str, what: str):
         if key not in mapping:
@@ -108,6 +115,8 @@ class _Check:
 
 
 def _brief(value) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**60:
+        return f"{'a negative' if value < 0 else 'an'} integer of {len(str(abs(value)))} digits"
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
@@ -136,7 +145,7 @@ def _settings(c: _Check, raw) -> dict:
         for v in numbers:
             why = catalog.check_constraint(v, spec.constraint) or catalog.check_maximum(v, spec)
             if why:
-                c.fail(f"{what} {why}, found {v}")
+                c.fail(f"{what} {why}, found {_brief(v)}")
     for key in ("rollouts", "test_horizon", "threshold", "max_failures"):
         c.key(settings, key, "the manifest's 'hyperparameters'")
     why = rollout_budget_error(settings["rollouts"], settings["test_horizon"])
@@ -162,6 +171,7 @@ def _ir(c: _Check, raw):
             for i in (start, stop):
                 if i is not None:
                     c.int(i, f"the IR's {name} instances", 0, catalog.MAX_INSTANCE_INDEX)
+    _iterates(c, raw)
     env = ir.env
     if env.name == catalog.GYM_ENV:
         why = check_gym_id(env.gym_id)
@@ -170,6 +180,29 @@ def _ir(c: _Check, raw):
     elif env.name not in catalog.ENVIRONMENTS:
         c.fail(f"unknown environment {_brief(env.name)}")
     return ir
+
+
+def _iterates(c: _Check, raw) -> None:
+    """Every ``iterate`` node of the IR's JSON: ``component`` indexes its ``vars`` (and
+    ``step``, ``init`` and ``closed`` have one entry per variable), or evaluating it fails
+    (IndexError; an index no machine integer holds, ``10**400``, even before: issue 31)."""
+    stack = [raw]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, list):
+            stack.extend(node)
+            continue
+        if not isinstance(node, dict):
+            continue
+        stack.extend(node.values())
+        body = node.get("iterate") if len(node) == 1 else None
+        if not isinstance(body, dict):
+            continue
+        n = len(c.list(c.key(body, "vars", "an IR iterate"), "an IR iterate's vars"))
+        for field in ("step", "init") + (("closed",) if body.get("closed") is not None else ()):
+            if len(c.list(c.key(body, field, "an IR iterate"), f"an IR iterate's {field}")) != n:
+                c.fail(f"an IR iterate has {n} variables but another number of {field!r} entries")
+        c.int(c.key(body, "component", "an IR iterate"), "an IR iterate's component", 0, n - 1)
 
 
 def _tensor(c: _Check, tensors: Mapping[str, torch.Tensor], name, shape: tuple[int, ...],
@@ -404,7 +437,9 @@ def validate_checkpoint(manifest: dict, tensors: Mapping[str, torch.Tensor], set
             for i in c.list(c.key(r, field, label), f"{label} {field}"):
                 c.int(i, f"{label} {field}", 0, catalog.MAX_INSTANCE_INDEX)
         for i, v in c.dict(c.key(r, "dropped_success", label), f"{label} dropped_success").items():
-            if not i.isdigit() or int(i) > catalog.MAX_INSTANCE_INDEX:
+            # ASCII digits, few of them: int() refuses '²' and numbers of over 4300 digits
+            if not (i.isascii() and i.isdigit() and len(i) <= 7) \
+                    or int(i) > catalog.MAX_INSTANCE_INDEX:
                 c.fail(f"{label} dropped_success: {_brief(i)} is not an instance")
             c.number(v, f"{label} dropped_success")
         for field in ("base_curve", "kappa_curve"):
