@@ -121,6 +121,20 @@ ENVIRONMENTS: dict[str, EnvSignature] = {
          P("max_speed", 1.0, "positive", "distance covered per step at full speed")),
         ("position", "obs"), obs_dim=2, action_dim=2, init_dim=2,
         doc="DiRL's 2-D car: speed = max_speed * (0.5 a0 + 0.5), heading = pi a1"),
+    "inertia_car": EnvSignature(
+        "inertia_car",
+        (P("dt", 0.1, "positive", "length of one step (time units)"),
+         P("max_accel", 20.0, "positive", "acceleration at full action, per time unit squared"),
+         P("drag", 0.5, "nonnegative",
+           "velocity lost per time unit, as a fraction: v' = (1 - drag dt) v + ..."),
+         P("max_speed", 10.0, "positive",
+           "the speed |v| is clipped to this after each step (per time unit)"),
+         P("noise", 1.0, "nonnegative",
+           "std of the truncated-normal noise added to the acceleration, per axis")),
+        ("position", "obs"), obs_dim=4, action_dim=2, init_dim=2,
+        doc="2-D car with inertia: the action is an acceleration, v' = (1 - drag dt) v + "
+            "dt max_accel a, |v'| clipped to max_speed, p' = p + dt v'; obs = (x, y, vx, vy); "
+            "init is written over the position (the car starts at rest)"),
     "arm2link": EnvSignature(
         "arm2link",
         (P("l1", 10.0, "positive", "length of the first link"),

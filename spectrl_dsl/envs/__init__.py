@@ -2,8 +2,8 @@
 
     make_env(name, params, gym_id=None) -> BatchedEnv
 
-``name`` is a key of ``catalog.ENVIRONMENTS`` (car2d, arm2link, cartpole,
-pendulum, acrobot) or ``catalog.GYM_ENV`` (``"gym"``) with a gymnasium id.
+``name`` is a key of ``catalog.ENVIRONMENTS`` (car2d, inertia_car, arm2link,
+cartpole, pendulum, acrobot) or ``catalog.GYM_ENV`` (``"gym"``) with a gymnasium id.
 Submodules: ``base`` (protocol, errors), ``distributions`` (seeded samplers),
 ``predicates`` (robustness of ``values.Pred``), ``monitor`` (SPECTRL and
 abstract-graph path monitors), ``gym_adapter``, ``gym_envs`` (gymnasium
@@ -21,6 +21,7 @@ from spectrl_dsl.envs.base import BatchedEnv, EnvError, EnvParameterError, sugge
 from spectrl_dsl.envs.car2d import Car2D
 from spectrl_dsl.envs.classic import Acrobot, CartPole, Pendulum
 from spectrl_dsl.envs.gym_envs import GYM_IDS, register_envs
+from spectrl_dsl.envs.inertia_car import InertiaCar
 
 __all__ = [
     "BUILTINS",
@@ -35,6 +36,7 @@ __all__ = [
 #: catalog name -> batched implementation
 BUILTINS: dict[str, type] = {
     "car2d": Car2D,
+    "inertia_car": InertiaCar,
     "arm2link": Arm2Link,
     "cartpole": CartPole,
     "pendulum": Pendulum,

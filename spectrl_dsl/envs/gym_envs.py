@@ -2,8 +2,8 @@
 
 Registered (by :func:`register_envs`, run on ``import spectrl_dsl.envs``) as
 
-    spectrl/Car2D-v0  spectrl/Arm2Link-v0  spectrl/CartPole-v0
-    spectrl/Pendulum-v0  spectrl/Acrobot-v0
+    spectrl/Car2D-v0  spectrl/InertiaCar-v0  spectrl/Arm2Link-v0
+    spectrl/CartPole-v0  spectrl/Pendulum-v0  spectrl/Acrobot-v0
 
 ``gymnasium.make("spectrl/CartPole-v0", length=1.2)`` sets parameters;
 ``init=`` takes a ``values.Dist`` (default ``EnvDefault()``) and
@@ -27,6 +27,7 @@ __all__ = ["SpectrlEnv", "GYM_IDS", "register_envs"]
 #: gymnasium id -> (catalog name, max_episode_steps)
 GYM_IDS: dict[str, tuple[str, int]] = {
     "spectrl/Car2D-v0": ("car2d", 60),
+    "spectrl/InertiaCar-v0": ("inertia_car", 60),
     "spectrl/Arm2Link-v0": ("arm2link", 60),
     "spectrl/CartPole-v0": ("cartpole", 500),
     "spectrl/Pendulum-v0": ("pendulum", 200),

@@ -57,6 +57,7 @@ def _identity(obs):
 #: observation -> state, per built-in environment name (``catalog.ENVIRONMENTS``).
 _BUILTIN_STATES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "car2d": _identity,
+    "inertia_car": _identity,                # obs = state = (x, y, vx, vy)
     "cartpole": _identity,
     "arm2link": lambda obs: obs[..., 2:4],   # obs = (x, y, t1, t2)
     "pendulum": _pendulum,                   # obs = (cos t, sin t, t')
