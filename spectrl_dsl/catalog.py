@@ -10,6 +10,7 @@ the compile stage imports this module.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 __all__ = [
@@ -370,3 +371,69 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
       "instance 0 (0: never clipped)"),
     L("seed", 0, "int", "int>=0", "seed of every random choice", maximum=2**63 - 1),
 )}
+
+
+# --------------------------------------------------------------------------- shared defaults
+# One table each, read by both the checker (spectrl_dsl.check) and the compiler
+# (spectrl_dsl.ir); tests/test_defaults.py fails when either writes its own copy again.
+
+#: The instance index: the name ``i`` in predicate, region, init and env expressions
+#: (unless a definition or parameter of that name shadows it), ``Var("i")`` in the IR.
+INSTANCE_NAME = "i"
+
+#: The training instances when a file declares no ``train``: inclusive ranges ``0..5``
+#: (design.md: |T| = 6, the paper's common setting).
+DEFAULT_TRAIN: tuple[tuple[int, int], ...] = ((0, 5),)
+
+#: Range constraints (``check_constraint``) of built-in function arguments, as
+#: docs/language.md states them: ``eps``, radii and ``trunc`` > 0, ``steps`` an integer
+#: >= 1, ``std`` >= 0, ``dim`` an index.  The checker applies them to constant
+#: arguments (E304), the compiler to each instance's values (E603).
+ARG_CONSTRAINTS: dict[tuple[str, str], str] = {
+    ("reach", "eps"): "positive",
+    ("ball", "radius"): "positive",
+    ("normal", "std"): "nonnegative",
+    ("normal", "trunc"): "positive",
+    ("hold_angle", "eps"): "positive",
+    ("hold_angle", "steps"): "int>=1",
+    ("reach_angle", "eps"): "positive",
+    ("above", "dim"): "int>=0",
+    ("below", "dim"): "int>=0",
+}
+
+#: Per built-in predicate: (the argument ``update_pred p shift v`` moves, the argument
+#: ``update_pred p scale c`` resizes); None where it has none (scaling ``tip_above`` is
+#: E408 in the checker, E610 in the compiler).
+PREDICATE_TRANSFORMS: dict[str, tuple[str | None, str | None]] = {
+    "reach": ("target", "eps"),
+    "inside": ("region", "region"),
+    "avoid": ("region", "region"),
+    "hold_angle": ("target", "eps"),
+    "reach_angle": ("target", "eps"),
+    "tip_above": ("height", None),
+    "above": ("value", None),
+    "below": ("value", None),
+}
+
+__all__ += ["INSTANCE_NAME", "DEFAULT_TRAIN", "ARG_CONSTRAINTS", "PREDICATE_TRANSFORMS"]
+
+
+def numeric_attributes(u) -> tuple[tuple[str, float], ...]:
+    """The public real-valued attributes of an unwrapped gymnasium env, ``(name, value)``
+    sorted by name: what a spec may set as the parameters of ``env gym("Id", ...)``
+    (the checker's ``check.gym_info`` and the backend's ``envs.gym_adapter`` read the
+    parameters of a gym environment by this one rule)."""
+    found = []
+    for name in dir(u):
+        if name.startswith("_") or name.startswith("np_random"):
+            continue
+        try:
+            value = getattr(u, name)
+        except Exception:  # noqa: BLE001 - properties that need state
+            continue
+        if isinstance(value, numbers.Real) and not isinstance(value, bool):
+            found.append((name, float(value)))
+    return tuple(sorted(found))
+
+
+__all__ += ["numeric_attributes"]

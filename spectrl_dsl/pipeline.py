@@ -19,7 +19,8 @@ own, then the builder's and the instances', then the environment probe's);
 phase that failed.  The cyclic garbage collector is paused while they run
 (``gc_pause``; it is restored after).  Pure: no global state, no torch (a ``gym("Id")``
 environment is made once by the checker, ``check.gym_info``, to read its
-spaces and parameters).
+spaces and parameters); the probe steps the environments of ``spectrl_dsl.envs``
+(numpy), imported by the probe alone.
 """
 
 from __future__ import annotations
@@ -29,8 +30,12 @@ import re
 from itertools import islice
 from pathlib import Path
 
+from .catalog import MAX_INSTANCE_INDEX
+from .check import check_module
 from .diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from .gc_pause import paused
+from .ir.build import build_ir
+from .ir.instantiate import check_instance, instance_exprs, instantiate
 from .syntax import ast
 from .syntax.parser import parse
 
@@ -109,8 +114,6 @@ def check_source(source: str, filename: str = "<input>", probe: bool = True) -> 
 
 def check_module_source(source: str, filename: str = "<input>") -> ast.Module:
     """Parse and check only (phases 2-3); the checked AST or ``SpecError`` with every error."""
-    from .check import check_module
-
     module = parse(source, filename)
     try:
         diagnostics = check_module(module)
@@ -130,8 +133,6 @@ def compile_source(source: str, filename: str = "<input>"):
 
 
 def _build_and_validate(module: ast.Module, source: str, filename: str):
-    from .ir.build import build_ir
-
     try:
         ir = build_ir(module, source=source, filename=filename)
     except RecursionError:
@@ -177,10 +178,6 @@ def validate_instances(ir, source: str | None = None, filename: str = "<input>")
     index.  Reports the first failing
     instance of each set, with the note that says which set it belongs to.
     """
-    from .ir.instantiate import check_instance, instance_exprs
-
-    from .catalog import MAX_INSTANCE_INDEX
-
     diagnostics: list[Diagnostic] = []
     for label, instances in (("training", ir.train), ("test", ir.test)):
         top = max((max(a, a if b is None else b) for a, b in instances.ranges), default=0)
@@ -234,10 +231,12 @@ def environment_problem(ir, instances, steps: int, rows: int = 8, seed: int = 0)
     first steps: without the probe, inf reaches the observation normaliser.
     Observations beyond ``1e30`` count as overflowed.
     """
+    # The backend, numpy and the environments (which register themselves in gymnasium),
+    # is imported by the probe alone: parsing, formatting, explaining and compiling a spec
+    # never need it (at the top, it doubled the CPU time of ``spectrlc fmt``).
     import numpy as np
 
     from .envs import EnvError, make_env
-    from .ir.instantiate import instantiate
 
     rng = np.random.default_rng(seed)
     env = None

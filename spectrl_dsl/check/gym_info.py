@@ -3,14 +3,15 @@
 ``gym_info(gym_id)`` makes the environment once (cached) and reads its observation
 and action spaces and the names and values of its numeric attributes (the
 parameters ``env gym("Id", name = value)`` and ``update_env name ...`` may set;
-the same rule as ``envs.gym_adapter``: public attributes of ``env.unwrapped``
-that are real numbers, an upper-case attribute also by its lower-case name).
+``catalog.numeric_attributes``, the rule ``envs.gym_adapter`` follows too: public
+attributes of ``env.unwrapped`` that are real numbers, an upper-case attribute also by
+its lower-case name).
 
 Only an id already in gymnasium's registry is made, and never one with a
 ``module:`` part: checking a spec imports no module the spec names.  Anything
 else gives ``None`` (the id is then checked when training makes it).  This is
-the checker's only contact with gymnasium, imported lazily: a spec without
-``gym(...)`` never imports it.
+the checker's only contact with gymnasium, imported lazily (the one module of
+``check`` that imports inside functions): a spec without ``gym(...)`` never imports it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-__all__ = ["GymInfo", "gym_info", "gym_id_known"]
+from ..catalog import numeric_attributes
+
+__all__ = ["GymInfo", "gym_info", "gym_id_known", "registered_ids"]
 
 
 @dataclass(frozen=True)
@@ -62,14 +65,19 @@ def gym_id_known(gym_id: str) -> bool | None:
     return gym_id in gymnasium.registry
 
 
+def registered_ids() -> list[str]:
+    """Every id in gymnasium's registry (the candidates of E511's "did you mean")."""
+    import gymnasium
+
+    return list(gymnasium.registry)
+
+
 @functools.lru_cache(maxsize=32)
 def gym_info(gym_id: str) -> GymInfo | None:
     """The spaces and parameters of a registered gymnasium id, or None (see the module doc)."""
     if not gym_id_known(gym_id):
         return None
     import gymnasium
-
-    from spectrl_dsl.envs.gym_adapter import numeric_attributes
 
     try:
         env = gymnasium.make(gym_id)
@@ -95,5 +103,3 @@ def _prod(shape) -> int:
     for n in shape:
         out *= int(n)
     return out
-
-

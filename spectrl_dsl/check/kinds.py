@@ -30,16 +30,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .. import catalog
+
 __all__ = ["Kind", "NUMBER", "STRING", "SPEC", "ERROR", "vector", "describe", "accepts",
            "describe_expected", "POSITION_PREDICATES", "SCALAR_PREDICATES",
            "EXTENT_PREDICATES"]
 
 #: Built-in predicates whose geometry is a position (a point, box or ball).
-POSITION_PREDICATES = frozenset({"reach", "inside", "avoid"})
+POSITION_PREDICATES = frozenset(n for n, s in catalog.PREDICATES.items() if s.needs == "position")
 #: Built-in predicates whose geometry is a number (an angle, a height, a threshold).
-SCALAR_PREDICATES = frozenset({"hold_angle", "reach_angle", "tip_above", "above", "below"})
+SCALAR_PREDICATES = frozenset(catalog.PREDICATES) - POSITION_PREDICATES
 #: Built-in predicates with an extent (a tolerance, a radius, box half-widths) to scale.
-EXTENT_PREDICATES = frozenset({"reach", "inside", "avoid", "hold_angle", "reach_angle"})
+EXTENT_PREDICATES = frozenset(n for n, (_, sized) in catalog.PREDICATE_TRANSFORMS.items()
+                              if sized is not None)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,11 @@ from pathlib import Path
 import click
 
 from ..diagnostics import Diagnostic, Span, SpecError
+from ..ir.build import build_ir
+from ..ir.instantiate import instantiate
+from ..ir.serialize import dump_json, dump_text
 from ..pipeline import check_module_source, read_source, validate_instances
+from ..render import to_pydot, write_outputs
 from .common import EXIT_OK, UserError, traceback_option, write_text_atomic
 
 __all__ = ["compile_command", "EMIT_CHOICES", "format_ast"]
@@ -79,8 +83,6 @@ def _is_tree(value) -> bool:
 
 
 def _write_ir(ir, path: Path) -> Path:
-    from ..ir.serialize import dump_json
-
     write_text_atomic(path, dump_json(ir))
     return path
 
@@ -108,11 +110,6 @@ def compile_command(file: Path, out_dir: Path, emit: tuple[str, ...], instance_i
     nslimit=0 (a vertex may sit at one side of its rank instead of centred
     between its neighbours); STEM.dot is the same at every size.
     """
-    from ..ir.build import build_ir
-    from ..ir.instantiate import instantiate
-    from ..ir.serialize import dump_text
-    from ..render import to_pydot, write_outputs
-
     name = str(file)
     source = read_source(file)
     module = check_module_source(source, name)

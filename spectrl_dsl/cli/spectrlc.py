@@ -4,23 +4,47 @@ A thin shell over the library: ``pipeline.check_source``,
 ``syntax.format.format_source`` and the compile command of
 ``cli/compile_cmd.py``.  Exit codes: 0 ok, 1 spec errors, 2 usage errors,
 70 internal error (see ``cli/common.py``).
+
+``compile`` is the one command whose module is loaded when it is asked for (run, or
+listed by ``--help``; ``_Commands``): it imports the renderer and Graphviz's pydot,
+which ``check``, ``fmt`` and ``explain`` do not need.
 """
 
 from __future__ import annotations
 
 import difflib
+import importlib
+import json
 from pathlib import Path
 
 import click
 
 from .. import __version__
-from ..diagnostics import SpecError
+from ..diagnostics import SpecError, diagnostic_json
+from ..explain import catalogued_codes, explain
 from ..pipeline import check_source, decode_source, read_source
+from ..syntax.format import format_source
 from .common import (EXIT_OK, EXIT_SPEC, main_shell, report_spec_error, run, traceback_option,
                      write_text_atomic)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """spectrlc's commands: those defined here, and those of ``LAZY`` (name -> module and
+    attribute), imported from their module when the command is run or listed."""
+
+    LAZY = {"compile": ("spectrl_dsl.cli.compile_cmd", "compile_command")}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*super().list_commands(ctx), *self.LAZY})
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in self.LAZY and name not in self.commands:
+            module, attr = self.LAZY[name]
+            self.add_command(getattr(importlib.import_module(module), attr), name)
+        return super().get_command(ctx, name)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="spectrlc")
 @traceback_option
 def cli() -> None:
@@ -50,10 +74,6 @@ def _read_check_input(path: Path) -> tuple[str, str]:
 def check_command(files: tuple[Path, ...], quiet: bool, output_format: str) -> int:
     """Parse and check FILES (- reads standard input); print every error found, sorted by
     position.  Runs every static check of compile and of run before training."""
-    import json
-
-    from ..diagnostics import diagnostic_json
-
     if sum(str(f) == "-" for f in files) > 1:
         raise click.UsageError("standard input (-) can be checked only once")
     failed = 0
@@ -83,8 +103,6 @@ def check_command(files: tuple[Path, ...], quiet: bool, output_format: str) -> i
 @traceback_option
 def explain_command(code: str) -> int:
     """Print the entry of CODE (e.g. E103) in the diagnostics catalogue, docs/diagnostics.md."""
-    from ..explain import catalogued_codes, explain
-
     text = explain(code)
     if text is None:
         near = [c for c in catalogued_codes() if c[:2] == code.strip().upper()[:2]]
@@ -106,8 +124,6 @@ def explain_command(code: str) -> int:
 @traceback_option
 def fmt_command(files: tuple[Path, ...], check_only: bool, to_stdout: bool) -> int:
     """Format FILES in the canonical style (rewrites them in place)."""
-    from ..syntax.format import format_source
-
     status = EXIT_OK
     for path in files:
         try:
@@ -131,17 +147,6 @@ def fmt_command(files: tuple[Path, ...], check_only: bool, to_stdout: bool) -> i
             write_text_atomic(path, formatted)
             click.echo(f"{path}: reformatted", err=True)
     return status
-
-
-def _register_compile() -> None:
-    try:
-        from .compile_cmd import compile_command
-    except ImportError:  # pragma: no cover - only while the compiler is not installed
-        return
-    cli.add_command(compile_command, "compile")
-
-
-_register_compile()
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -20,24 +20,27 @@ Every number is an ``ir.symbolic.Expr`` of the instance index ``i``; by the
 paper's lemma every instance shares this one DAG (``instantiate(ir, i)`` only
 evaluates the expressions).  Objects are frozen; spans (and the source text)
 are excluded from equality.  ``TaskIR.graph`` is a frozen ``networkx.DiGraph``
-view (node attribute ``vertex``, edge attribute ``edge``); the accessors below
-return tuples in a deterministic order.
+view (node attribute ``vertex``, edge attribute ``edge``) for the learning stage; the
+accessors below (topological order and path counts included) are plain Python and
+return tuples in a deterministic order, so compiling and checking never import networkx.
 """
 
 from __future__ import annotations
 
 import functools
+import heapq
 import math
 from dataclasses import dataclass, field
-from typing import Iterator
-
-import networkx as nx
+from typing import TYPE_CHECKING, Iterator
 
 from ..diagnostics import NO_SPAN, Span
 from . import symbolic as sym
 from .symbolic import Expr, RuleRef
 from .terms import (SDist, SPred, SSpec, dist_exprs, dist_str, pred_exprs, pred_str, refs,
                     ref_str)
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = [
     "Vertex", "Edge", "EnvParam", "EnvIR", "InstanceSet", "LearnSetup", "InstanceCheck",
@@ -233,7 +236,13 @@ class TaskIR:
 
     @functools.cached_property
     def graph(self) -> nx.DiGraph:
-        """The abstract graph as a frozen DiGraph (attributes ``vertex`` and ``edge``)."""
+        """The abstract graph as a frozen DiGraph (attributes ``vertex`` and ``edge``).
+
+        The one use of networkx in the compile stage, for the learner (``learn.paths``
+        works on networkx graphs): imported here, so that checking and compiling a spec
+        never import it."""
+        import networkx as nx
+
         g = nx.DiGraph(name=self.name)
         for v in self.vertices:
             g.add_node(v.id, vertex=v)
@@ -280,7 +289,24 @@ class TaskIR:
 
     @functools.cached_property
     def _topo(self) -> tuple[str, ...]:
-        return tuple(nx.lexicographical_topological_sort(self.graph, key=vertex_index))
+        """Kahn's algorithm, the smallest-numbered ready vertex first (what
+        ``networkx.lexicographical_topological_sort(graph, key=vertex_index)`` gives)."""
+        indegree = {v.id: 0 for v in self.vertices}
+        for e in self.edges:
+            indegree[e.dest] += 1
+        ready = [(vertex_index(vid), vid) for vid, n in indegree.items() if n == 0]
+        heapq.heapify(ready)
+        order = []
+        while ready:
+            _, vid = heapq.heappop(ready)
+            order.append(vid)
+            for e in self._out[vid]:
+                indegree[e.dest] -= 1
+                if indegree[e.dest] == 0:
+                    heapq.heappush(ready, (vertex_index(e.dest), e.dest))
+        if len(order) != len(indegree):
+            raise ValueError(f"the abstract graph of {self.name!r} has a cycle")
+        return tuple(order)
 
     def topological_order(self) -> tuple[str, ...]:
         """Vertex ids in topological order (ties broken by vertex number)."""

@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: Arguments that are whole numbers in ``values.Atom`` (the rest are floats).
-_INT_ARGS = {("hold_angle", "steps"), ("above", "dim"), ("below", "dim")}
+_INT_ARGS = frozenset(k for k, c in catalog.ARG_CONSTRAINTS.items() if c in ("int>=0", "int>=1"))
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable, Iterator, Mapping, Union
 
+from .. import catalog
 from ..diagnostics import NO_SPAN, Span
 
 __all__ = [
@@ -46,8 +47,8 @@ __all__ = [
 
 Number = Union[int, Fraction, float]
 
-#: The instance index.
-INSTANCE = "i"
+#: The instance index (the name ``i`` of the language).
+INSTANCE = catalog.INSTANCE_NAME
 #: The iteration count inside a closed form (not a valid identifier: cannot clash).
 COUNT = "@n"
 

@@ -23,7 +23,7 @@ import re
 from ..diagnostics import NO_SPAN, Span
 from . import ast
 
-__all__ = ["Fallback", "parse_fast"]
+__all__ = ["Fallback", "parse_fast", "KEYWORDS"]
 
 
 class Fallback(Exception):
@@ -40,7 +40,9 @@ _TOKEN = re.compile(
     r'|("[^"\n]*")|(\.\.|->|\+=|-=|\*=|[-+*/=,;()\[\]{}])|(\n)|(#[^\n]*)|([^ \t\f\r]))')
 _BLANK = re.compile(r"[ \t\f\r]*\Z")
 
-_KEYWORDS = frozenset({
+#: The keywords of the grammar (``grammar/spectrl.lark``); none of them can be used as a name
+#: (``parser.RESERVED_WORDS`` is this table).
+KEYWORDS = frozenset({
     "env", "const", "region", "pred", "spec", "task", "init", "update_pred", "update_init",
     "update_env", "shift", "scale", "train", "test", "learn", "achieve", "always", "ensuring",
     "or", "and", "repeat", "in",
@@ -83,7 +85,7 @@ def _tokenize_line(text: str):
     ends: list = []
     events: list = []
     pos = 0
-    keywords = _KEYWORDS
+    keywords = KEYWORDS
     for m in _TOKEN.finditer(text):
         k = m.lastindex
         pos = m.end()

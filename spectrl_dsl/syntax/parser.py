@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 from ..diagnostics import NO_SPAN, Diagnostic, Span, SpecError
 from ..gc_pause import paused
 from . import ast
-from .descent import Fallback, parse_fast
+from .descent import KEYWORDS, Fallback, parse_fast
 
 if TYPE_CHECKING:  # Lark is imported where first used: parsing a valid text never needs it
     from lark import Lark, Token, Tree
@@ -33,12 +33,8 @@ MAX_NESTING = 100
 
 _GRAMMAR_FILE = "spectrl.lark"
 
-#: The keywords of the grammar; none of them can be used as a name.
-RESERVED_WORDS = frozenset({
-    "env", "const", "region", "pred", "spec", "task", "init", "update_pred", "update_init",
-    "update_env", "shift", "scale", "train", "test", "learn", "achieve", "always", "ensuring",
-    "or", "and", "repeat", "in",
-})
+#: The keywords of the grammar; none of them can be used as a name (the fast path's table).
+RESERVED_WORDS = KEYWORDS
 
 
 def _grammar_locations() -> list:
