@@ -25,7 +25,6 @@ which takes ``round(1.5 a) + 1`` (the thirds of [-1, 1]) like the built-in.
 
 from __future__ import annotations
 
-import numbers
 import warnings
 from collections.abc import Mapping
 
@@ -33,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import SyncVectorEnv
 
+from spectrl_dsl.catalog import numeric_attributes
 from spectrl_dsl.envs.base import EnvError, EnvParameterError, Params
 from spectrl_dsl.envs.classic import acrobot_torque
 from spectrl_dsl.envs.distributions import Init, init_parts, sample
@@ -106,22 +106,6 @@ _QUANTITIES = {
     "PendulumEnv": lambda s: {"angle": s[..., 0]},
     "AcrobotEnv": lambda s: {"tip_height": -np.cos(s[..., 0]) - np.cos(s[..., 1] + s[..., 0])},
 }
-
-
-def numeric_attributes(u) -> tuple[tuple[str, float], ...]:
-    """The public real-valued attributes of an unwrapped gymnasium env, ``(name, value)``
-    sorted by name: what a spec may set as its parameters."""
-    found = []
-    for name in dir(u):
-        if name.startswith("_") or name.startswith("np_random"):
-            continue
-        try:
-            value = getattr(u, name)
-        except Exception:  # noqa: BLE001 - properties that need state
-            continue
-        if isinstance(value, numbers.Real) and not isinstance(value, bool):
-            found.append((name, float(value)))
-    return tuple(sorted(found))
 
 
 class GymAdapter:
