@@ -17,17 +17,22 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from itertools import islice
 from pathlib import Path
+
+from spectrl_dsl.learn import methods
+from spectrl_dsl.learn.methods import DEFAULT_METHOD, METHODS
+from spectrl_dsl.learn.settings import effective_settings
+from spectrl_dsl.learn.training_log import TrainingLog, tee
 
 __all__ = ["DEFAULT_METHOD", "METHODS", "TrainOutcome", "EnvironmentProblem", "load_spec",
            "default_artifact", "train_settings", "matching_artifact", "train_artifact", "train",
            "evaluate"]
 
-#: The default method of ``train`` and ``spectrl run``/``train``: the one that generalised
-#: best over the whole suite (docs/results.md).
-DEFAULT_METHOD = "genrl-ir"
-#: ``genrl-ir`` and ``genrl`` (the paper's GenRL), then the paper's baselines.
-METHODS = ("genrl-ir", "genrl", "base1", "base2", "base3")
+# DEFAULT_METHOD: the default method of ``train`` and ``spectrl run``/``train``, the one
+# that generalised best over the whole suite (docs/results.md); METHODS: every method, the
+# default first (``genrl-ir``, ``genrl``, the paper's GenRL, then the paper's baselines).
+# Both are the registry's (``learn.methods``).
 
 
 class EnvironmentProblem(Exception):
@@ -76,22 +81,18 @@ def default_artifact(spec_file: os.PathLike | str, method: str | None = None) ->
 
 
 def _check_method(method: str) -> None:
-    if method not in METHODS:
-        raise ValueError(f"unknown training method {method!r} (methods: {', '.join(METHODS)})")
+    methods.get(method)   # ValueError: unknown training method ...
 
 
 def train_settings(ir, method: str = DEFAULT_METHOD, settings: Mapping[str, object] | None = None,
                    seed: int | None = None) -> dict:
     """The effective learn settings: the spec's ``learn { }``, then ``settings``, then
-    ``seed`` (``learn.settings.SettingError`` for a bad one)."""
-    from spectrl_dsl.learn.settings import effective_settings
-
-    _check_method(method)
-    if method in ("genrl", "genrl-ir"):
-        return effective_settings(ir, settings, seed)
-    from spectrl_dsl.learn.baselines import baseline_settings
-
-    return baseline_settings(ir, settings, seed)
+    ``seed`` (``learn.settings.SettingError`` for a bad one), then the settings ``method``
+    fixes (the baselines' ``degree = 0``)."""
+    fixed = methods.get(method).fixed_settings
+    effective = effective_settings(ir, settings, seed)
+    effective.update(fixed)
+    return effective
 
 
 def matching_artifact(path: os.PathLike | str, ir, settings: Mapping[str, object],
@@ -125,7 +126,7 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
     ``settings``: learn-setting overrides (``{"iterations": 50}``); ``seed``: the
     run seed; ``progress``: a callback for ``learn.genrl.ProgressEvent``;
     ``resume``: continue from the checkpoint an interrupted run left next to
-    ``path`` (GenRL methods only); ``reuse``: keep a matching artifact already at
+    ``path`` (methods that keep checkpoints: ``genrl-ir``, ``genrl``); ``reuse``: keep a matching artifact already at
     ``path`` (:func:`matching_artifact`) instead of training; ``log_dir``: write
     the training curves there (``learn.training_log.TrainingLog``);
     ``before_training``: called once it is decided that training runs (the CLI
@@ -138,16 +139,12 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
     ``checkpoint`` attribute names the checkpoint, or None for a baseline) and
     ``generator.ArtifactError``.
     """
-    from itertools import islice
-
     from spectrl_dsl.generator.validate import environment_problem
 
     _check_method(method)
     path = Path(path)
-    genrl_like = method in ("genrl", "genrl-ir")
-    if resume and not genrl_like:
-        raise ValueError(f"--resume continues a GenRL training; the baseline {method} "
-                         f"keeps no checkpoint (train it again without --resume)")
+    if resume and methods.resume_problem(method):
+        raise ValueError(methods.resume_problem(method))
     effective = train_settings(ir, method, settings, seed)
     if reuse and not resume and matching_artifact(path, ir, effective, method):
         return TrainOutcome(path, None, False, 0.0, method, effective)
@@ -159,23 +156,14 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
         raise EnvironmentProblem(f"{ir.filename or '<input>'}: {problem}")
     log = None
     if log_dir is not None:
-        from spectrl_dsl.learn.training_log import TrainingLog, tee
-
         log = TrainingLog(log_dir)
         progress = tee(progress, log)
     start = time.perf_counter()
     try:
-        if genrl_like:
-            from spectrl_dsl.generator.generator import train_to_artifact
+        from spectrl_dsl.generator.generator import train_to_artifact
 
-            training, written = train_to_artifact(ir, path, effective, progress=progress,
-                                                  resume=resume, method=method,
-                                                  workers=workers)
-        else:
-            from spectrl_dsl.generator.baselines import baseline_to_artifact
-
-            training, written = baseline_to_artifact(ir, method, path, effective,
-                                                     progress=progress)
+        training, written = train_to_artifact(ir, path, effective, progress=progress,
+                                              resume=resume, method=method, workers=workers)
     finally:
         if log is not None:
             log.close()

@@ -15,8 +15,8 @@ never in completion order.
 
 Backends:
 
-* ``local`` (default): ``workers`` processes of a ``ProcessPoolExecutor`` with
-  the ``spawn`` start method (``workers == 1`` runs the jobs in this process);
+* ``local`` (default): ``workers`` spawned processes (``spectrl_dsl/pool.py``, the
+  package's one process pool; ``workers == 1`` runs the jobs in this process);
 * ``ray``: one Ray task per job, on the cluster at ``address`` or on a local Ray
   started here with ``num_cpus = workers`` and no dashboard (usage statistics
   off). Ray is the optional extra ``spectrl_dsl[ray]``.
@@ -36,17 +36,22 @@ of five runs) and puts the paper's numbers (``paper_results``) beside it.
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 import os
 import platform
 import statistics
+import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from spectrl_dsl.paper_results import PaperResult, paper_result
+from spectrl_dsl.diagnostics import SpecError
+from spectrl_dsl.learn import methods
+from spectrl_dsl.paper_results import PAPER_RESULTS, PaperResult, paper_result
+from spectrl_dsl.pool import Pool, WorkerDied
 
 __all__ = [
     "SuiteError",
@@ -203,8 +208,6 @@ def default_suite(methods: Sequence[str] = ("genrl",), seeds: int | Sequence[int
     the examples the paper reports numbers for (``paper_results``); the other examples
     (the language's own, e.g. ``nreach_together``) are not benchmarks. A directory with no
     paper benchmark runs every spec in it."""
-    from spectrl_dsl.paper_results import PAPER_RESULTS
-
     folder = Path(directory) if directory else examples_dir()
     every = sorted(folder.glob("*.spec"))
     specs = [p for p in every if p.stem in PAPER_RESULTS] or every
@@ -238,10 +241,10 @@ def _set_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
-def _train_genrl(ir, overrides: Mapping[str, object], seed: int, workdir: Path,
-                 method: str = "genrl"):
-    """GenRL (Algorithm 1) with ``method``'s edge learner (``genrl`` or ``genrl-ir``):
-    the artifact written by ``train_to_artifact``, and its generator."""
+def _train(method: str, ir, overrides: Mapping[str, object], seed: int, workdir: Path):
+    """Train with ``method`` (any of ``learn.methods.REGISTRY``; its artifact is written by
+    ``generator.train_to_artifact``): the generator, the artifact's path and the instances
+    dropped per edge (GenRL's pre-processing; a baseline drops none)."""
     from spectrl_dsl.generator.generator import load_generator, train_to_artifact
 
     training, path = train_to_artifact(ir, workdir / f"generator.{method}.genrl",
@@ -251,32 +254,14 @@ def _train_genrl(ir, overrides: Mapping[str, object], seed: int, workdir: Path,
     return load_generator(path), path, dropped
 
 
-def _train_baseline(method: str, ir, overrides: Mapping[str, object], seed: int, workdir: Path):
-    """A baseline of the paper (``learn/baselines.py``): one policy per edge for every
-    instance; its artifact loads and evaluates like GenRL's. No instance is dropped."""
-    from spectrl_dsl.generator.generator import load_generator
-    from spectrl_dsl.generator.baselines import baseline_to_artifact
-
-    _, path = baseline_to_artifact(ir, method, workdir / f"generator.{method}.genrl",
-                                   overrides=overrides, seed=seed)
-    return load_generator(path), path, ()
-
-
-#: method name -> trainer(ir, overrides, seed, workdir) -> (generator, artifact path, dropped).
-#: A generator has ``evaluate(i, rollouts, seed)``, ``guards`` and ``train_instances``.
+#: method name -> trainer(ir, overrides, seed, workdir) -> (generator, artifact path, dropped),
+#: one per method of the registry (``learn.methods``), in its order. A generator has
+#: ``evaluate(i, rollouts, seed)``, ``guards`` and ``train_instances``.
 #: ``functools.partial`` of a module-level function pickles, so spawn pools and Ray ship it.
-METHODS: dict[str, Callable] = {
-    "genrl": _train_genrl,
-    "genrl-ir": functools.partial(_train_genrl, method="genrl-ir"),
-    "base1": functools.partial(_train_baseline, "base1"),
-    "base2": functools.partial(_train_baseline, "base2"),
-    "base3": functools.partial(_train_baseline, "base3"),
-}
+METHODS: dict[str, Callable] = {name: functools.partial(_train, name) for name in methods.REGISTRY}
 
 
 def _error_text(exc: BaseException) -> str:
-    from spectrl_dsl.diagnostics import SpecError
-
     if isinstance(exc, SpecError):
         d = exc.diagnostics[0] if exc.diagnostics else None
         return f"{d.code}: {d.message}" if d is not None else str(exc)
@@ -289,9 +274,6 @@ def run_job(job: Job) -> JobResult:
     the result carries the error (a spec error, a bad setting, a training failure or,
     for a bug, the exception) and counts of 0. Top-level, so a ``spawn`` pool and Ray
     can ship it."""
-    import hashlib
-    import tempfile
-
     from spectrl_dsl.pipeline import compile_file
 
     start = time.perf_counter()
@@ -371,25 +353,25 @@ def _run_local(jobs, job_fn, workers, progress):
             if progress:
                 progress(k + 1, total, results[-1])
         return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    context = multiprocessing.get_context("spawn")
     slots: list = [None] * total
-    from concurrent.futures.process import BrokenProcessPool
-
-    try:
-        with ProcessPoolExecutor(max_workers=min(workers, total), mp_context=context) as pool:
-            futures = {pool.submit(job_fn, job): k for k, job in enumerate(jobs)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                k = futures[future]
-                slots[k] = future.result()
-                if progress:
-                    progress(done, total, slots[k])
-    except BrokenProcessPool:
-        raise SuiteError("a worker process of the local pool died (out of memory, killed, or "
-                         "a script that starts the pool without an `if __name__ == "
-                         "'__main__':` guard); rerun with --jobs 1 to run in this process") from None
+    # spawned, not daemonic: a job may fork workers of its own ($SPECTRL_TRAIN_WORKERS)
+    with Pool(min(workers, total), start="spawn", daemon=False) as pool:
+        index = {pool.submit(job_fn, job): k for k, job in enumerate(jobs)}
+        done = 0
+        while done < total:
+            try:
+                kind, task, result = pool.get()
+            except WorkerDied:
+                raise SuiteError("a worker process of the local pool died (out of memory, "
+                                 "killed, or a script that starts the pool without an `if "
+                                 "__name__ == '__main__':` guard); rerun with --jobs 1 to run "
+                                 "in this process") from None
+            if kind != "done":
+                continue
+            done += 1
+            slots[index[task]] = result
+            if progress:
+                progress(done, total, result)
     return slots
 
 
@@ -482,9 +464,10 @@ class Summary:
                 "paper": self.paper.to_dict() if self.paper else None}
 
 
-#: The paper's method a method of ours is measured against where the paper has no column
-#: of its own: the IR-informed generator is GenRL's generator with other edge policies.
-PAPER_COUNTERPART = {"genrl-ir": "genrl"}
+#: The paper's method each method is measured against (``learn.methods.Method.paper``):
+#: where the paper has no column of its own (genrl-ir: GenRL's generator with other edge
+#: policies), its counterpart's.
+PAPER_COUNTERPART = {name: m.paper for name, m in methods.REGISTRY.items()}
 
 
 def aggregate(results: Sequence[JobResult]) -> list[Summary]:

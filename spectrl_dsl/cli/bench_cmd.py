@@ -24,14 +24,15 @@ from pathlib import Path
 
 import click
 
+from ..learn.methods import REGISTRY
+from ..suite import (METHODS, SuiteError, aggregate, default_suite, machine_info, markdown_table,
+                     quick_suite, run_suite, suite_of, write_report)
 from .common import EXIT_OK, EXIT_SPEC, UserError, set_option, traceback_option
 
 __all__ = ["bench_command"]
 
 
 def _methods_option(ctx, param, value: str):
-    from ..suite import METHODS
-
     names = tuple(m.strip() for m in value.split(",") if m.strip())
     if not names:
         raise click.BadParameter("no method given; e.g. --methods genrl", ctx=ctx, param=param)
@@ -43,8 +44,6 @@ def _methods_option(ctx, param, value: str):
 
 
 def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, ctx):
-    from ..suite import SuiteError, default_suite, quick_suite, suite_of
-
     names = list(suites) or ["default"]
     if quick:
         names = ["quick"] + [n for n in names if n not in ("default", "quick")]
@@ -80,7 +79,7 @@ def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, c
                    ".spec files; repeatable. Default: default.")
 @click.option("--quick", is_flag=True, help="Run the quick suite (same as --suite quick).")
 @click.option("--methods", default="genrl", callback=_methods_option, show_default=True,
-              help="Comma-separated methods.")
+              help=f"Comma-separated methods ({', '.join(REGISTRY)}).")
 @click.option("--seeds", type=click.IntRange(min=1), default=None,
               help="Seeds 0..N-1 per benchmark and method (default 5, the paper's; 1 for --quick).")
 @click.option("--jobs", "workers", type=click.IntRange(min=1), default=None,
@@ -101,8 +100,6 @@ def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, c
 def bench_command(suites, quick, methods, seeds, workers, backend, address, overrides, output_dir,
                   as_json, quiet) -> int:
     """Train and evaluate benchmarks for each method and seed; the medians beside the paper's."""
-    from ..suite import SuiteError, aggregate, machine_info, markdown_table, run_suite, write_report
-
     ctx = click.get_current_context()
     if address and backend != "ray":
         raise click.BadParameter("--address needs --backend ray", ctx=ctx, param_hint="'--address'")

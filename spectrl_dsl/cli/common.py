@@ -28,6 +28,7 @@ import click
 
 from .. import __version__, interrupts
 from ..diagnostics import MAX_ERRORS, SpecError
+from ..learn.settings import SettingError, parse_override
 
 EXIT_OK = 0
 EXIT_SPEC = 1
@@ -178,8 +179,6 @@ def traceback_option(f: Callable) -> Callable:
 def set_option(ctx, param, values) -> dict:
     """Callback of ``--set KEY=VALUE`` (repeatable): learn-setting overrides, checked like
     the spec's own ``learn { }`` settings; a bad one is a usage error (exit 2)."""
-    from ..learn.settings import SettingError, parse_override
-
     out = {}
     for text in values:
         try:

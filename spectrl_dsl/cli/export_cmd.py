@@ -18,6 +18,7 @@ from pathlib import Path
 import click
 
 from ..catalog import MAX_INSTANCE_INDEX
+from ..diagnostics import SpecError
 from .common import EXIT_OK, UserError, check_output_path, traceback_option
 
 __all__ = ["export_command"]
@@ -39,7 +40,6 @@ __all__ = ["export_command"]
 def export_command(artifact, index, output, fmt, as_json, quiet) -> int:
     """Export instance I's edge policies of ARTIFACT (normalisation included) and a JSON
     sidecar describing its path, so they run without spectrl_dsl."""
-    from ..diagnostics import SpecError
     from ..generator.export import ExportError, export_instance
     from ..generator.generator import load_generator
 

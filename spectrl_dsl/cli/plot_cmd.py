@@ -21,6 +21,7 @@ from pathlib import Path
 
 import click
 
+from ..diagnostics import SpecError
 from .common import EXIT_OK, UserError, traceback_option
 from .instances import parse_instances
 
@@ -70,7 +71,6 @@ def _default_instances(ir) -> list[int]:
 @traceback_option
 def plot_command(artifact, instances, output, kind, rollouts, seed, title) -> int:
     """Draw a policy generator's trajectories, success probabilities or training curves."""
-    from ..diagnostics import SpecError
     from ..generator.generator import load_generator
     from ..plots import (PlotError, curves_from_manifest, plot_success, plot_training_curves,
                          plot_trajectories, sample_trajectories)

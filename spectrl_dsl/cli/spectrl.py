@@ -18,12 +18,20 @@ from pathlib import Path
 
 import click
 
-from .. import __version__
+from .. import __version__, interrupts
 from .. import api as _api
 from ..catalog import LEARN_SETTINGS
+from ..diagnostics import SpecError
+from ..learn import methods
+from ..learn.settings import SettingError
+from ..learn.training import TrainingError, TrainingInterrupted
+from ..pool import default_workers, usable_cpus
+from .bench_cmd import bench_command
 from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
                      main_shell, run, set_option, traceback_option)
+from .export_cmd import export_command
 from .instances import Ranges, parse_instances
+from .plot_cmd import plot_command
 from .progress import ProgressUI, progress_mode
 
 __all__ = ["cli", "main", "parse_instances", "Ranges"]
@@ -103,8 +111,6 @@ def _refuse_artifact_as_spec(spec_file: Path) -> None:
 
 def _train_workers(jobs: int | None) -> int:
     """``--jobs``, else ``$SPECTRL_TRAIN_WORKERS``, else one per usable CPU."""
-    from ..learn.parallel import default_workers, usable_cpus
-
     return jobs if jobs is not None else default_workers(usable_cpus())
 
 
@@ -116,10 +122,8 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     from ..pipeline import compile_file
 
     _refuse_artifact_as_spec(spec_file)
-    genrl_like = method in ("genrl", "genrl-ir")
-    if resume and not genrl_like:
-        raise click.UsageError(f"--resume continues a GenRL training; the baseline {method} "
-                               f"keeps no checkpoint (train it again without --resume)")
+    if resume and methods.resume_problem(method):
+        raise click.UsageError(methods.resume_problem(method))
     ir = compile_file(spec_file)
     path = _default_artifact(spec_file, method) if output is None else output
     workers = _train_workers(jobs)
@@ -137,14 +141,11 @@ def _is_file(path: Path) -> bool:
 def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: bool,
                     resume: bool, quiet: bool, as_json: bool, reuse: bool, method: str,
                     log_dir: Path | None, show_guards: bool, workers: int) -> tuple[Path, dict]:
-    from .. import interrupts
-
     # torch's import, cut half-way by a signal, can abort the interpreter (cli/entry.py)
     with interrupts.shielded():
         import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
-        from ..learn.genrl import SettingError, TrainingError, TrainingInterrupted
 
-    genrl_like = method in ("genrl", "genrl-ir")
+    genrl_like = methods.get(method).family == "genrl"
     try:
         _api.train_settings(ir, method, overrides, seed)
     except SettingError as err:
@@ -281,8 +282,6 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
 
 def _existing_text(generator, below: int) -> str:
     """Which instances exist below ``below``: ``0..7`` (the ones that instantiate)."""
-    from ..diagnostics import SpecError
-
     for last in range(below - 1, max(-1, below - 10_001), -1):
         try:
             generator.instance(last)
@@ -293,8 +292,6 @@ def _existing_text(generator, below: int) -> str:
 
 
 def _no_instances_message(generator, instances: Ranges) -> str:
-    from ..diagnostics import SpecError
-
     first = instances[0][0]
     try:
         generator.instance(first)
@@ -306,14 +303,14 @@ def _no_instances_message(generator, instances: Ranges) -> str:
 
 
 def _method_text(generator) -> str:
-    """The method an artifact was trained with, as the run's output names it."""
+    """The method an artifact was trained with, as the run's output names it (its
+    registry entry's ``note``; an artifact's method is only looked up, never imported)."""
     method = getattr(generator, "method", "genrl")
     layout = getattr(generator, "layout", None)
-    if method == "genrl-ir" and layout is not None:
-        return f"method genrl-ir, policies observe {layout.describe()}"
-    if method == "genrl":
-        return "method genrl, the paper's kappa-polynomials"
-    return f"method {method}"
+    note = getattr(methods.REGISTRY.get(method), "note", None)
+    if note and "{observation}" in note:
+        note = note.format(observation=layout.describe()) if layout is not None else None
+    return f"method {method}, {note}" if note else f"method {method}"
 
 
 def _print_table(results, guards, summary, generator, rollouts: int) -> None:
@@ -391,16 +388,10 @@ _log_dir = click.option("--log-dir", type=click.Path(file_okay=False, path_type=
                         "iteration the reward, best reward, step size and wall time "
                         "(iterations.csv), each edge's measured success (success.csv), and "
                         "TensorBoard event files when tensorboard is installed.")
-_method = click.option("--method", type=click.Choice(["genrl-ir", "genrl", "base1", "base2", "base3"]),
+_method = click.option("--method", type=click.Choice(list(methods.METHODS)),
                        default=DEFAULT_METHOD, show_default=True,
-                       help="genrl-ir: edge policies that observe each instance's own "
-                            "predicates (goal and obstacle vectors from the IR); genrl: the "
-                            "paper's GenRL (kappa-polynomials); "
-                            "or a baseline of the paper: one policy per edge for all "
-                            "instances, updated per instance in turn (base1), on the softmin "
-                            "over instances (base2), or base2 with the index as an input (base3). "
-                            "The artifact of a method other than the default goes to "
-                            "build/STEM.METHOD.genrl.")
+                       help=methods.help_text() + " The artifact of a method other than the "
+                            "default goes to build/STEM.METHOD.genrl.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -527,8 +518,6 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
         try:
             per_instance[i] = tuple(generator.path(i))
         except Exception as err:  # noqa: BLE001 - an instance outside the rules' range
-            from ..diagnostics import SpecError
-
             if isinstance(err, SpecError):
                 raise UserError(f"instance {i}: {err.diagnostics[0].message}") from None
             raise
@@ -554,17 +543,9 @@ def render_command(artifact, output_dir, instances, as_json, quiet) -> int:
     return EXIT_OK
 
 
-def _register_suite_commands() -> None:
-    from .bench_cmd import bench_command
-    from .export_cmd import export_command
-    from .plot_cmd import plot_command
-
-    cli.add_command(bench_command)
-    cli.add_command(export_command)
-    cli.add_command(plot_command)
-
-
-_register_suite_commands()
+cli.add_command(bench_command)
+cli.add_command(export_command)
+cli.add_command(plot_command)
 
 
 def _artifact_errors() -> tuple[type[BaseException], ...]:

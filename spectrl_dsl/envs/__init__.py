@@ -20,6 +20,7 @@ from spectrl_dsl.envs.arm2link import Arm2Link
 from spectrl_dsl.envs.base import BatchedEnv, EnvError, EnvParameterError, suggest
 from spectrl_dsl.envs.car2d import Car2D
 from spectrl_dsl.envs.classic import Acrobot, CartPole, Pendulum
+from spectrl_dsl.envs.gym_adapter import GymAdapter
 from spectrl_dsl.envs.gym_envs import GYM_IDS, register_envs
 from spectrl_dsl.envs.inertia_car import InertiaCar
 
@@ -54,7 +55,6 @@ def make_env(name: str, params: Mapping[str, float] | None = None,
     if name == catalog.GYM_ENV:
         if not gym_id:
             raise EnvError("env gym(...) needs a gymnasium id")
-        from spectrl_dsl.envs.gym_adapter import GymAdapter
         return GymAdapter(gym_id, params)
     try:
         cls = BUILTINS[name]

@@ -33,9 +33,10 @@ import numpy as np
 from gymnasium.vector import SyncVectorEnv
 
 from spectrl_dsl.catalog import numeric_attributes
-from spectrl_dsl.envs.base import EnvError, EnvParameterError, Params
+from spectrl_dsl.envs.base import EnvError, EnvParameterError, Params, suggest
 from spectrl_dsl.envs.classic import acrobot_torque
 from spectrl_dsl.envs.distributions import Init, init_parts, sample
+from spectrl_dsl.envs.gym_envs import register_envs
 from spectrl_dsl.values import EnvDefault
 
 __all__ = ["GymAdapter", "gym_id_problem"]
@@ -53,12 +54,8 @@ def gym_id_problem(gym_id) -> str | None:
     if ":" in gym_id:
         return (f"the gymnasium id {gym_id[:80]!r} names a module to import ('module:Env'); "
                 f"only ids already registered with gymnasium are made")
-    from spectrl_dsl.envs.gym_envs import register_envs
-
     register_envs()
     if gym_id not in gym.registry:
-        from spectrl_dsl.envs.base import suggest
-
         close = suggest(gym_id, list(gym.registry))
         return (f"{gym_id[:80]!r} is not a registered gymnasium environment id"
                 + (f"; did you mean {close!r}?" if close else ""))

@@ -20,6 +20,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
+from spectrl_dsl.envs.predicates import history_needed, robustness
 from spectrl_dsl.values import Dist, EnvDefault, Pred
 
 __all__ = ["SpectrlEnv", "GYM_IDS", "register_envs"]
@@ -53,7 +54,6 @@ class SpectrlEnv(gym.Env):
         self._state: np.ndarray | None = None
         window = 1
         if reward_pred is not None:
-            from spectrl_dsl.envs.predicates import history_needed
             window = history_needed(reward_pred)
         self._history: deque = deque(maxlen=window)
 
@@ -63,7 +63,6 @@ class SpectrlEnv(gym.Env):
     def _reward(self) -> float:
         if self.reward_pred is None:
             return 0.0
-        from spectrl_dsl.envs.predicates import robustness
         q = self.batched.quantities(self._state)
         self._history.append(q)
         traj = {k: np.stack([h[k] for h in self._history], axis=1) for k in q}

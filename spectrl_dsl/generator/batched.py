@@ -17,25 +17,32 @@ A chunk is one call of ``learn.rollout.rollout_path`` with ``instances = K`` (th
 path is the same function with ``K = 1``).
 
 Random streams: instance ``i`` keeps its own generator, seeded as in the one-by-one path
-(``_eval_seed(seed, i)``): its start states, then all its dynamics noise in one call
+(``evaluation.eval_seed(seed, i)``): its start states, then all its dynamics noise in one call
 (``env.step_noise``, ``(T, R, ...)``), which the chunk's steps read row by row. The one-by-one
 path draws the same way (``InstancePolicy.rollout``), so an instance's states, success and
 verdict do not depend on which other instances share its batch;
 ``tests/generator/test_batched.py`` checks batched against one-by-one, bit for bit.  An
 environment without ``step_noise`` (a gymnasium adapter) is evaluated one by one.
 
-Success is judged per instance by the path monitor, as in the one-by-one path.
+Success is judged per instance by the path monitor, as in the one-by-one path
+(``generator/evaluation.py:path_successes``). Blocks of instances are spread over forked
+worker processes by ``spectrl_dsl/pool.py`` (:func:`evaluate_many`).
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
+
+from spectrl_dsl.diagnostics import SpecError
+from spectrl_dsl.envs.reach import out_of_reach
+from spectrl_dsl.generator.evaluation import Evaluation, UnrollDiverged, eval_seed, path_successes
+from spectrl_dsl.learn.rollout import rollout_path, torch_threads
+from spectrl_dsl.pool import Pool, can_fork, usable_cpus
 
 __all__ = ["evaluate_batch", "evaluate_many", "eval_workers", "can_batch", "CHUNK_ROWS",
            "BLOCK"]
@@ -79,10 +86,6 @@ def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = Non
     ``bound``: instances no start state can reach are decided without rollouts
     (``envs/reach.py``).  ``states_out`` (tests): filled with each rolled-out
     instance's states ``(R, T + 1, state_dim)``."""
-    from spectrl_dsl.diagnostics import SpecError
-    from spectrl_dsl.envs.reach import out_of_reach
-    from spectrl_dsl.generator.generator import Evaluation, UnrollDiverged, _eval_seed
-
     if not can_batch(generator):  # not a built-in environment: one by one
         extra = {k: v for k, v in (("horizon", horizon), ("threshold", threshold))
                  if v is not None}
@@ -113,7 +116,7 @@ def evaluate_batch(generator, indices: Sequence[int], rollouts: int | None = Non
         except UnrollDiverged:
             results[i] = Evaluation(i, path, 0.0, rollouts, False, train)
             continue
-        rng = np.random.default_rng(_eval_seed(seed, i))
+        rng = np.random.default_rng(eval_seed(seed, i))
         starts = env.reset(rng, inst.init, n=rollouts, params=inst.params)
         if bound and out_of_reach(env, starts, [inst.edge(*k).target for k in keys],
                                   inst.params, horizon):
@@ -172,9 +175,6 @@ def _merged(dicts: Sequence[dict], n: int) -> dict:
 
 def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: float,
                results: dict, states_out: dict | None = None) -> None:
-    from spectrl_dsl.generator.generator import Evaluation
-    from spectrl_dsl.learn.rollout import rollout_path, torch_threads
-
     env = generator.policy_env()
     shape = generator.shape
     K, L = len(jobs), len(jobs[0].keys)
@@ -208,27 +208,11 @@ def _run_chunk(generator, jobs: list[_Job], n: int, horizon: int, threshold: flo
                               jobs[0].rng, mean.reshape(L, K, -1), std.reshape(L, K, -1),
                               edge_params=per_edge, noise=noise, instances=K)
     for k, job in enumerate(jobs):
-        policy = _JobPolicy(generator, job)
         mine = rolled.rows(k * n, (k + 1) * n)
         if states_out is not None:
             states_out[job.index] = mine
-        p = float(policy.successes(mine).mean())
+        p = float(path_successes(generator.env, job.instance, job.keys, job.path[-1], mine).mean())
         results[job.index] = Evaluation(job.index, job.path, p, n, p > threshold, job.train)
-
-
-class _JobPolicy:
-    """Just enough of ``InstancePolicy`` to judge a job's states with its ``successes``."""
-
-    def __init__(self, generator, job: _Job):
-        self.generator = generator
-        self.instance = job.instance
-        self.edges = job.keys
-        self.path = job.path
-
-    def successes(self, states: np.ndarray) -> np.ndarray:
-        from spectrl_dsl.generator.generator import InstancePolicy
-
-        return InstancePolicy.successes(self, states)  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------- worker processes
@@ -244,8 +228,6 @@ def _worker_block(task):
     that opened an OpenMP parallel region hung for good when this process had opened one
     before the fork (GNU OpenMP's thread team does not survive it; an open range's first
     blocks are evaluated here, at the default thread count)."""
-    from spectrl_dsl.learn.rollout import torch_threads
-
     indices, rollouts, seed, horizon, threshold, chunk_rows, bound = task
     with torch_threads():
         return evaluate_batch(_WORKER_GENERATOR, indices, rollouts, seed, horizon, threshold,
@@ -257,9 +239,7 @@ def eval_workers(workers: int | None) -> int:
     usable CPU; one inside a daemonic pool worker (it may not fork)."""
     if workers is not None:
         return max(1, int(workers))
-    from spectrl_dsl.learn.parallel import usable_cpus
-
-    if multiprocessing.current_process().daemon:
+    if not can_fork():
         return 1
     return int(os.environ.get("SPECTRL_EVAL_WORKERS") or 0) or usable_cpus()
 
@@ -281,21 +261,16 @@ def evaluate_many(generator, indices: Sequence[int], rollouts: int | None = None
     if not can_batch(generator):
         workers = 1
     workers = max(1, min(int(workers), len(blocks)))
-    if workers == 1 or "fork" not in multiprocessing.get_all_start_methods():
+    if workers == 1 or not can_fork():
         for block in blocks:
             yield from evaluate_batch(generator, block, rollouts, seed, horizon, threshold,
                                       chunk_rows, bound=bound)
         return
     global _WORKER_GENERATOR
-    _WORKER_GENERATOR = generator
+    _WORKER_GENERATOR = generator   # set before the workers are forked: they inherit it
     try:
-        ctx = multiprocessing.get_context("fork")
-        tasks = [(b, rollouts, seed, horizon, threshold, chunk_rows, bound) for b in blocks]
-        from spectrl_dsl import interrupts
-
-        with interrupts.forking():
-            pool = ctx.Pool(workers, initializer=interrupts.worker)
-        with pool:
+        tasks = [((b, rollouts, seed, horizon, threshold, chunk_rows, bound),) for b in blocks]
+        with Pool(workers) as pool:
             for results in pool.imap(_worker_block, tasks):
                 yield from results
     finally:

@@ -34,6 +34,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from spectrl_dsl.generator.controller import _base_env
+from spectrl_dsl.learn.observation import CLIP, GOAL, INDEX_PARAM, _box_names, detour_graph
+from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, TrueP
+
 __all__ = ["ExportError", "PathModule", "path_module", "sidecar", "export_instance",
            "pred_json", "FORMATS", "SIDECAR_FORMAT"]
 
@@ -49,8 +53,6 @@ class ExportError(ValueError):
 
 
 def _value_json(v):
-    from spectrl_dsl.values import Ball, Box
-
     if isinstance(v, Box):
         return {"box": {"lo": list(v.lo), "hi": list(v.hi)}}
     if isinstance(v, Ball):
@@ -64,8 +66,6 @@ def pred_json(pred) -> dict | list | None:
     """A predicate (``values.Pred``) of an instantiated IR as plain JSON:
     ``{"atom": KIND, "args": {...}}``, ``{"and": [l, r]}``, ``{"or": [l, r]}``,
     ``{"true": true}``; a constraint list (``c_1* ... c_m*``) as a list of them."""
-    from spectrl_dsl.values import AndP, Atom, OrP, TrueP
-
     if pred is None:
         return None
     if isinstance(pred, tuple):
@@ -247,16 +247,8 @@ class PathModule(nn.Module):
         return torch.stack([edge(obs) for edge in self.edges])
 
 
-def _base_env(env):
-    from spectrl_dsl.generator.controller import _base_env as base
-
-    return base(env)
-
-
 def path_module(generator, i: int) -> PathModule:
     """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced)."""
-    from spectrl_dsl.learn.observation import CLIP, GOAL, _box_names, detour_graph
-
     policy = generator.policy(i)
     shape = generator.shape
     base = _base_env(generator.env)
@@ -272,8 +264,6 @@ def path_module(generator, i: int) -> PathModule:
             constants.extend(float(seen[name]) if name in seen else float(base.params[name])
                              for name in layout.env_params)
         if generator.index_scale is not None:
-            from spectrl_dsl.learn.baselines import INDEX_PARAM
-
             constants.append(float(seen[INDEX_PARAM]))
         if layout is not None and layout.kind == "relative":
             boxes = [[seen[n] for n in _box_names(k)] for k in range(layout.obstacles)]

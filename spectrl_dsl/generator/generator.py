@@ -18,8 +18,11 @@ path monitor (``envs.monitor.monitor_path``) accepts it: every edge's target
 reached in turn, its safety held until then, the final vertex's safety to the
 horizon.
 
-:func:`save_training` writes a :class:`~spectrl_dsl.learn.genrl.Training` as
-an artifact; :func:`train_to_artifact` trains, checkpointing on Ctrl-C.
+:func:`save_training` writes a :class:`~spectrl_dsl.learn.training.Training` as
+an artifact; :func:`train_to_artifact` trains with any method of
+``learn.methods.REGISTRY``, checkpointing on Ctrl-C where the method keeps checkpoints.
+What an evaluation yields (:class:`Evaluation`, :class:`UnrollDiverged`) is
+``generator/evaluation.py``'s, which the batched path (``generator/batched.py``) shares.
 """
 
 from __future__ import annotations
@@ -33,8 +36,32 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from spectrl_dsl import interrupts
+from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
+from spectrl_dsl.diagnostics import SpecError
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.envs.reach import out_of_reach
+from spectrl_dsl.generator import batched
 from spectrl_dsl.generator.artifact import (ArtifactError, read_artifact, sha256_text,
                                             write_artifact)
+from spectrl_dsl.generator.controller import PathController
+from spectrl_dsl.generator.evaluation import (Evaluation, UnrollDiverged,  # noqa: F401
+                                              check_instance_index, eval_seed, path_successes)
+from spectrl_dsl.generator.instance_env import InstanceEnv
+from spectrl_dsl.generator.unroll import IncrementalUnroll
+from spectrl_dsl.generator.validate import validate_checkpoint, validate_generator
+from spectrl_dsl.ir.instantiate import instantiate
+from spectrl_dsl.ir.serialize import dump_json
+from spectrl_dsl.learn import genrl, methods
+from spectrl_dsl.learn.features import instance_features
+from spectrl_dsl.learn.guards import Guard, route
+from spectrl_dsl.learn.kappa import KappaTemplate
+from spectrl_dsl.learn.observation import (INDEX_PARAM, IndexedEnv, ObservationLayout,
+                                           ObservedEnv, edge_features)
+from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
+from spectrl_dsl.learn.rollout import _policy_actions, rollout_path, torch_threads
+from spectrl_dsl.learn.settings import effective_settings
+from spectrl_dsl.learn.training import EdgeResult, TrainingInterrupted, derive_seed, edge_id
 
 __all__ = [
     "PolicyGenerator",
@@ -67,8 +94,6 @@ def _spec_section(source: str, filename: str | None) -> dict:
 
 
 def _ir_json(ir) -> dict:
-    from spectrl_dsl.ir.serialize import dump_json
-
     data = json.loads(dump_json(ir))
     if "filename" in data:
         data["filename"] = _spec_name(data["filename"])
@@ -83,8 +108,6 @@ def _settings_json(settings: Mapping[str, object]) -> dict:
 
 
 def _edges_section(training) -> tuple[list, dict]:
-    from spectrl_dsl.learn.genrl import derive_seed, edge_id
-
     entries, tensors = [], {}
     for key in sorted(training.edges, key=lambda k: (training.table.rank(k[0]), training.table.rank(k[1]))):
         result = training.edges[key]
@@ -119,8 +142,6 @@ def _edges_section(training) -> tuple[list, dict]:
 
 def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]:
     """The manifest sections and tensors of a trained policy generator."""
-    from spectrl_dsl.learn.genrl import derive_seed
-
     edges, tensors = _edges_section(training)
     table = training.table
     instances = {}
@@ -148,6 +169,8 @@ def training_manifest(training, source: str, filename: str) -> tuple[dict, dict]
         manifest["method"] = training.method
     if getattr(training, "layout", None) is not None:
         manifest["observation"] = training.layout.to_dict()
+    if getattr(training, "policy_input", None) is not None:
+        manifest["policy_input"] = dict(training.policy_input)
     return manifest, tensors
 
 
@@ -167,8 +190,6 @@ def checkpoint_path(artifact: os.PathLike | str) -> Path:
 def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object], completed,
                      source: str, filename: str) -> Path:
     """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``)."""
-    from spectrl_dsl.learn.genrl import edge_id
-
     entries, tensors = [], {}
     for key in sorted(completed):
         result = completed[key]
@@ -217,9 +238,6 @@ def _from_json_float(x):
 
 def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str, object]):
     """The finished edges of a checkpoint that matches ``source`` and ``settings``."""
-    from spectrl_dsl.learn.genrl import EdgeResult
-    from spectrl_dsl.learn.policy import ObsNormalizer
-
     manifest, tensors = read_artifact(path)
     if manifest.get("kind") != "checkpoint":
         raise ArtifactError(path, "not a training checkpoint")
@@ -229,8 +247,6 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
     if manifest.get("hyperparameters") != _settings_json(settings):
         raise ArtifactError(path, "the checkpoint was made with other settings or seed; "
                                   "train again without --resume")
-    from spectrl_dsl.generator.validate import validate_checkpoint
-
     validate_checkpoint(manifest, tensors, settings, path)
     completed = {}
     for entry in manifest["edges"]:
@@ -256,19 +272,23 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
                       seed: int | None = None, progress=None, resume: bool = False,
                       method: str = "genrl", workers: int | None = None):
-    """Train and write the artifact; on Ctrl-C (or SIGTERM, under ``interrupts.install``)
-    write a checkpoint next to it and re-raise.
+    """Train with ``method`` (a name of ``learn.methods.REGISTRY``: ``genrl``, the paper's,
+    ``genrl-ir``, ``base1``...) and write the artifact; on Ctrl-C (or SIGTERM, under
+    ``interrupts.install``) write a checkpoint next to it, for a method that keeps them
+    (``TrainingInterrupted.checkpoint``: its path, or None), and re-raise.
 
     ``resume``: continue from the checkpoint (its finished edges are not trained
-    again); ``method``: ``genrl`` (the paper's) or ``genrl-ir``; ``workers``: see
+    again; ``ValueError`` for a method without checkpoints); ``workers``: see
     ``learn.genrl.train`` (the same artifact for any number). Returns
     ``(training, artifact path)``; the checkpoint is removed once the artifact is written.
     """
-    from spectrl_dsl.learn.genrl import TrainingInterrupted, effective_settings, train
-
+    spec = methods.get(method)
+    if resume and not spec.checkpoints:
+        raise ValueError(methods.resume_problem(method))
     source = ir.source or ""
     filename = ir.filename
     settings = effective_settings(ir, overrides, seed)
+    settings.update(spec.fixed_settings)
     ckpt = checkpoint_path(path)
     completed = None
     if resume:
@@ -277,27 +297,23 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
                                       "is interrupted with Ctrl-C)")
         completed = read_checkpoint(ckpt, source, settings)
     try:
-        training = train(ir, settings, progress=progress, completed=completed, method=method,
-                         workers=workers)
+        training = genrl.train(ir, settings, progress=progress, completed=completed,
+                               method=method, workers=workers)
     except TrainingInterrupted as stop:
-        from spectrl_dsl.interrupts import deferred
-
-        with deferred():  # a second Ctrl-C / SIGTERM waits until the checkpoint is on disk
-            write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
-        stop.checkpoint = ckpt
+        stop.checkpoint = None
+        if spec.checkpoints:
+            # a second Ctrl-C / SIGTERM waits until the checkpoint is on disk
+            with interrupts.deferred():
+                write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
+            stop.checkpoint = ckpt
         raise
     written = save_training(training, path, source, filename)
-    if ckpt.exists():
+    if spec.checkpoints and ckpt.exists():
         ckpt.unlink()
     return training, written
 
 
 # --------------------------------------------------------------------------- loading
-
-
-class UnrollDiverged(ArtifactError):
-    """An edge's kappa unroll leaves the finite range at the instance asked for: the
-    generator has no policy there (``evaluate`` counts the instance as failed)."""
 
 
 @dataclass(frozen=True)
@@ -310,27 +326,6 @@ class EdgeModel:
     clip: float = float("inf")   # genrl-ir: the goal vector's clip length
 
 
-@dataclass(frozen=True)
-class Evaluation:
-    """Instance ``index``: its path and the success probability of its own policy."""
-
-    index: int
-    path: tuple[str, ...]
-    success: float
-    rollouts: int
-    passed: bool
-    train: bool
-    error: str | None = None
-    #: decided without rollouts: no start state can reach a target of the path within
-    #: the horizon (``envs/reach.py``), so the success probability is exactly 0
-    out_of_reach: bool = False
-
-    def to_dict(self) -> dict:
-        return {"instance": self.index, "kind": "train" if self.train else "unseen",
-                "path": list(self.path), "success": self.success, "rollouts": self.rollouts,
-                "passed": self.passed, "error": self.error, "out_of_reach": self.out_of_reach}
-
-
 class PolicyGenerator:
     """A trained policy generator, loaded from its artifact (no .spec file, no training).
 
@@ -341,18 +336,10 @@ class PolicyGenerator:
     """
 
     def __init__(self, manifest: dict, tensors: Mapping[str, torch.Tensor], path: Path | None = None):
-        from spectrl_dsl.diagnostics import SpecError
-        from spectrl_dsl.envs import make_env
-        from spectrl_dsl.learn.guards import Guard
-        from spectrl_dsl.learn.kappa import KappaTemplate
-        from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
-
         where = path or "<artifact>"
         if manifest.get("kind") == "checkpoint":
             raise ArtifactError(where, "this is a training checkpoint, not a policy generator; "
                                        "finish training with --resume")
-        from spectrl_dsl.generator.validate import validate_generator
-
         # Every field and tensor is checked here, so a bad file fails now, not at eval.
         ir = validate_generator(manifest, tensors, where)
         try:
@@ -397,8 +384,6 @@ class PolicyGenerator:
             layout = manifest.get("observation")
             self.layout = None
             if layout is not None:
-                from spectrl_dsl.learn.observation import ObservationLayout, ObservedEnv
-
                 self.layout = ObservationLayout.from_dict(layout)
                 self.env = ObservedEnv(self.env, self.layout)
             if shape.obs_dim != self.env.obs_dim + extra:
@@ -423,8 +408,6 @@ class PolicyGenerator:
         """Instance ``i``'s whole path policy as a stateful controller
         (:class:`~spectrl_dsl.generator.controller.PathController`: ``reset``/``act``,
         stable-baselines3's ``predict``), switching edges as the evaluation does."""
-        from spectrl_dsl.generator.controller import PathController
-
         return PathController(self, i)
 
     def make_env(self, i: int, horizon: int | None = None, stop_at_final: bool = False):
@@ -432,8 +415,6 @@ class PolicyGenerator:
         (:class:`~spectrl_dsl.generator.instance_env.InstanceEnv`): its initial
         distribution and parameters, reward and termination from the spec, truncated
         at ``horizon`` steps (default: the ``test_horizon`` learn setting)."""
-        from spectrl_dsl.generator.instance_env import InstanceEnv
-
         return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]),
                            stop_at_final=stop_at_final)
 
@@ -441,20 +422,14 @@ class PolicyGenerator:
 
     def instance(self, i: int):
         """Instance ``i`` of the task (``ir.instantiate``): its regions, parameters, init."""
-        from spectrl_dsl.ir.instantiate import instantiate
-
         return instantiate(self.ir, check_instance_index(i))
 
     def features(self, i: int) -> tuple[float, ...]:
         """What the guards read for instance ``i``: its index, or its environment inputs."""
-        from spectrl_dsl.learn.features import instance_features
-
         return instance_features(self.ir, self.instance(i), self.feature_mode)
 
     def path(self, i: int) -> tuple[str, ...]:
         """The path the guards choose for instance ``i``."""
-        from spectrl_dsl.learn.guards import route
-
         outs = {u: [e.key for e in self.ir.out_edges(u)] for u in (v.id for v in self.ir.vertices)}
         order = {v: k for k, v in enumerate(self.ir.topological_order())}
         outs = {u: sorted(es, key=lambda e: order[e[1]]) for u, es in outs.items()}
@@ -463,8 +438,6 @@ class PolicyGenerator:
     def edge_params(self, key: tuple[str, str], i: int) -> torch.Tensor:
         """``Omega_e^i([pi_0^e])``, equal to ``template.unroll``'s; unrolled on from the
         last instance asked for, so increasing indices cost O(1) steps each."""
-        from spectrl_dsl.generator.unroll import IncrementalUnroll
-
         if key not in self._unrollers:
             model = self.edges[key]
             self._unrollers[key] = IncrementalUnroll(self.template, model.base, model.kappa)
@@ -479,8 +452,6 @@ class PolicyGenerator:
         artifact with an instance-index input (Base3) the env that appends it."""
         if self.index_scale is None:
             return self.env
-        from spectrl_dsl.learn.baselines import IndexedEnv
-
         return IndexedEnv(self.env)
 
     def policy_params(self, i: int, key: tuple[str, str] | None = None) -> dict:
@@ -491,12 +462,8 @@ class PolicyGenerator:
         instance = self.instance(i)
         params = dict(instance.params)
         if self.layout is not None and key is not None:
-            from spectrl_dsl.learn.observation import edge_features
-
             params.update(edge_features(self.layout, instance.edge(*key), self.edges[key].clip))
         if self.index_scale is not None:
-            from spectrl_dsl.learn.baselines import INDEX_PARAM
-
             params[INDEX_PARAM] = int(i) / self.index_scale
         return params
 
@@ -513,8 +480,6 @@ class PolicyGenerator:
         (``spectrl eval``'s number; passed iff above ``threshold``).  ``bound``: an
         instance whose targets no start state can reach within the horizon is decided
         without rollouts (``envs/reach.py``; the same result)."""
-        from spectrl_dsl.diagnostics import SpecError
-
         rollouts = int(rollouts or self.settings["rollouts"])
         threshold = float(self.settings["threshold"] if threshold is None else threshold)
         train = int(i) in self.train_instances
@@ -535,19 +500,8 @@ class PolicyGenerator:
         return Evaluation(int(i), policy.path, p, rollouts, p > threshold, train)
 
 
-def check_instance_index(i) -> int:
-    """``i`` as an instance index in ``0..catalog.MAX_INSTANCE_INDEX``, or ``ValueError``."""
-    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-
-    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i <= MAX_INSTANCE_INDEX:
-        raise ValueError(f"an instance index is an integer in 0..{MAX_INSTANCE_INDEX}, got {i!r}")
-    return int(i)
-
-
-def _eval_seed(seed: int | None, i: int) -> int:
-    from spectrl_dsl.learn.genrl import derive_seed
-
-    return derive_seed(0 if seed is None else seed, f"eval:{i}")
+#: (its old name; ``generator/evaluation.py``)
+_eval_seed = eval_seed
 
 
 class InstancePolicy:
@@ -590,8 +544,6 @@ class InstancePolicy:
     def __call__(self, obs, edge: int = 0) -> np.ndarray:
         """Actions ``(B, action_dim)`` of the path's ``edge``-th policy on what it reads,
         ``(B, obs_dim)`` (:meth:`observe` builds that from states)."""
-        from spectrl_dsl.learn.rollout import _policy_actions
-
         x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         if self.generator.index_scale is not None and x.shape[-1] == self.generator.env.obs_dim:
             x = np.concatenate([x, np.full(x.shape[:-1] + (1,), self.index / self.generator.index_scale)],
@@ -609,11 +561,8 @@ class InstancePolicy:
         The random stream (``_eval_seed(seed, index)``): the start states, then every
         step's noise in one call (``env.step_noise``), so ``batched.evaluate_batch`` can
         roll many instances out together with the same numbers."""
-        from spectrl_dsl.envs.reach import out_of_reach
-        from spectrl_dsl.learn.rollout import rollout_path, torch_threads
-
         horizon = int(horizon or self.generator.settings["test_horizon"])
-        rng = np.random.default_rng(_eval_seed(seed, self.index))
+        rng = np.random.default_rng(eval_seed(seed, self.index))
         env, inst = self.generator.env, self.instance
         starts = env.reset(rng, inst.init, n=int(n), params=inst.params)
         targets = [inst.edge(*k).target for k in self.edges]
@@ -632,13 +581,8 @@ class InstancePolicy:
 
     def successes(self, states: np.ndarray) -> np.ndarray:
         """Which rollouts satisfy the path (the path monitor)."""
-        from spectrl_dsl.envs.monitor import PathEdge, monitor_path
-
-        inst = self.instance
-        q = self.generator.env.quantities(states, inst.params)
-        path = [PathEdge(inst.edge(*k).target, inst.edge(*k).safety) for k in self.edges]
-        final = inst.vertex(self.path[-1]).final_safety
-        return monitor_path(q, path, final_safety=final).success
+        return path_successes(self.generator.env, self.instance, self.edges, self.path[-1],
+                              states)
 
     def success_probability(self, rollouts: int | None = None, seed: int | None = None,
                             horizon: int | None = None) -> float:
@@ -667,11 +611,9 @@ def open_block(last: int, failures: int, max_failures: int, rollouts: int) -> in
     ``OPEN_BLOCK_ROWS`` rows' worth; after a block whose every instance passed (``last``,
     its length; 0 otherwise), twice that block, up to ``batched.BLOCK``.  Which instances
     share a block never changes a result (each has its own random stream)."""
-    from spectrl_dsl.generator.batched import BLOCK
-
     needed = max(1, max_failures - failures)
     floor = -(-OPEN_BLOCK_ROWS // max(1, int(rollouts)))
-    return max(needed, min(BLOCK, max(floor, 2 * last)))
+    return max(needed, min(batched.BLOCK, max(floor, 2 * last)))
 
 
 #: A few instances are spread over the evaluation's worker processes (rather than left in
@@ -686,12 +628,10 @@ PARALLEL_TRANSITIONS = 500_000
 def _spread(generator, count: int, rollouts: int, processes: int) -> int | None:
     """The block size that spreads ``count`` instances over ``processes`` workers, or None
     where they are too few transitions to be worth it (see ``PARALLEL_TRANSITIONS``)."""
-    from spectrl_dsl.generator.batched import BLOCK
-
     if processes < 2 or count < 2 or \
             count * rollouts * int(generator.settings["test_horizon"]) < PARALLEL_TRANSITIONS:
         return None
-    return min(BLOCK, -(-count // processes))
+    return min(batched.BLOCK, -(-count // processes))
 
 
 def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[int, int | None]]",
@@ -717,14 +657,11 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
     rollouts (``envs/reach.py``: success exactly 0, ``Evaluation.out_of_reach``); False
     rolls every instance out, with the same results.
     """
-    from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
-    from spectrl_dsl.generator.batched import BLOCK, can_batch, eval_workers, evaluate_many
-
     max_failures = int(max_failures or generator.settings["max_failures"])
     max_open = int(generator.settings.get("max_open_instances", 200))  # older artifacts
-    batched = can_batch(generator)
-    per_instance = int(rollouts or generator.settings["rollouts"]) if batched else 1
-    processes = eval_workers(workers) if batched else 1
+    batches = batched.can_batch(generator)
+    per_instance = int(rollouts or generator.settings["rollouts"]) if batches else 1
+    processes = batched.eval_workers(workers) if batches else 1
     seen: set[int] = set()
     for start, stop in requested:
         if stop is not None:
@@ -734,14 +671,14 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
                     seen.add(i)
                     todo.append(i)
             spread = _spread(generator, len(todo), per_instance, processes)
-            yield from evaluate_many(generator, todo, rollouts, seed, workers=processes,
-                                     bound=bound, block=spread or BLOCK)
+            yield from batched.evaluate_many(generator, todo, rollouts, seed, workers=processes,
+                                             bound=bound, block=spread or batched.BLOCK)
             continue
         failures, i, tried = 0, start, 0
         size = 0  # the last block's length while every instance passes, else 0
         while failures < max_failures and tried < max_open and i <= MAX_INSTANCE_INDEX:
             # one by one (not batched): nothing evaluated ahead
-            size = open_block(size, failures, max_failures, per_instance) if batched else 1
+            size = open_block(size, failures, max_failures, per_instance) if batches else 1
             block, j = [], i
             while len(block) < min(size, max_open - tried) and j <= MAX_INSTANCE_INDEX:
                 if j not in seen:
@@ -750,9 +687,9 @@ def evaluate_instances(generator: PolicyGenerator, requested: "Iterable[tuple[in
             ended, all_passed = False, True
             # in this process, or spread over the workers where the block is costly
             spread = _spread(generator, len(block), per_instance, processes)
-            results = evaluate_many(generator, block, rollouts, seed,
-                                    workers=processes if spread else 1, bound=bound,
-                                    block=spread or BLOCK)
+            results = batched.evaluate_many(generator, block, rollouts, seed,
+                                            workers=processes if spread else 1, bound=bound,
+                                            block=spread or batched.BLOCK)
             try:
                 for result in results:
                     seen.add(result.index)

@@ -52,6 +52,10 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from spectrl_dsl.envs import make_env
+from spectrl_dsl.envs import predicates
+from spectrl_dsl.generator.evaluation import check_instance_index
+from spectrl_dsl.ir.instantiate import instantiate
 from spectrl_dsl.values import Pred, TrueP
 
 __all__ = ["InstanceEnv", "SpecTracker", "instance_paths", "EpisodeEvaluation", "evaluate"]
@@ -143,8 +147,6 @@ class SpecTracker:
     """
 
     def __init__(self, inst, limit: int = MAX_PATHS):
-        from spectrl_dsl.envs.predicates import history_needed
-
         self.paths = instance_paths(inst, limit)
         if not self.paths:
             raise ValueError(f"instance {inst.index}: its abstract graph has no path to a final vertex")
@@ -159,7 +161,7 @@ class SpecTracker:
             for p in (*targets, *(c for s in safeties for c in s), *final):
                 preds.setdefault(p, None)
         self.preds = tuple(preds)
-        self.window = max(history_needed(p) for p in self.preds)
+        self.window = max(predicates.history_needed(p) for p in self.preds)
         self.t = -1
         self.final_reached_at: int | None = None
 
@@ -170,10 +172,8 @@ class SpecTracker:
             s.reset()
 
     def step(self, quantities) -> None:
-        from spectrl_dsl.envs.predicates import holds
-
         self.t += 1
-        verdict = {p: bool(holds(p, quantities)[0, -1]) for p in self.preds}
+        verdict = {p: bool(predicates.holds(p, quantities)[0, -1]) for p in self.preds}
         for s in self._states:
             s.advance(self.t, verdict)
         if self.final_reached_at is None and self.satisfied:
@@ -212,10 +212,6 @@ class InstanceEnv(gym.Env):
 
     def __init__(self, ir, index: int, horizon: int, stop_at_final: bool = False,
                  render_mode: str | None = None):
-        from spectrl_dsl.envs import make_env
-        from spectrl_dsl.generator.generator import check_instance_index
-        from spectrl_dsl.ir.instantiate import instantiate
-
         self.ir = ir
         self.index = check_instance_index(index)
         self.instance = instantiate(ir, self.index)

@@ -35,6 +35,10 @@ import torch
 
 from spectrl_dsl import catalog
 from spectrl_dsl.generator.artifact import ArtifactError
+from spectrl_dsl.ir.serialize import from_json_obj
+from spectrl_dsl.learn.features import feature_names
+from spectrl_dsl.learn.guards import Guard
+from spectrl_dsl.learn.policy import PolicyShape
 from spectrl_dsl.pipeline import environment_problem  # noqa: F401 - moved there (issue 12)
 
 __all__ = ["validate_generator", "validate_checkpoint", "check_gym_id", "rollout_budget_error", "environment_problem",
@@ -155,8 +159,6 @@ def _settings(c: _Check, raw) -> dict:
 
 
 def _ir(c: _Check, raw):
-    from spectrl_dsl.ir.serialize import from_json_obj
-
     c.dict(raw, "the manifest's 'ir'")
     try:
         ir = from_json_obj(raw)
@@ -223,8 +225,6 @@ def _tensor(c: _Check, tensors: Mapping[str, torch.Tensor], name, shape: tuple[i
 
 
 def _edges(c: _Check, raw, tensors, ir, settings) -> None:
-    from spectrl_dsl.learn.policy import PolicyShape
-
     entries = c.list(raw, "the manifest's 'edges'")
     expected = {e.key for e in ir.edges}
     seen: set = set()
@@ -292,9 +292,6 @@ def _edges(c: _Check, raw, tensors, ir, settings) -> None:
 
 
 def _guards(c: _Check, raw, ir) -> None:
-    from spectrl_dsl.learn.features import feature_names
-    from spectrl_dsl.learn.guards import Guard
-
     guards = c.dict(raw, "the manifest's 'guards'")
     mode = c.str(c.key(guards, "features", "the manifest's 'guards'"), "guards 'features'")
     choices = catalog.LEARN_SETTINGS["guard_features"].choices

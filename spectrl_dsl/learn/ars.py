@@ -38,6 +38,8 @@ from dataclasses import dataclass, field, replace
 
 import torch
 
+from spectrl_dsl import catalog
+
 __all__ = ["ARSConfig", "StepDecay", "IterationRecord", "ARSResult", "ars", "ars_step"]
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
@@ -124,8 +126,6 @@ class ARSConfig:
                       **overrides) -> "ARSConfig":
         """From ``learn { }`` settings (keys of ``catalog.LEARN_SETTINGS``; missing keys
         take the catalogue's defaults)."""
-        from spectrl_dsl import catalog
-
         def get(key):
             return settings.get(key, catalog.LEARN_SETTINGS[key].default)
 

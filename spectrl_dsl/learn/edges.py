@@ -23,7 +23,8 @@ from spectrl_dsl.learn.kappa import KappaTemplate, kappa_objective, softmin
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
 from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool, rollout_edge
 
-__all__ = ["EdgeProblem", "SuccessEstimate", "train_base_policy", "train_kappa", "estimate_success"]
+__all__ = ["EdgeProblem", "SuccessEstimate", "train_base_policy", "train_kappa", "train_aggregate",
+           "estimate_success"]
 
 
 @dataclass
@@ -123,6 +124,40 @@ def train_kappa(problem: EdgeProblem, template: KappaTemplate, base: torch.Tenso
     theta0 = template.flatten(template.identity() if kappa0 is None else kappa0)
     return ars(objective, theta0, config, generator=generator,
                aggregate=functools.partial(softmin, temperature=temperature), callback=callback)
+
+
+def train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
+                    temperature: float, rng: np.random.Generator, generator: torch.Generator,
+                    callback: Callable[[IterationRecord], None] | None = None,
+                    norm0: ObsNormalizer | None = None):
+    """One parameter vector for every instance position: ARS on the softmin over the
+    positions of their mean rewards (the baselines base2/base3, and genrl-ir's fit on
+    every instance). ``norm0``: the normaliser to continue from (e.g. the one ``theta0``
+    was trained with). Returns ``(best params, their normaliser, curve, ARSResult)``."""
+    positions = np.arange(len(problem.instances), dtype=np.int64)
+    m = len(positions)
+    norm = (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
+            if norm0 is None else norm0.copy())
+    best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
+    aggregate = functools.partial(softmin, temperature=temperature)
+
+    def evaluate(candidates: torch.Tensor) -> torch.Tensor:
+        C = candidates.shape[0]
+        before = norm.copy()
+        mean, std = (t.numpy() for t in before.frozen())
+        # candidate-major: each candidate on every position's rows (one policy, m groups)
+        out = problem.run(candidates.to(torch.float32), np.tile(positions, C), rollouts, rng,
+                          mean, std, share_starts=C, groups=m)
+        norm.update(torch.from_numpy(out.observations))
+        rewards = torch.from_numpy(_mean_over_rollouts(out.reward, C * m, rollouts).reshape(C, m))
+        centre = float(aggregate(rewards[-1:])[0])
+        if centre > best["reward"] or not best["seen"]:   # the rule ars() keeps its best by
+            best.update(reward=centre, norm=before, seen=True)
+        return rewards
+
+    result = ars(evaluate, theta0, config, generator=generator, aggregate=aggregate,
+                 callback=callback)
+    return result.best_params, best["norm"], tuple(r.reward for r in result.history), result
 
 
 @dataclass

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from spectrl_dsl.ir.instantiate import instantiate
 from spectrl_dsl.values import Dist, EnvDefault, Normal, Uniform
 
 __all__ = ["FEATURE_MODES", "feature_names", "instance_features", "varying_env_params"]
@@ -40,8 +41,6 @@ def feature_names(ir, mode: str) -> tuple[str, ...]:
         return ("i",)
     if mode != "inputs":
         raise ValueError(f"guard_features must be one of {FEATURE_MODES}, got {mode!r}")
-    from spectrl_dsl.ir.instantiate import instantiate
-
     dim = len(_init_point(instantiate(ir, 0).init))
     return tuple(f"init[{k}]" for k in range(dim)) + varying_env_params(ir)
 

@@ -43,6 +43,9 @@ The numbers of instance ``i`` travel with its rows as extra per-row
 parameters (:func:`edge_features`, names starting with ``__``), the same way
 instance parameters do; :class:`ObservedEnv` wraps the environment, strips
 them before the dynamics, and computes the observation from them.
+
+The baseline ``base3`` reads one input more, the normalised instance index, the same
+way (:class:`IndexedEnv`, the parameter :data:`INDEX_PARAM`).
 """
 
 from __future__ import annotations
@@ -56,7 +59,8 @@ from spectrl_dsl.envs.base import InputEnv, frame_displacement
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
-           "edge_features", "goal_clip", "waypoints", "detour_graph"]
+           "edge_features", "goal_clip", "waypoints", "detour_graph", "IndexedEnv",
+           "INDEX_PARAM"]
 
 GOAL = ("__goal_x", "__goal_y")
 CLIP = "__goal_clip"
@@ -641,3 +645,43 @@ class ObservedEnv(InputEnv):
     def step_native(self, states, actions, rng=None, params=None):
         """One step of the environment's own ``actions`` (already ``native_actions``)."""
         return self.env.step(states, actions, rng, self._strip(params))
+
+
+# --------------------------------------------------------------------------- base3's input
+
+#: The name under which the (normalised) instance index travels with the
+#: environment parameters to :class:`IndexedEnv` (never an environment's own name).
+INDEX_PARAM = "__instance_index__"
+
+
+class IndexedEnv(InputEnv):
+    """An environment whose observations carry one more column: the instance index.
+
+    ``observe(states, params)`` returns the wrapped environment's observation
+    followed by ``params[INDEX_PARAM]`` (a scalar, or one value per row), the
+    normalised index ``i / scale``. Every other method strips ``INDEX_PARAM``
+    and delegates, so dynamics, predicates and quantities are the wrapped
+    environment's own; attributes not defined here are the wrapped one's.
+    """
+
+    def __init__(self, env):
+        super().__init__(env, (INDEX_PARAM,), int(env.obs_dim) + 1)
+
+    def __repr__(self) -> str:
+        return f"IndexedEnv({self.env!r})"
+
+    @staticmethod
+    def _split(params):
+        if not params or INDEX_PARAM not in params:
+            raise ValueError(f"IndexedEnv needs the instance index as the parameter {INDEX_PARAM!r}")
+        rest = {k: v for k, v in params.items() if k != INDEX_PARAM}
+        return params[INDEX_PARAM], (rest or None)
+
+    def observe(self, states: np.ndarray, params=None) -> np.ndarray:
+        index, rest = self._split(params)
+        obs = np.asarray(self.env.observe(states, rest), dtype=np.float64)
+        index = np.asarray(index, dtype=np.float64)
+        # a scalar, or one value per row: (B,) against obs (B, ..., obs_dim)
+        index = index.reshape(index.shape + (1,) * (obs.ndim - index.ndim))
+        column = np.broadcast_to(index, obs.shape[:-1] + (1,))
+        return np.concatenate([obs, column], axis=-1)

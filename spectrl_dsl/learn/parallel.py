@@ -13,15 +13,15 @@ trains. An edge's result depends only on the seed, the settings and its start st
 any number of workers (``tests/learn/test_parallel.py`` compares the bytes).
 
 Workers are forked (they inherit the problems: start pools, stacked predicates, the
-method), one process per edge, at most ``workers`` at a time, the waiting edges started
-in ``rank`` order (an edge that would run alone, as on a chain, is trained here); each
-sends its progress events and finally its pickled
-:class:`~spectrl_dsl.learn.genrl.EdgeResult` through one queue, which this process reads,
-forwarding the events to ``report`` (progress bars, ``--log-dir``) as they come. A worker
-ignores Ctrl-C (the terminal sends it to the whole process group; this process handles it)
-and dies quietly on SIGTERM: on an interrupt here, the running workers are terminated,
-``finished`` holds the edges done so far (they go into the checkpoint), and the interrupt
-goes on. An error in a worker, or in ``more``, is raised here.
+method), one process per edge (``spectrl_dsl/pool.py``, a fresh pool), at most ``workers``
+at a time, the waiting edges started in ``rank`` order (an edge that would run alone, as
+on a chain, is trained here); each sends its progress events and finally its pickled
+:class:`~spectrl_dsl.learn.training.EdgeResult` through the pool's queue, which this
+process reads, forwarding the events to ``report`` (progress bars, ``--log-dir``) as they
+come. A worker ignores Ctrl-C (the terminal sends it to the whole process group; this
+process handles it) and dies quietly on SIGTERM: on an interrupt here, the running workers
+are terminated, ``finished`` holds the edges done so far (they go into the checkpoint),
+and the interrupt goes on. An error in a worker, or in ``more``, is raised here.
 
 Only methods whose ``train_edge`` returns everything it learns in the result
 (``EdgeMethod.parallel``) are run this way; the others (the baselines keep per-edge
@@ -31,33 +31,12 @@ records on the learner object) are trained one edge after the other in this proc
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import pickle
-import queue as queue_module
 from collections.abc import Callable, MutableMapping, Sequence
 
+from spectrl_dsl.learn.training import TrainingError, edge_id
+from spectrl_dsl.pool import Pool, WorkerDied, can_fork, default_workers, emit, usable_cpus
+
 __all__ = ["train_edges", "default_workers", "usable_cpus"]
-
-#: How often (seconds) a wait for a worker's message also checks that the workers live.
-_POLL = 0.5
-
-_STATE: dict = {}   # what forked workers inherit: the method, the jobs, the seed, the queue
-
-
-def default_workers(otherwise: int = 1) -> int:
-    """``$SPECTRL_TRAIN_WORKERS``, else ``otherwise`` (1: the library trains in this
-    process; the CLI passes one worker per usable CPU)."""
-    value = os.environ.get("SPECTRL_TRAIN_WORKERS", "").strip()
-    return max(1, int(value)) if value.isdigit() else otherwise
-
-
-def usable_cpus() -> int:
-    """The CPUs this process may run on (its affinity), the default number of workers."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, workers: int,
@@ -76,9 +55,7 @@ def train_edges(method, jobs: Sequence[tuple], seed: int, report: Callable, work
     import, 1.1-1.4 s of CPU, made the run 0.4-1.1 s longer; its guard needs no tree)."""
     more = more or (lambda key: ())
     waiting = list(jobs)
-    if (int(workers) <= 1 or not getattr(method, "parallel", False)
-            or "fork" not in multiprocessing.get_all_start_methods()
-            or multiprocessing.current_process().daemon):
+    if int(workers) <= 1 or not getattr(method, "parallel", False) or not can_fork():
         while waiting:
             _train_here(method, _next(waiting, rank), seed, report, finished, more, waiting)
         return
@@ -100,84 +77,34 @@ def _train_here(method, job, seed, report, finished, more, waiting) -> None:
 
 
 def _run(method, waiting, seed, report, workers, finished, idle, more, rank) -> None:
-    from spectrl_dsl import interrupts
-
-    ctx = multiprocessing.get_context("fork")
-    messages = ctx.Queue()
-    jobs: list = []   # every job started, by index (a forked worker finds its own here)
-    _STATE.update(method=method, jobs=jobs, seed=seed, queue=messages)
-    running: dict[int, multiprocessing.Process] = {}
-    try:
-        while waiting or running:
-            if len(waiting) == 1 and not running:   # alone: nothing could start beside it
+    keys: dict[int, object] = {}   # the pool's task -> its edge
+    with Pool(workers, fresh=True) as pool:
+        while waiting or pool.running:
+            if len(waiting) == 1 and not pool.running:   # alone: nothing could start beside it
                 _train_here(method, waiting.pop(), seed, report, finished, more, waiting)
                 continue
-            while waiting and len(running) < workers:
-                jobs.append(_next(waiting, rank))
-                index = len(jobs) - 1
-                process = ctx.Process(target=_work, args=(index,), daemon=True)
-                with interrupts.forking():
-                    process.start()
-                    running[index] = process
+            while waiting and pool.running < workers:
+                key, problem = _next(waiting, rank)
+                keys[pool.submit(_work, method, key, problem, seed)] = key
             if idle is not None:   # once, and only on a CPU no worker needs
                 idle, prepare = None, idle
-                if len(running) < usable_cpus():
+                if pool.running < usable_cpus():
                     prepare()
             try:
-                kind, index, payload = messages.get(timeout=_POLL)
-            except queue_module.Empty:
-                _check_alive(running, jobs)
-                continue
+                kind, task, payload = pool.get()
+            except WorkerDied as died:
+                raise TrainingError(f"the worker process training edge {edge_id(keys[died.task])} "
+                                    f"died (exit code {died.exitcode}; out of memory?)") from None
             if kind == "event":
                 report(payload)
-            elif kind == "done":
-                key = jobs[index][0]
-                finished[key] = pickle.loads(payload)
-                running.pop(index).join()
-                waiting.extend(more(key))
-            else:  # "error": the worker's exception (or its text, if it does not pickle)
-                running.pop(index).join()
-                raise payload if isinstance(payload, BaseException) else RuntimeError(payload)
-    finally:
-        for process in running.values():
-            if process.is_alive():
-                process.terminate()
-        for process in running.values():
-            process.join()
-        messages.close()
-        _STATE.clear()
+            else:
+                finished[keys[task]] = payload
+                waiting.extend(more(keys[task]))
 
 
-def _check_alive(running: dict, jobs) -> None:
-    for index, process in running.items():
-        if process.exitcode is not None and process.exitcode != 0:
-            from spectrl_dsl.learn.genrl import TrainingError, edge_id
-
-            raise TrainingError(f"the worker process training edge {edge_id(jobs[index][0])} "
-                                f"died (exit code {process.exitcode}; out of memory?)")
-
-
-def _work(index: int) -> None:
-    """A forked worker: train job ``index``, send its events and then its result."""
-    from spectrl_dsl import interrupts
+def _work(method, key, problem, seed: int):
+    """A forked worker's edge, on one torch thread; its events go to this process."""
     from spectrl_dsl.learn.rollout import torch_threads
 
-    interrupts.worker()
-    messages = _STATE["queue"]
-    key, problem = _STATE["jobs"][index]
-
-    def report(event) -> None:
-        messages.put(("event", index, event))
-
-    try:
-        with torch_threads():
-            result = _STATE["method"].train_edge(problem, key, _STATE["seed"], report)
-        messages.put(("done", index, pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)))
-    except BaseException as err:  # sent to the parent, which raises it
-        try:
-            pickle.dumps(err)
-            messages.put(("error", index, err))
-        except Exception:
-            messages.put(("error", index, f"{type(err).__name__}: {err}"))
-    messages.close()
-    messages.join_thread()
+    with torch_threads():
+        return method.train_edge(problem, key, seed, emit)

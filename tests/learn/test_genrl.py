@@ -308,7 +308,7 @@ def test_kappa_is_trained_again_for_weak_or_infeasible_instances(monkeypatch, su
     penalty weight is passed to every run."""
     from types import SimpleNamespace
 
-    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.methods import genrl   # the module whose learners _train_edge calls
     from spectrl_dsl.learn.kappa import KappaTemplate
 
     shape = PolicyShape(2, 2, (4,))
@@ -349,7 +349,7 @@ def test_base_policy_is_trained_again_under_dirls_reward_when_the_penalty_fails(
     more successful of the two is kept, and the artifact records both."""
     from types import SimpleNamespace
 
-    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.methods import genrl
     from spectrl_dsl.learn.kappa import KappaTemplate
     from spectrl_dsl.learn.policy import ObsNormalizer
 
@@ -392,7 +392,7 @@ def test_restricted_template_falls_back_to_the_full_one(monkeypatch, restricted_
     the better worst training success is kept and the artifact records both."""
     from types import SimpleNamespace
 
-    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.methods import genrl
 
     shape = PolicyShape(2, 2, (4,))
     problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)
@@ -428,7 +428,7 @@ def test_instances_the_restricted_template_drops_count_as_lost(monkeypatch):
     the full template is tried (measured on acrobot: io_biases dropped instances 1-4)."""
     from types import SimpleNamespace
 
-    from spectrl_dsl.learn import genrl
+    from spectrl_dsl.learn.methods import genrl
 
     shape = PolicyShape(2, 2, (4,))
     problem = SimpleNamespace(instances=(0, 1, 2), shape=shape, safety_penalty=0.0)

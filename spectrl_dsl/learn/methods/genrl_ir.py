@@ -1,0 +1,175 @@
+"""``genrl-ir``: a policy generator that reads the IR (Algorithm 1 with another edge learner).
+
+The paper's generator (``genrl``) learns instance 0's edge policy and kappa
+coefficients that turn it, by ``i`` unrolled steps, into instance ``i``'s. The
+compiler already knows how instance ``i`` differs from instance 0: every
+predicate and the initial distribution have closed forms in ``i``
+(``ir.instantiate``). This method hands that knowledge to the policies: an
+edge policy observes the instance's own geometry (``learn/observation.py``:
+the vector to the edge's target region, the boxes its safety constraint
+avoids; for environments without a position, the environment parameters that
+vary), so one learned policy is a different policy in every instance.
+
+Per edge (one :class:`~spectrl_dsl.learn.training.EdgeResult`, as for GenRL):
+
+* ``ir_fit = base``: ARS on instance 0, as GenRL's base policy (with the
+  DiRL-reward retrain when it fails instance 0); ``ir_fit = all``: one ARS
+  run on the softmin over every reachable training instance (Base2's
+  objective, on the IR-informed observation); ``ir_fit = refine`` (default):
+  ``base``, then ARS on the softmin from there, kept unless it is worse;
+* ``ir_stop`` (relative layouts): ``all`` (default) ends the base policy's ARS and the
+  softmin's once the rate is at ``final_step_size`` and the reward has not improved for
+  ``patience`` iterations (``ARSConfig.early_stopping``); ``softmin`` only the softmin's;
+  ``off`` runs every iteration (a kappa on top always does);
+* ``ir_family``: ``odd`` (default; no biases, tanh, observations scaled but
+  not centred, so ``pi(-o) = -pi(o)``: a reach learned below a target
+  reverses above it), ``odd_relu`` or the paper's ``mlp``;
+* ``ir_kappa``: ``off`` (default: every instance runs the same parameters on
+  its own observation), or a kappa template on top (``full``, ``io_biases``,
+  ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
+* ``ir_detour`` (default 0.5): on edges whose safety constraint avoids boxes,
+  the policy reads the vector to the next waypoint of the shortest path around
+  them (grown by this margin) instead of the goal vector and the boxes;
+* ``ir_frame`` (default ``auto``): in the goal frame (car2d) the observation is
+  turned so the goal or waypoint vector is its first axis and the action is a
+  displacement in that frame, so one policy serves every direction;
+* on an ``env`` layout (no position: classic control) the policies are the
+  paper's ``mlp`` with GenRL's kappa under genrl's own settings
+  (``kappa_template``, ``kappa_noise``), reading
+  the environment observation (and, with ``ir_env_inputs = on``, the varying
+  environment parameters).
+
+Everything else (vertex order, start pools, measurements, guards) is
+Algorithm 1's one loop in ``learn/genrl.py``.
+(``learn/irgen.py`` re-exports :class:`IRInformed` under its old name.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_aggregate
+from spectrl_dsl.learn.features import varying_env_params
+from spectrl_dsl.learn.kappa import KappaTemplate
+from spectrl_dsl.learn.methods import genrl
+from spectrl_dsl.learn.methods.protocol import ars_config, generators
+from spectrl_dsl.learn.observation import ObservedEnv, edge_features, goal_clip, plan_layout
+from spectrl_dsl.learn.policy import PolicyShape
+from spectrl_dsl.learn.rollout import RowParams
+from spectrl_dsl.learn.training import EdgeResult, ProgressEvent, ars_reporter, edge_id
+
+__all__ = ["IRInformed", "edge_row_params", "create"]
+
+
+def edge_row_params(layout, instances: Sequence, key, clip: float) -> RowParams:
+    """Per position: the environment parameters that vary and the layout's edge numbers."""
+    base = RowParams.from_instances([inst.params for inst in instances])
+    extra = [edge_features(layout, inst.edge(*key), clip) for inst in instances]
+    names = tuple(extra[0]) if extra else ()
+    if not names:
+        return base
+    values = np.concatenate([base.values.reshape(len(instances), -1),
+                             np.array([[row[n] for n in names] for row in extra], dtype=np.float64)],
+                            axis=1)
+    return RowParams(base.names + names, values)
+
+
+class IRInformed(genrl.GenRL):
+    """The ``genrl-ir`` edge learner (see the module docstring)."""
+
+    name = "genrl-ir"
+
+    def setup(self, ir, settings: Mapping[str, object], instances, env) -> None:
+        self.settings = settings
+        keys = [tuple(e) for e in ir.graph.edges]
+        varying = varying_env_params(ir)
+        self.layout = plan_layout(env, list(instances.values()), keys, varying,
+                                  frame=str(settings["ir_frame"]),
+                                  detour=float(settings["ir_detour"]))
+        if self.layout.kind == "env" and settings["ir_env_inputs"] == "off":
+            self.layout = replace(self.layout, env_params=())
+        self.raw_env = env
+        self.env = ObservedEnv(env, self.layout)
+        relative = self.layout.kind == "relative"
+        family = str(settings["ir_family"]) if relative else "mlp"
+        self.shape = PolicyShape(self.env.obs_dim, env.action_dim, tuple(settings["hidden"]),
+                                 family=family)
+        self.degree = int(settings["degree"])
+        self.fit = str(settings["ir_fit"]) if relative else "base"
+        stop = str(settings["ir_stop"]) if relative else "off"
+        self.stop_base, self.stop_softmin = stop == "all", stop in ("all", "softmin")
+        kappa = str(settings["ir_kappa"]) if relative else str(settings["kappa_template"])
+        self.kappa_off = kappa == "off"
+        self.structure = "full" if self.kappa_off else kappa
+        self.clip_factor = float(settings["goal_clip"])
+        self._clips: dict = {}
+
+    def problem(self, ir, instances, reachable, key, pool, horizon) -> EdgeProblem:
+        problem = super().problem(ir, instances, reachable, key, pool, horizon)
+        clip = goal_clip(self.layout, self.raw_env, pool[0], instances[0].edge(*key),
+                         self.clip_factor)
+        self._clips[key] = clip
+        rows = edge_row_params(self.layout, [instances[i] for i in problem.instances], key, clip)
+        return replace(problem, row_params=rows)
+
+    def train_edge(self, problem: EdgeProblem, key, seed: int, report) -> EdgeResult:
+        clip = self._clips[key]
+        observation = {"clip": clip if np.isfinite(clip) else None}
+        if self.fit == "all":
+            result = self._train_all(problem, key, seed, report)
+        else:
+            result = genrl._train_edge(problem, key, self.structure, self.degree, self.settings,
+                                       seed, report, kappa_off=self.kappa_off,
+                                       stop_base=self.stop_base)
+            if self.fit == "refine" and len(problem.instances) > 1:
+                result = self._train_all(problem, key, seed, report, start=result)
+        return replace(result, observation=observation, fit=self.fit)
+
+    def _train_all(self, problem: EdgeProblem, key, seed: int, report,
+                   start: EdgeResult | None = None) -> EdgeResult:
+        """One parameter vector by ARS on the softmin over every reachable training
+        instance (from a fresh start, or from ``start``'s base policy and normaliser);
+        kept only if its worst training success is not below ``start``'s."""
+        label = edge_id(key)
+        config = ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
+        if self.stop_softmin:
+            config = replace(config, early_stopping=True)
+        rng, gen = generators(seed, f"ir-{'all' if start is None else 'refine'}:{label}")
+        theta0 = problem.shape.init_params(gen) if start is None else start.base
+        phase = "base" if start is None else "kappa"
+        callback = ars_reporter(report, phase, label if start is None else f"{label} (all instances)",
+                                       config.iterations)
+        theta, norm, curve, res = train_aggregate(problem, config, theta0,
+                                                   int(self.settings["train_rollouts"]),
+                                                   float(self.settings["temperature"]), rng, gen,
+                                                   callback, norm0=None if start is None else start.norm)
+        report(ProgressEvent("end", phase, label, info={"best": res.best_reward}))
+        template = KappaTemplate(self.degree, problem.shape.num_params)
+        theta = theta.to(torch.float32)
+        if start is None:
+            return EdgeResult(key=key, base=theta, kappa=template.identity(),
+                                    norm=norm, kappa_instances=tuple(problem.instances), dropped=(),
+                                    base_curve=curve, kappa_curve=(), base_best=res.best_reward,
+                                    kappa_best=None, template="off")
+        refined = replace(start, base=theta, norm=norm, kappa=template.identity(), template="off",
+                          kappa_instances=tuple(i for i in problem.instances if i != 0),
+                          dropped=(), dropped_success={}, kappa_curve=curve,
+                          kappa_best=res.best_reward)
+        if self._worst(problem, key, refined, seed) >= self._worst(problem, key, start, seed):
+            return refined
+        return replace(start, kappa_curve=start.kappa_curve + curve)
+
+    def _worst(self, problem, key, result: EdgeResult, seed: int) -> float:
+        rng, _ = generators(seed, f"ir-check:{edge_id(key)}")
+        params = self.instance_params(result, problem.instances)
+        estimate = estimate_success(problem, params, result.norm,
+                                          int(self.settings["edge_rollouts"]), rng)
+        return min(estimate.success.get(i, 0.0) for i in problem.instances)
+
+
+def create(name: str = "genrl-ir") -> IRInformed:
+    return IRInformed()
