@@ -15,6 +15,9 @@ alternating, ``--repeat`` times:
 * ``numpy``: the old commit with ``SPECTRL_JIT=0`` (the numpy/torch forms of the same code);
 * ``head``: this checkout (no kernels).
 
+With ``--jobs 1`` training runs in one process, where the old commit compiled its kernels
+in-process (no forked compile helper): that is how to measure the runs whose kernels crashed.
+
 CPU is the user + system time of the process and every worker it waited for
 (``resource.getrusage(RUSAGE_CHILDREN)``), so it does not depend much on what else the
 machine runs. It prints one row per run: the kernels that run serves, the median CPU of each
@@ -63,7 +66,8 @@ def _clean_env(home: Path) -> dict[str, str]:
     return env
 
 
-def _run(checkout: Path, args: list[str], extra: dict[str, str], out: Path) -> tuple[float, str]:
+def _run(checkout: Path, args: list[str], extra: dict[str, str], out: Path,
+         jobs: int | None = None) -> tuple[float, str]:
     """CPU seconds (the process and its waited-for workers) and the summary line."""
     home = Path(tempfile.mkdtemp(prefix="bench-home-"))
     try:
@@ -73,15 +77,16 @@ def _run(checkout: Path, args: list[str], extra: dict[str, str], out: Path) -> t
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         done = subprocess.run(
             [sys.executable, "-c", "from spectrl_dsl.cli.entry import spectrl; spectrl()",
-             *args, "--retrain", "-q", "-o", str(out)],
+             *args, "--retrain", "-q", "-o", str(out),
+             *(["--jobs", str(jobs)] if jobs else [])],
             cwd=checkout, env=env, capture_output=True, text=True)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     finally:
         shutil.rmtree(home, ignore_errors=True)
-    if done.returncode != 0:
-        raise SystemExit(f"{checkout}: spectrl {' '.join(args)} exited {done.returncode}:\n"
-                         f"{done.stderr[-2000:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    if done.returncode != 0:   # a crash is a result too (the kernels aborted on fresh machines)
+        last = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+        return cpu, f"exit {done.returncode}: {last[:120]}"
     found = _SUMMARY.search(done.stdout + done.stderr)
     return cpu, found.group(0).strip() if found else "(no summary)"
 
@@ -91,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kernels-at", default="6fded06",
                         help="a commit with spectrl_dsl/jit.py (default: 6fded06, the last)")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="spectrl run --jobs (1: one process, where the old commit compiles "
+                             "its kernels in-process instead of in forked helpers, which crash)")
     parser.add_argument("--runs", default=",".join(RUNS),
                         help=f"comma-separated, of: {', '.join(RUNS)}")
     args = parser.parse_args(argv)
@@ -115,20 +123,25 @@ def main(argv: list[str] | None = None) -> int:
         for name in runs:
             spectrl_args, kernels = RUNS[name]
             cpu: dict[str, list[float]] = {arm: [] for arm in arms}
+            crashed: dict[str, str] = {}
             summaries: set[str] = set()
             for _ in range(args.repeat):
                 for arm, (checkout, extra) in arms.items():
                     seconds, summary = _run(checkout, spectrl_args, extra,
-                                            work / f"{name}-{arm}.genrl")
+                                            work / f"{name}-{arm}.genrl", args.jobs)
+                    if summary.startswith("exit "):
+                        crashed[arm] = summary
+                        continue
                     cpu[arm].append(seconds)
                     summaries.add(summary)
-            med = {arm: statistics.median(v) for arm, v in cpu.items()}
-            gain = 1.0 - med["kernels"] / med["numpy"]
-            cells = " | ".join(f"{med[a]:.1f} s ({', '.join(f'{x:.1f}' for x in cpu[a])})"
-                               for a in arms)
-            print(f"| {name} | {kernels} | {cells} | {gain:+.1%} | "
-                  f"{'yes' if len(summaries) == 1 else 'no: ' + ' / '.join(sorted(summaries))} |",
-                  flush=True)
+            cells = " | ".join(
+                f"crashed ({crashed[a]})" if a in crashed else
+                f"{statistics.median(cpu[a]):.1f} s ({', '.join(f'{x:.1f}' for x in cpu[a])})"
+                for a in arms)
+            gain = ("-" if crashed.keys() & {"kernels", "numpy"} else
+                    f"{1.0 - statistics.median(cpu['kernels']) / statistics.median(cpu['numpy']):+.1%}")
+            same = "yes" if len(summaries) == 1 else "no: " + " / ".join(sorted(summaries))
+            print(f"| {name} | {kernels} | {cells} | {gain} | {same} |", flush=True)
     finally:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)],
                        capture_output=True)

@@ -51,6 +51,8 @@ class Arm2Link(BuiltinEnv):
     """Batched two-link arm; parameters ``l1``, ``l2``, ``max_step``."""
 
     name = "arm2link"
+    #: What an action does to the position: joint-angle steps (the planner's Jacobian-transpose rule).
+    action_semantics = "jacobian"
     state_dim = 2
 
     def _default_init(self, n, rng):

@@ -28,6 +28,8 @@ class Car2D(BuiltinEnv):
     """Batched Car2D; parameters ``noise`` and ``max_speed`` (per row or scalar)."""
 
     name = "car2d"
+    #: What an action does to the position: a displacement of the position (the planner drives at the waypoint).
+    action_semantics = "displacement"
     state_dim = 2
 
     def _default_init(self, n, rng):

@@ -40,7 +40,12 @@ class InertiaCar(BuiltinEnv):
     and ``noise`` (per row or scalar)."""
 
     name = "inertia_car"
+    #: What an action does to the position: an acceleration of the position (the planner accelerates at the waypoint).
+    action_semantics = "acceleration"
     state_dim = 4
+    #: The observation components a goal-relative policy reads besides the goal vector
+    #: (genrl-ir's ``relative`` layout): the velocity, without which no policy can brake.
+    observed_state = (2, 3)
 
     def _default_init(self, n, rng):
         return _START_STD * truncated_standard_normal((n, 2), 1.0, rng)

@@ -251,6 +251,9 @@ def path_module(generator, i: int) -> PathModule:
     """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced)."""
     policy = generator.policy(i)
     shape = generator.shape
+    if shape.is_rule:
+        raise ExportError(f"the planner's fixed rule ({shape.family}) is not exported: it "
+                          f"has no network to export")
     base = _base_env(generator.env)
     layout = generator.layout
     edges = []
@@ -274,6 +277,9 @@ def path_module(generator, i: int) -> PathModule:
                 corners, dist = detour_graph(np.asarray(goal, dtype=np.float64)[None],
                                              array[None, :, :2], array[None, :, 2:], layout.detour)
                 graph = (corners[0], dist[0])
+            if layout.state:
+                raise ExportError(f"environment {base.name}: a layout that reads observation "
+                                  f"components {list(layout.state)} is not exported yet")
             if layout.frame == "goal" and base.name != "car2d":
                 raise ExportError(f"environment {base.name}: the goal frame's actions are "
                                   f"exported for car2d only")

@@ -363,6 +363,12 @@ def validate_generator(manifest: dict, tensors: Mapping[str, torch.Tensor], wher
             c.fail(f"observation 'detour' must be a margin in [0, 1e6], found {detour}")
         if kind == "env" and (frame != "world" or detour):
             c.fail("an 'env' observation has neither a goal frame nor detours")
+        state = c.list(layout.get("state", []), "observation 'state'")
+        for k in state:
+            c.int(k, "an observed state component", 0, 1024)
+        if state and (kind != "relative" or frame != "world" or len(set(state)) != len(state)):
+            c.fail("observation 'state' lists distinct components of a 'relative' layout in "
+                   "the world frame only")
         known = {p.name for p in ir.env.params}
         for name in c.list(layout.get("env_params", []), "observation 'env_params'"):
             if c.str(name, "an observed environment parameter") not in known:

@@ -56,6 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spectrl_dsl.envs.base import InputEnv, frame_displacement
+from spectrl_dsl.learn.settings import SettingError
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
@@ -79,6 +80,8 @@ class ObservationLayout:
     env_params: tuple[str, ...] = ()
     frame: str = "world"            # "world" or "goal" (relative only)
     detour: float = 0.0             # waypoint margin around avoided boxes; 0: off
+    state: tuple[int, ...] = ()     # the environment's observation components also read
+                                    # (relative only: a velocity, which a position lacks)
 
     def __post_init__(self) -> None:
         if self.kind not in ("relative", "env"):
@@ -96,6 +99,14 @@ class ObservationLayout:
             raise ValueError("an 'env' layout has neither a goal frame nor detours")
         object.__setattr__(self, "detour", detour)
         object.__setattr__(self, "env_params", tuple(str(n) for n in self.env_params))
+        state = tuple(self.state)
+        if any(int(k) != k or k < 0 for k in state) or len(set(state)) != len(state):
+            raise ValueError(f"observed state components must be distinct indices >= 0, "
+                             f"got {self.state!r}")
+        if state and (self.kind != "relative" or self.frame != "world"):
+            raise ValueError("state components are read by a 'relative' layout in the world "
+                             "frame only")
+        object.__setattr__(self, "state", tuple(int(k) for k in state))
 
     def feature_names(self) -> tuple[str, ...]:
         """The per-row parameters :class:`ObservedEnv` reads (besides ``env_params``)."""
@@ -112,7 +123,8 @@ class ObservationLayout:
         return 0 if self.detour else self.obstacles
 
     def obs_dim(self, env_obs_dim: int) -> int:
-        base = 2 + 4 * self.observed_obstacles if self.kind == "relative" else env_obs_dim
+        base = (2 + 4 * self.observed_obstacles + len(self.state) if self.kind == "relative"
+                else env_obs_dim)
         return base + len(self.env_params)
 
     def describe(self) -> str:
@@ -123,19 +135,26 @@ class ObservationLayout:
                  f"box{'es' if self.obstacles != 1 else ''})" if self.detour else "goal vector"]
         if self.observed_obstacles:
             parts.append(f"{self.obstacles} obstacle box{'es' if self.obstacles > 1 else ''}")
+        if self.state:
+            parts.append(f"observation components {', '.join(map(str, self.state))}")
         parts.extend(self.env_params)
         text = " + ".join(parts)
         return text + (", in the goal frame" if self.frame == "goal" else "")
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "obstacles": self.obstacles, "env_params": list(self.env_params),
-                "frame": self.frame, "detour": self.detour, "description": self.describe()}
+        out = {"kind": self.kind, "obstacles": self.obstacles, "env_params": list(self.env_params),
+               "frame": self.frame, "detour": self.detour}
+        if self.state:   # (absent where empty: the layouts written before it stay the same)
+            out["state"] = list(self.state)
+        out["description"] = self.describe()
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "ObservationLayout":
         return cls(str(data["kind"]), int(data.get("obstacles", 0)),
                    tuple(str(n) for n in data.get("env_params", ())),
-                   str(data.get("frame", "world")), float(data.get("detour", 0.0)))
+                   str(data.get("frame", "world")), float(data.get("detour", 0.0)),
+                   tuple(int(k) for k in data.get("state", ())))
 
 
 # --------------------------------------------------------------------------- predicates
@@ -217,10 +236,12 @@ def plan_layout(env, instances: Sequence, keys: Sequence[tuple[str, str]],
             if frame == "auto":
                 frame = "goal" if hasattr(env, "position_action") else "world"
             if frame == "goal" and not hasattr(env, "position_action"):
-                raise ValueError(f"the goal frame needs displacement actions, which "
-                                 f"{getattr(env, 'name', 'this environment')} does not have")
+                raise SettingError(f"ir_frame = goal needs displacement actions, which "
+                                   f"{getattr(env, 'name', 'this environment')} does not have "
+                                   f"(use ir_frame = world or auto)")
+            state = tuple(getattr(env, "observed_state", ())) if frame == "world" else ()
             return ObservationLayout("relative", most, tuple(varying_params), frame,
-                                     detour if most else 0.0)
+                                     detour if most else 0.0, state)
     return ObservationLayout("env", 0, tuple(varying_params))
 
 
@@ -612,6 +633,9 @@ class ObservedEnv(InputEnv):
                     ends = [box_lo, box_hi]
                 corners = [rotate(e - pos) for e in ends]
                 parts.append(np.nan_to_num(np.concatenate(corners, axis=-1), nan=0.0))
+            if self.layout.state:
+                own = self.env.observe(states, self._strip(params))
+                parts.append(own[..., list(self.layout.state)])
         for name in self.layout.env_params:
             parts.append(self._value(params, name, states))
         # one part and nothing kept: the part itself (a kept result is never handed out)

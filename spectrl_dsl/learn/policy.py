@@ -41,11 +41,24 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-__all__ = ["FAMILIES", "PolicyShape", "PreparedPolicy", "ObsNormalizer", "EdgePolicy"]
+__all__ = ["FAMILIES", "RULES", "PolicyShape", "PreparedPolicy", "RulePolicy", "ObsNormalizer",
+           "EdgePolicy"]
 
 #: Policy families: ``mlp`` (ReLU hidden layers, biases), ``odd`` (tanh, no biases) and
-#: ``odd_relu`` (a ReLU MLP ``g`` with biases, made odd: ``tanh(g(o) - g(-o))``).
-FAMILIES = ("mlp", "odd", "odd_relu")
+#: ``odd_relu`` (a ReLU MLP ``g`` with biases, made odd: ``tanh(g(o) - g(-o))``); and the
+#: fixed rules of the zero-learning ``planner`` method (:data:`RULES`), which have no hidden
+#: layers and one parameter, a gain fixed at 1 that nothing learns.
+FAMILIES = ("mlp", "odd", "odd_relu", "rule_displacement", "rule_acceleration", "rule_jacobian")
+
+#: The planner's rules, by family: what each reads (the genrl-ir observation it is given) and
+#: the action it returns.
+RULES = {
+    "rule_displacement": "goal frame (|w|, 0): the displacement (min(|w|, 1), 0) toward the "
+                         "waypoint w, up to full speed",
+    "rule_acceleration": "(w, v): full acceleration along w",
+    "rule_jacobian": "(w, t1, t2, l1, l2, max_step): the Jacobian-transpose step of the "
+                     "two-link arm toward w, as a fraction of max_step",
+}
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,16 @@ class PolicyShape:
                 raise ValueError(f"PolicyShape.{name} must be a positive integer, got {value!r}")
         if any(h < 1 for h in self.hidden):
             raise ValueError(f"PolicyShape.hidden widths must be positive, got {self.hidden!r}")
+        if self.is_rule:
+            need = {"rule_jacobian": 7}.get(self.family, 2)
+            if self.hidden or self.action_dim != 2 or self.obs_dim < need:
+                raise ValueError(f"the rule {self.family} has no hidden layers, 2 actions and "
+                                 f"at least {need} observations")
+
+    @property
+    def is_rule(self) -> bool:
+        """A fixed rule of the planner (:data:`RULES`), not a network."""
+        return self.family in RULES
 
     @property
     def layer_sizes(self) -> tuple[int, ...]:
@@ -75,7 +98,7 @@ class PolicyShape:
 
     @property
     def has_biases(self) -> bool:
-        return self.family != "odd"
+        return self.family not in ("odd", *RULES)
 
     @property
     def centered_inputs(self) -> bool:
@@ -87,6 +110,8 @@ class PolicyShape:
     def layers(self) -> tuple[tuple[int, int, int], ...]:
         """Per layer ``(offset, out, in)``: ``W`` occupies ``[offset, offset + out*in)``,
         then ``b`` the next ``out`` entries (none in the ``odd`` family)."""
+        if self.is_rule:
+            return ()
         out, offset = [], 0
         sizes = self.layer_sizes
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
@@ -96,6 +121,8 @@ class PolicyShape:
 
     @property
     def num_params(self) -> int:
+        if self.is_rule:
+            return 1   # the gain
         sizes = self.layer_sizes
         bias = 1 if self.has_biases else 0
         return sum(o * i + bias * o for i, o in zip(sizes[:-1], sizes[1:]))
@@ -155,6 +182,8 @@ class PolicyShape:
         (The ARS reference starts its *linear* policies at zero; an MLP started
         at zero has a flat landscape to first order, hence the random start.)
         """
+        if self.is_rule:
+            return torch.ones(1, dtype=dtype)
         parts = []
         for _, fan_out, fan_in in self.layers:
             bound = scale / math.sqrt(fan_in)
@@ -194,11 +223,17 @@ class PolicyShape:
         if int(groups) != groups or groups < 1 or (single and groups > 1):
             raise ValueError(f"groups must be a positive integer (1 for one policy), got {groups!r}")
         self._check_params(params)
+        if self.is_rule:
+            return RulePolicy(self, params, single)
         return PreparedPolicy(self, params, single, int(groups))
 
     # -- plain data ---------------------------------------------------------------------
 
     def to_dict(self) -> dict:
+        if self.is_rule:
+            return {"kind": self.family, "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                    "hidden": [], "rule": RULES[self.family], "num_params": 1,
+                    "layout": "one gain (1: the rule as written); nothing learned"}
         if self.family == "odd_relu":
             return {"kind": "odd_relu", "obs_dim": self.obs_dim, "action_dim": self.action_dim,
                     "hidden": list(self.hidden), "hidden_activation": "relu",
@@ -321,6 +356,47 @@ def _blas_agrees(k: int, groups: int, rows: int, fan_in: int, fan_out: int, num_
 def _transpose_index(offset: int, fan_out: int, fan_in: int) -> torch.Tensor:
     """Flat indices of ``W^T`` (``(in, out)``, row-major) for a layer at ``offset``."""
     return offset + torch.arange(fan_out * fan_in).reshape(fan_out, fan_in).t().reshape(-1)
+
+
+class RulePolicy:
+    """A planner's fixed rule (:data:`RULES`) as a policy: ``K`` gains ``(K, 1)`` on
+    observations ``(K, B, obs_dim)`` or ``(B, obs_dim)`` (one policy: ``(B, obs_dim)``),
+    actions in [-1, 1]: the rule's action times the gain, clipped."""
+
+    def __init__(self, shape: PolicyShape, params: torch.Tensor, single: bool):
+        self.shape, self.params, self.single, self.k = shape, params, single, params.shape[0]
+
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        obs = torch.as_tensor(obs)
+        if self.single:
+            obs = obs.unsqueeze(0)
+        elif obs.dim() == 2:
+            obs = obs.unsqueeze(0).expand(self.k, -1, -1)
+        if obs.dim() != 3 or obs.shape[0] != self.k or obs.shape[2] != self.shape.obs_dim:
+            raise ValueError(f"obs must be (K={self.k}, B, obs_dim={self.shape.obs_dim}), "
+                             f"got {tuple(obs.shape)}")
+        h = obs.to(self.params.dtype)
+        w = h[..., 0:2]
+        if self.shape.family == "rule_displacement":
+            out = torch.stack([h[..., 0].clamp(-1.0, 1.0), torch.zeros_like(h[..., 0])], dim=-1)
+        elif self.shape.family == "rule_acceleration":
+            out = w / w.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        else:  # rule_jacobian: (w, t1, t2, l1, l2, max_step)
+            t1, t2, l1, l2, step = (h[..., k] for k in range(2, 7))
+            s1, c1 = torch.sin(t1), torch.cos(t1)
+            s12, c12 = torch.sin(t1 + t2), torch.cos(t1 + t2)
+            # J = [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]]; d = J^T w
+            d1 = (-l1 * s1 - l2 * s12) * w[..., 0] + (l1 * c1 + l2 * c12) * w[..., 1]
+            d2 = -l2 * s12 * w[..., 0] + l2 * c12 * w[..., 1]
+            # the step along J^T w that best moves the end effector by w (Buss, 2004)
+            jx = (-l1 * s1 - l2 * s12) * d1 - l2 * s12 * d2
+            jy = (l1 * c1 + l2 * c12) * d1 + l2 * c12 * d2
+            jj = jx * jx + jy * jy
+            alpha = torch.where(jj > 1e-18, (w[..., 0] * jx + w[..., 1] * jy)
+                                / jj.clamp_min(1e-18), torch.zeros_like(jj))
+            out = torch.stack([alpha * d1, alpha * d2], dim=-1) / step.clamp_min(1e-12).unsqueeze(-1)
+        out = (out * self.params[:, None, 0:1]).clamp(-1.0, 1.0)
+        return out[0] if self.single else out
 
 
 class PreparedPolicy:

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from spectrl_dsl.learn.paths import PathTable
     from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
 
-__all__ = ["Key", "TrainingError", "TrainingInterrupted", "ProgressEvent", "Progress",
+__all__ = ["Key", "TrainingError", "MethodNotApplicable", "TrainingInterrupted", "ProgressEvent", "Progress",
            "EdgeResult", "Training", "derive_seed", "edge_id", "ars_reporter"]
 
 Key = tuple[str, str]
@@ -34,6 +34,11 @@ Key = tuple[str, str]
 
 class TrainingError(Exception):
     """Training cannot go on (e.g. instance 0 never reaches a vertex); the message says why."""
+
+
+class MethodNotApplicable(TrainingError):
+    """The method cannot train this spec at all (e.g. the planner on an environment without
+    known action semantics): said before any training, with the reason."""
 
 
 class TrainingInterrupted(KeyboardInterrupt):

@@ -10,6 +10,8 @@ generated from them: an :class:`~spectrl_dsl.learn.methods.protocol.EdgeMethod`
 * ``genrl`` (``genrl.py``): the paper's base policy and kappa coefficients per edge;
 * ``genrl-ir`` (``genrl_ir.py``): one policy per edge that reads each instance's own
   predicates (goal and obstacle vectors from the IR);
+* ``planner`` (``planner.py``): no learning; a fixed rule drives at each edge's waypoint
+  (the zero-learning row beside every learned one);
 * ``base1``, ``base2``, ``base3`` (``baselines.py``): the paper's baselines, one policy
   per edge for every instance.
 
@@ -44,7 +46,8 @@ class Method:
     #: one line: what it learns (``--method``'s help)
     summary: str
     #: ``genrl``: Algorithm 1's kappa-polynomial generators (the run reports each edge's
-    #: kappa template); ``baseline``: one policy per edge for every instance
+    #: kappa template); ``baseline``: one policy per edge for every instance; ``planner``:
+    #: no learned policy
     family: str
     #: an interrupted run writes a checkpoint and ``--resume`` continues it
     checkpoints: bool
@@ -68,6 +71,11 @@ REGISTRY: dict[str, Method] = {m.name: m for m in (
            "vectors from the IR)",
            family="genrl", checkpoints=True, paper="genrl",
            note="policies observe {observation}"),
+    Method("planner", "spectrl_dsl.learn.methods.planner",
+           "zero learning: drive at each edge's target (around its avoided boxes) by a fixed "
+           "rule of the environment's action (car2d, inertia_car, arm2link)",
+           family="planner", checkpoints=False, paper=None, fixed_settings=(("degree", 0),),
+           note="no learned parameter: a fixed rule on {observation}"),
     Method("base1", "spectrl_dsl.learn.methods.baselines",
            "a baseline of the paper: one policy per edge for all instances, updated per "
            "instance in turn",
