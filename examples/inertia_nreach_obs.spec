@@ -27,7 +27,12 @@
 # n = 5 (instances 2 and 3) and under 54 for every instance, counted along straight
 # legs (turning with speed costs more); no goal disc or start overlaps a bar.
 #
-# Measured here: not yet.
+# Horizons: a training edge has 30 steps (not car2d's 15): with car2d's 15 no method's
+# rollouts reached the first or second goal of instance 0 (planner, genrl-ir and genrl,
+# 3 seeds each), since a turn with speed costs steps. Measured with 30 (seed 0): the
+# planner and genrl-ir still never reach instance 0's first goal round its bar (genrl-ir
+# with `--set ir_detour=1.5`: 3/6 training instances, 0 unseen). The open problem of the
+# inertia rows: turning round a box at speed.
 
 env inertia_car
 
@@ -46,3 +51,7 @@ task inertia_nreach_obs {
 
 train 0..5
 test 6..
+
+learn {
+    horizon = 30
+}

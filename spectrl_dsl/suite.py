@@ -498,9 +498,15 @@ def _num(x) -> str:
     return str(int(x))
 
 
+def _not_applicable(s: Summary) -> bool:
+    """Every job of ``s`` was refused before training: the method does not apply."""
+    return bool(s.errors) and len(s.errors) == len(s.seeds) and all(
+        "MethodNotApplicable: " in e for e in s.errors)
+
+
 def _train_cell(s: Summary) -> str:
     if s.train_median is None:
-        return "error"
+        return "n/a" if _not_applicable(s) else "error"
     m = s.train_median
     return f"All ({s.train_total})" if m == s.train_total and s.train_total else f"{_num(m)}/{s.train_total}"
 
@@ -521,7 +527,9 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
     for s in summaries:
         paper = s.paper
         per_seed = ", ".join(str(u) for u in s.unseen_success) or "-"
-        if s.errors:
+        if _not_applicable(s):
+            per_seed = "- (the method does not apply)"
+        elif s.errors:
             per_seed += f" ({len(s.errors)} failed)"
         paper_train = "-" if paper is None else (
             paper.train_text + (f" (of {paper.train_size})" if paper.train_size != s.train_total else ""))
