@@ -138,6 +138,18 @@ def _is_file(path: Path) -> bool:
         return False
 
 
+def _with_warnings(ui, quiet: bool):
+    """The progress callback with the training's warnings (what the method does not observe
+    as the spec writes it, before any edge trains) printed on stderr, unless ``-q``."""
+    def report(event) -> None:
+        if getattr(event, "kind", None) == "warning":
+            if not quiet:
+                click.echo(f"warning: {event.label}", err=True)
+            return
+        ui(event)
+    return report
+
+
 def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: bool,
                     resume: bool, quiet: bool, as_json: bool, reuse: bool, method: str,
                     log_dir: Path | None, show_guards: bool, workers: int) -> tuple[Path, dict]:
@@ -160,7 +172,8 @@ def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: b
             # that cannot be written, or an environment whose states overflow, must not
             # cost the run.
             outcome = _api.train_artifact(
-                ir, path, method=method, settings=overrides, seed=seed, progress=ui,
+                ir, path, method=method, settings=overrides, seed=seed,
+                progress=_with_warnings(ui, quiet),
                 resume=resume, reuse=reuse and not retrain, log_dir=log_dir,
                 workers=workers,
                 before_training=lambda: check_output_path(path, ".ckpt"))

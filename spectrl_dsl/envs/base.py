@@ -26,7 +26,7 @@ from typing import Protocol, Union, runtime_checkable
 import numpy as np
 
 from spectrl_dsl import catalog
-from spectrl_dsl.envs.distributions import Init, sample_init
+from spectrl_dsl.envs.distributions import Init, sample_init, truncated_standard_normal
 from spectrl_dsl.values import EnvDefault
 
 __all__ = [
@@ -217,6 +217,26 @@ class PreDrawnNoise:
 
     def __init__(self, z: np.ndarray):
         self.z = z
+
+
+class PlanarNoise:
+    """The 2-D step noise of the cars (car2d, inertia_car): two independent standard normals
+    truncated at +-1 per row and step, scaled by the ``noise`` parameter in ``step``."""
+
+    def _noise(self, rng, n: int) -> np.ndarray:
+        """This step's truncated normals ``(n, 2)``: drawn beforehand, or from ``rng``."""
+        if rng is None:
+            raise ValueError(f"{self.name} with noise > 0 needs a random generator")
+        return rng.z if isinstance(rng, PreDrawnNoise) else \
+            truncated_standard_normal((n, 2), 1.0, rng)
+
+    def step_noise(self, rng, n, steps, params=None):
+        """``steps`` steps' truncated normals ``(steps, n, 2)`` in one call (None when the
+        noise is 0): the distribution ``step`` draws from, not the same numbers (the
+        rejection sampler's rounds run over all the draws at once)."""
+        if not np.any(np.asarray(self.resolve(params, n)["noise"]) != 0):
+            return None
+        return truncated_standard_normal((steps, n, 2), 1.0, rng)
 
 
 class InputEnv:

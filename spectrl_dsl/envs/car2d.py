@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise, frame_displacement
+from spectrl_dsl.envs.base import BuiltinEnv, Params, PlanarNoise, frame_displacement
 from spectrl_dsl.envs.distributions import truncated_standard_normal
 
 __all__ = ["Car2D"]
@@ -24,7 +24,7 @@ __all__ = ["Car2D"]
 _START_STD = 0.3
 
 
-class Car2D(BuiltinEnv):
+class Car2D(PlanarNoise, BuiltinEnv):
     """Batched Car2D; parameters ``noise`` and ``max_speed`` (per row or scalar)."""
 
     name = "car2d"
@@ -34,14 +34,6 @@ class Car2D(BuiltinEnv):
 
     def _default_init(self, n, rng):
         return _START_STD * truncated_standard_normal((n, 2), 1.0, rng)
-
-    @staticmethod
-    def _noise(rng, n: int) -> np.ndarray:
-        """This step's truncated normals ``(n, 2)``: drawn beforehand, or from ``rng``."""
-        if rng is None:
-            raise ValueError("car2d with noise > 0 needs a random generator")
-        return rng.z if isinstance(rng, PreDrawnNoise) else \
-            truncated_standard_normal((n, 2), 1.0, rng)
 
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
@@ -58,14 +50,6 @@ class Car2D(BuiltinEnv):
         if (noise != 0) if np.ndim(noise) == 0 else np.any(noise != 0):
             out += (noise[:, None] if np.ndim(noise) else noise) * self._noise(rng, n)
         return out
-
-    def step_noise(self, rng, n, steps, params=None):
-        """``steps`` steps' truncated normals ``(steps, n, 2)`` in one call (None when the
-        noise is 0): the distribution ``step`` draws from, not the same numbers (the
-        rejection sampler's rounds run over all the draws at once)."""
-        if not np.any(np.asarray(self.resolve(params, n)["noise"]) != 0):
-            return None
-        return truncated_standard_normal((steps, n, 2), 1.0, rng)
 
     def position_step_bound(self, params: Params | None = None) -> np.ndarray:
         """How far the position can move in one step, per axis, for any action and noise:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrl_dsl.envs.base import BuiltinEnv, Params, PreDrawnNoise
+from spectrl_dsl.envs.base import BuiltinEnv, Params, PlanarNoise
 from spectrl_dsl.envs.distributions import truncated_standard_normal
 
 __all__ = ["InertiaCar"]
@@ -35,7 +35,7 @@ def _col(value):
     return value[:, None] if np.ndim(value) else value
 
 
-class InertiaCar(BuiltinEnv):
+class InertiaCar(PlanarNoise, BuiltinEnv):
     """Batched car with inertia; parameters ``dt``, ``max_accel``, ``drag``, ``max_speed``
     and ``noise`` (per row or scalar)."""
 
@@ -59,14 +59,6 @@ class InertiaCar(BuiltinEnv):
         out[:, :2] = samples
         return out
 
-    @staticmethod
-    def _noise(rng, n: int) -> np.ndarray:
-        """This step's truncated normals ``(n, 2)``: drawn beforehand, or from ``rng``."""
-        if rng is None:
-            raise ValueError("inertia_car with noise > 0 needs a random generator")
-        return rng.z if isinstance(rng, PreDrawnNoise) else \
-            truncated_standard_normal((n, 2), 1.0, rng)
-
     def step(self, states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator | None = None, params: Params | None = None) -> np.ndarray:
         """One step of the module's formulas for a batch ``(B, 4)``."""
@@ -89,14 +81,6 @@ class InertiaCar(BuiltinEnv):
         out[:, :2] = s[:, :2] + dt * v
         out[:, 2:] = v
         return out
-
-    def step_noise(self, rng, n, steps, params=None):
-        """``steps`` steps' truncated normals ``(steps, n, 2)`` in one call (None when the
-        noise is 0): the distribution ``step`` draws from, not the same numbers (the
-        rejection sampler's rounds run over all the draws at once)."""
-        if not np.any(np.asarray(self.resolve(params, n)["noise"]) != 0):
-            return None
-        return truncated_standard_normal((steps, n, 2), 1.0, rng)
 
     def position_step_bound(self, params: Params | None = None) -> np.ndarray:
         """How far the position can move in one step, per axis, for any action and noise:

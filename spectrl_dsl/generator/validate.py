@@ -363,6 +363,10 @@ def validate_generator(manifest: dict, tensors: Mapping[str, torch.Tensor], wher
             c.fail(f"observation 'detour' must be a margin in [0, 1e6], found {detour}")
         if kind == "env" and (frame != "world" or detour):
             c.fail("an 'env' observation has neither a goal frame nor detours")
+        for text in c.list(layout.get("narrowed", []), "observation 'narrowed'")[:64]:
+            c.str(text, "an observation narrowing")
+        if len(layout.get("narrowed", [])) > 64:
+            c.fail("observation 'narrowed' lists more than 64 entries")
         state = c.list(layout.get("state", []), "observation 'state'")
         for k in state:
             c.int(k, "an observed state component", 0, 1024)

@@ -39,6 +39,9 @@ class EdgeProblem:
     horizon: int
     allow_start: bool            # an edge out of the initial vertex may succeed at s_0
     safety_penalty: float = 0.0  # extra reward lost per step after a safety violation
+    #: per position, what the edge must keep from its target's first hit to the horizon (an
+    #: edge whose whole job is its final vertex's safety: ``always b``); None: nothing
+    hold: StackedPred | None = None
 
     def position(self, i: int) -> int:
         return self.instances.index(i)
@@ -60,7 +63,7 @@ class EdgeProblem:
         row_instance = np.repeat(np.asarray(positions, dtype=np.int64), rollouts)
         return rollout_edge(self.env, self.shape, params, starts, row_instance, self.target,
                             self.safety, self.row_params, self.horizon, rng, mean, std,
-                            self.allow_start, self.safety_penalty, groups)
+                            self.allow_start, self.safety_penalty, groups, hold=self.hold)
 
 
 def _mean_over_rollouts(values: np.ndarray, groups: int, rollouts: int) -> np.ndarray:

@@ -186,6 +186,8 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
     inst0 = instances[0]
     env = make_task_env(ir, inst0.params)
     method.setup(ir, settings, instances, env)
+    for text in getattr(method.layout, "narrowed", ()):   # said before any edge trains
+        report(ProgressEvent("warning", "setup", text))
     horizon = int(settings["horizon"])
     graph = ir.graph
     table = empty_table(graph, ir.initial, ir.finals, train_ids)

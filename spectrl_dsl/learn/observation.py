@@ -60,6 +60,7 @@ from spectrl_dsl.learn.settings import SettingError
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, Pred
 
 __all__ = ["ObservationLayout", "ObservedEnv", "target_point", "avoided_boxes", "plan_layout",
+           "narrowings",
            "edge_features", "goal_clip", "waypoints", "detour_graph", "IndexedEnv",
            "INDEX_PARAM"]
 
@@ -82,6 +83,9 @@ class ObservationLayout:
     detour: float = 0.0             # waypoint margin around avoided boxes; 0: off
     state: tuple[int, ...] = ()     # the environment's observation components also read
                                     # (relative only: a velocity, which a position lacks)
+    #: what of the spec this layout does not observe as written, and what it does instead
+    #: (:func:`narrowings`): said before training, recorded in the artifact
+    narrowed: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in ("relative", "env"):
@@ -107,6 +111,7 @@ class ObservationLayout:
             raise ValueError("state components are read by a 'relative' layout in the world "
                              "frame only")
         object.__setattr__(self, "state", tuple(int(k) for k in state))
+        object.__setattr__(self, "narrowed", tuple(str(n) for n in self.narrowed))
 
     def feature_names(self) -> tuple[str, ...]:
         """The per-row parameters :class:`ObservedEnv` reads (besides ``env_params``)."""
@@ -146,6 +151,8 @@ class ObservationLayout:
                "frame": self.frame, "detour": self.detour}
         if self.state:   # (absent where empty: the layouts written before it stay the same)
             out["state"] = list(self.state)
+        if self.narrowed:
+            out["narrowed"] = list(self.narrowed)
         out["description"] = self.describe()
         return out
 
@@ -154,7 +161,8 @@ class ObservationLayout:
         return cls(str(data["kind"]), int(data.get("obstacles", 0)),
                    tuple(str(n) for n in data.get("env_params", ())),
                    str(data.get("frame", "world")), float(data.get("detour", 0.0)),
-                   tuple(int(k) for k in data.get("state", ())))
+                   tuple(int(k) for k in data.get("state", ())),
+                   tuple(str(n) for n in data.get("narrowed", ())))
 
 
 # --------------------------------------------------------------------------- predicates
@@ -243,6 +251,63 @@ def plan_layout(env, instances: Sequence, keys: Sequence[tuple[str, str]],
             return ObservationLayout("relative", most, tuple(varying_params), frame,
                                      detour if most else 0.0, state)
     return ObservationLayout("env", 0, tuple(varying_params))
+
+
+def _walk(pred: Pred, under_or: bool = False):
+    """Every atom of ``pred`` with whether an ``or`` is above it."""
+    if isinstance(pred, OrP):
+        yield from _walk(pred.left, True)
+        yield from _walk(pred.right, True)
+    elif isinstance(pred, AndP):
+        yield from _walk(pred.left, under_or)
+        yield from _walk(pred.right, under_or)
+    elif isinstance(pred, Atom):
+        yield pred, under_or
+
+
+def narrowings(layout: ObservationLayout, env, instances: Sequence, keys) -> tuple[str, ...]:
+    """What of the edges' predicates ``layout`` does not observe as written, each with what
+    it observes instead (one line per construct and edge, in edge order); empty where it
+    observes everything. A ``relative`` layout reads one target centre and ``avoid`` boxes;
+    the rest of a predicate still shapes the reward, so the policy may learn it, but it is not
+    in the observation."""
+    out: list[str] = []
+
+    def say(text: str) -> None:
+        if text not in out:
+            out.append(text)
+
+    if layout.kind == "env":
+        quantities = env.quantities(np.zeros((1, env.state_dim)))
+        if "position" not in quantities:   # classic control: nothing to narrow
+            return ()
+        probe = instances[0] if instances else None
+        for key in keys:
+            if probe is not None and target_point(probe.edge(*key).target) is None:
+                say(f"edge {key[0]}->{key[1]}: its target has no centre to observe (no reach "
+                    f"or inside atom); every edge reads the environment's own observation "
+                    f"instead of goal and obstacle vectors")
+                break
+        return tuple(out)
+    for inst in instances[:1]:
+        for key in keys:
+            edge = inst.edge(*key)
+            name = f"edge {key[0]}->{key[1]}"
+            if isinstance(edge.target, OrP) or any(o for a, o in _walk(edge.target)
+                                                   if a.kind in ("reach", "inside")):
+                say(f"{name}: an `or` target is observed as the centre of its first reach or "
+                    f"inside disjunct only")
+            for atom, under_or in _walk(edge.safety):
+                if atom.kind in ("inside", "above", "below", "hold_angle", "reach_angle",
+                                 "tip_above", "reach"):
+                    say(f"{name}: the safety constraint {atom.kind}(...) is not observed (only "
+                        f"avoid boxes are); it acts through the reward only")
+                elif atom.kind == "avoid":
+                    if isinstance(atom.arg("region"), Ball):
+                        say(f"{name}: avoid(ball) is observed as the ball's bounding box")
+                    if under_or:
+                        say(f"{name}: avoid(a) or avoid(b) is observed as avoiding both")
+    return tuple(out)
 
 
 def edge_features(layout: ObservationLayout, edge, clip: float) -> dict[str, float]:

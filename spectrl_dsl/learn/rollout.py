@@ -397,10 +397,16 @@ class EdgeRollouts:
 
 
 def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool,
-                safety_penalty: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                safety_penalty: float = 0.0, kept: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reward, success and hit time from target robustness and safety ``(B, T + 1)``.
 
-    See the module docstring for the definition; ``safety_penalty`` is ``c``.
+    See the module docstring for the definition; ``safety_penalty`` is ``c``. ``kept``
+    ``(B, T + 1)``: where given (an edge that must keep its final vertex's safety, as
+    ``always b``), a rollout succeeds only if ``kept`` holds at every step from the
+    target's first hit to the horizon, and each step from the first one where it fails is
+    worth what an unsafe step is (``min(frozen, -1) - c``): reaching the target at once is
+    then worth nothing unless the state is kept.
     """
     B, N = target_r.shape
     # Where every state is safe (a task without obstacles) the prefix test is skipped.
@@ -422,6 +428,11 @@ def edge_reward(target_r: np.ndarray, safe: np.ndarray, allow_start: bool,
         np.subtract(values, safety_penalty, out=values, where=unsafe)
     after = np.arange(N)[None, :] >= np.where(success, first, N)[:, None]
     np.copyto(values, frozen[:, None], where=after)
+    if kept is not None:
+        broken = after & ~np.logical_and.accumulate(kept | ~after, axis=1)
+        lost = np.minimum(frozen, -1.0)[:, None] - safety_penalty
+        np.copyto(values, np.broadcast_to(lost, values.shape), where=broken)
+        success = success & ~broken[:, -1]
     reward = values[:, 1:].mean(axis=1) if N > 1 else values[:, 0]
     return reward, success, first
 
@@ -500,7 +511,8 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
                  row_instance: np.ndarray, target: StackedPred, safety: StackedPred,
                  row_params: RowParams, horizon: int, rng: np.random.Generator,
                  norm_mean: np.ndarray, norm_std: np.ndarray, allow_start: bool = False,
-                 safety_penalty: float = 0.0, groups: int = 1) -> EdgeRollouts:
+                 safety_penalty: float = 0.0, groups: int = 1,
+                 hold: StackedPred | None = None) -> EdgeRollouts:
     """Roll out ``C`` policies ``params (C, P)`` from ``starts (C, R, state_dim)``.
 
     ``row_instance (C * R,)``: the instance position of every row (selects
@@ -508,7 +520,8 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     ``(obs_dim,)`` or ``(C, obs_dim)``: the frozen observation normalisation.
     ``groups = m``: ``params`` holds ``C / m`` policies, each run from ``m`` consecutive
     start-state groups, as ``params.repeat_interleave(m, 0)`` (the same results; the
-    normalisation is then shared, ``(obs_dim,)``).
+    normalisation is then shared, ``(obs_dim,)``). ``hold``: what must hold from the
+    target's first hit to the horizon (:func:`edge_reward`'s ``kept``).
     """
     C, R, sd = starts.shape
     if params.shape[0] * groups != C:
@@ -561,7 +574,8 @@ def rollout_edge(env: BatchedEnv, shape: PolicyShape, params: torch.Tensor, star
     cache: dict = {}   # the safety's atoms are usually among the target's
     r = target.robustness(q, row_instance, cache)
     safe = safety.holds(q, row_instance, cache)
-    reward, success, first = edge_reward(r, safe, allow_start, safety_penalty)
+    kept = None if hold is None else hold.holds(q, row_instance, cache)
+    reward, success, first = edge_reward(r, safe, allow_start, safety_penalty, kept)
     reached = states[np.arange(B), np.maximum(first, 0)]
     return EdgeRollouts(reward=reward, success=success, reached=reached, hit_time=first,
                         observations=obs_all)

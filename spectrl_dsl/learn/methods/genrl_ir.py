@@ -57,7 +57,8 @@ from spectrl_dsl.learn.features import varying_env_params
 from spectrl_dsl.learn.kappa import KappaTemplate
 from spectrl_dsl.learn.methods import genrl
 from spectrl_dsl.learn.methods.protocol import ars_config, generators
-from spectrl_dsl.learn.observation import ObservedEnv, edge_features, goal_clip, plan_layout
+from spectrl_dsl.learn.observation import (ObservedEnv, edge_features, goal_clip, narrowings,
+                                           plan_layout)
 from spectrl_dsl.learn.policy import PolicyShape
 from spectrl_dsl.learn.rollout import RowParams
 from spectrl_dsl.learn.training import EdgeResult, ProgressEvent, ars_reporter, edge_id
@@ -92,6 +93,8 @@ class IRInformed(genrl.GenRL):
                                   detour=float(settings["ir_detour"]))
         if self.layout.kind == "env" and settings["ir_env_inputs"] == "off":
             self.layout = replace(self.layout, env_params=())
+        self.layout = replace(self.layout, narrowed=narrowings(self.layout, env,
+                                                               list(instances.values()), keys))
         self.raw_env = env
         self.env = ObservedEnv(env, self.layout)
         relative = self.layout.kind == "relative"

@@ -27,6 +27,7 @@ from spectrl_dsl.learn.edges import EdgeProblem
 from spectrl_dsl.learn.kappa import KappaTemplate
 from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool
 from spectrl_dsl.learn.training import EdgeResult, Key, Progress, derive_seed
+from spectrl_dsl.values import AndP, Atom, TrueP
 
 __all__ = ["EdgeMethod", "edge_problem", "generators", "ars_config"]
 
@@ -42,18 +43,47 @@ def ars_config(settings: Mapping[str, object], iterations_key: str) -> ARSConfig
 
 
 def edge_problem(ir, env, shape, instances: Mapping[int, Instance], reachable, key: Key,
-                 pool, horizon: int, safety_penalty: float) -> EdgeProblem:
+                 pool, horizon: int, safety_penalty: float,
+                 hold_horizon: int | None = None) -> EdgeProblem:
     """Edge ``key`` for the training instances in ``reachable`` (sorted, instance 0 first):
-    their targets and safety constraints stacked, their parameters, their start pools."""
+    their targets and safety constraints stacked, their parameters, their start pools. An
+    edge whose target asks nothing beyond its final vertex's safety (``always b``) keeps that
+    safety (``hold``) and trains on episodes of ``hold_horizon`` steps (the test horizon),
+    the whole trace it must keep it on."""
     order = tuple(reachable)
     edges = [instances[i].edge(*key) for i in order]
+    kept = [instances[i].vertex(key[1]).final_safety for i in order]
+    hold = (StackedPred(kept) if all(k is not None and _only_keeps(e.target, k)
+                                     for e, k in zip(edges, kept)) else None)
     return EdgeProblem(
         env=env, shape=shape, instances=order,
         target=StackedPred([e.target for e in edges]),
         safety=StackedPred([e.safety for e in edges]),
         row_params=RowParams.from_instances([instances[i].params for i in order]),
         pool=StartPool.from_list([pool[i] for i in order], env.state_dim),
-        horizon=horizon, allow_start=key[0] == ir.initial, safety_penalty=safety_penalty)
+        horizon=horizon if hold is None or hold_horizon is None else max(horizon, hold_horizon),
+        allow_start=key[0] == ir.initial, safety_penalty=safety_penalty, hold=hold)
+
+
+def _atoms(pred) -> set:
+    """The atoms of a conjunction (``true`` dropped); None where ``pred`` has an ``or``."""
+    if isinstance(pred, TrueP):
+        return set()
+    if isinstance(pred, Atom):
+        return {pred}
+    if isinstance(pred, AndP):
+        left, right = _atoms(pred.left), _atoms(pred.right)
+        return None if left is None or right is None else left | right
+    return None
+
+
+def _only_keeps(target, final_safety) -> bool:
+    """Whether an edge's target asks nothing beyond its final vertex's safety (``always b``
+    compiles to the target ``true and b`` into a final vertex that keeps ``b``): the edge's
+    whole job is then to keep that safety to the horizon, which a target reached at the first
+    state would not teach (the edge's ``hold``)."""
+    wanted, kept = _atoms(target), _atoms(final_safety)
+    return wanted is not None and bool(kept) and wanted <= kept
 
 
 class EdgeMethod:
@@ -92,7 +122,8 @@ class EdgeMethod:
     def problem(self, ir, instances, reachable, key: Key, pool, horizon: int) -> EdgeProblem:
         """Edge ``key`` for the training instances that reach its source (``reachable``)."""
         return edge_problem(ir, self.env, self.shape, instances, reachable, key, pool, horizon,
-                            float(self.settings["safety_penalty"]))
+                            float(self.settings["safety_penalty"]),
+                            hold_horizon=int(self.settings["test_horizon"]))
 
     def train_edge(self, problem: EdgeProblem, key: Key, seed: int,
                    report: Progress) -> EdgeResult:
