@@ -14,6 +14,7 @@ the spec and started their kernels' compile beside the import (``cli/spectrl.py`
 
 from __future__ import annotations
 
+import os
 import sys
 
 from spectrl_dsl import interrupts
@@ -71,7 +72,16 @@ def spectrl() -> None:
     _start("spectrl")
 
 
+#: ``spectrlc`` multiplies no large matrices (its only numpy work is the environment probe of
+#: ``check``, a few rows): OpenBLAS's thread pool, started when numpy is imported, cost about
+#: a third of the CPU of a ``check`` (``benchmarks/bench_check_cpu.py``). Its public
+#: variable, set before numpy is imported and only where the user has not set it.
+_SPECTRLC_ENV = {"OPENBLAS_NUM_THREADS": "1"}
+
+
 def spectrlc() -> None:
+    for name, value in _SPECTRLC_ENV.items():
+        os.environ.setdefault(name, value)
     _start("spectrlc")
 
 
@@ -80,4 +90,4 @@ if __name__ == "__main__":
         sys.stderr.write("usage: python -m spectrl_dsl.cli.entry {spectrl|spectrlc} ARGS...\n")
         sys.exit(2)
     name = sys.argv.pop(1)
-    _start(name)
+    spectrlc() if name == "spectrlc" else spectrl()
