@@ -182,7 +182,7 @@ def train(spec, *, output: os.PathLike | str | None = None, method: str = DEFAUL
     ``output``: where to write the artifact (None: a temporary file, removed
     once loaded; give a path to keep it, to ``load_generator`` it later and to
     keep a checkpoint on Ctrl-C). ``method``: ``genrl-ir`` (default),
-    ``genrl``, ``base1``, ``base2`` or ``base3``. ``settings``: learn-setting
+    ``genrl``, ``planner``, ``base1``, ``base2`` or ``base3`` (``METHODS``). ``settings``: learn-setting
     overrides, e.g. ``{"iterations": 50}``; ``seed``: the run seed (default:
     the spec's). ``log_dir``: write the training curves there (CSV, and
     TensorBoard event files when it is installed). ``progress``: a callback
