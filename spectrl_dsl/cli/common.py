@@ -220,6 +220,27 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
+def output_file(ctx, param, value: str | None) -> Path | None:
+    """A click callback for ``-o FILE``: a trailing slash or an existing directory names no
+    file, exit 1 before any work (``Path`` would drop the slash: a training then wrote a
+    file called like the directory meant)."""
+    if value is None:
+        return None
+    if value in ("", "."):
+        raise UserError("the output path is empty; give a file name (e.g. -o build/task.genrl)")
+    if value.endswith(("/", os.sep)):
+        raise UserError(f"the output path {value!r} names a directory, not a file; give a "
+                        f"file name (e.g. {value.rstrip('/' + os.sep) or '.'}/task.genrl)")
+    path = Path(value)
+    try:
+        is_dir = path.is_dir()
+    except OSError:   # e.g. a name too long: check_output_path says which, before any work
+        is_dir = False
+    if is_dir:
+        raise UserError(f"{value} is a directory; give a file name for the output")
+    return path
+
+
 def check_output_path(path: Path, *siblings: str) -> None:
     """Refuse, before any work is done, an output file that cannot be written.
 

@@ -19,7 +19,7 @@ import click
 
 from ..catalog import MAX_INSTANCE_INDEX
 from ..diagnostics import SpecError
-from .common import EXIT_OK, UserError, check_output_path, traceback_option
+from .common import EXIT_OK, UserError, check_output_path, output_file, traceback_option
 
 __all__ = ["export_command"]
 
@@ -29,7 +29,7 @@ __all__ = ["export_command"]
 @click.option("--instance", "index", required=True, metavar="I",
               type=click.IntRange(min=0, max=MAX_INSTANCE_INDEX),
               help="The instance whose path policy to export.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("-o", "--output", type=click.Path(path_type=str), callback=output_file, default=None,
               help="The model file (default: build/STEM.instanceI.pt, or .onnx).")
 @click.option("--format", "fmt", type=click.Choice(["torchscript", "onnx"]),
               default="torchscript", show_default=True,

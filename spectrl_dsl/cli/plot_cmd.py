@@ -22,7 +22,7 @@ from pathlib import Path
 import click
 
 from ..diagnostics import SpecError
-from .common import EXIT_OK, UserError, traceback_option
+from .common import EXIT_OK, UserError, output_file, traceback_option
 from .instances import parse_instances
 
 __all__ = ["plot_command", "OPEN_RANGE_SHOWN", "IMAGE_SUFFIXES"]
@@ -58,7 +58,7 @@ def _default_instances(ir) -> list[int]:
 @click.argument("artifact", type=click.Path(path_type=Path))
 @click.option("--instances", callback=_instances_option, default=None, metavar="RANGES",
               help="Instances to draw, e.g. 0..15 or 0,2,4..6 (default: train and test).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+@click.option("-o", "--output", type=click.Path(path_type=str), callback=output_file, default=None,
               help="The image file: .png, .svg, .pdf or .jpg/.jpeg (the format comes from "
                    "the suffix); default <artifact>-<kind>.png.")
 @click.option("--kind", type=click.Choice(["trajectories", "success", "curves"]),

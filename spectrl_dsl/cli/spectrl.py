@@ -13,6 +13,7 @@ continues).
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from ..learn.settings import SettingError
 from ..learn.training import TrainingError, TrainingInterrupted
 from ..pool import default_workers, usable_cpus
 from .bench_cmd import bench_command
-from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, interrupted_exit,
+from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, output_file, interrupted_exit,
                      main_shell, run, set_option, traceback_option)
 from .export_cmd import export_command
 from .instances import Ranges, parse_instances
@@ -391,7 +392,7 @@ _jobs = click.option("--jobs", type=click.IntRange(min=1, max=256), default=None
                      help="Worker processes that train independent edges at once (the edges "
                      "out of the vertices of one level of the graph; default: one per usable "
                      "CPU, or $SPECTRL_TRAIN_WORKERS). The artifact is the same for any N.")
-_output = click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+_output = click.option("-o", "--output", type=click.Path(path_type=str), callback=output_file,
                        default=None, help="Artifact path (default: build/STEM.genrl; "
                        "build/STEM.METHOD.genrl for a method other than the default).")
 _resume = click.option("--resume", is_flag=True,

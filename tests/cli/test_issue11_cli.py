@@ -188,7 +188,7 @@ def test_issue11_unwritable_outputs_are_refused_before_training(tiny_spec, tmp_p
 
 
 def test_issue11_an_output_directory_is_refused(tiny_spec, tmp_path, capsys, no_training):
-    assert spectrl("train", str(tiny_spec), "-o", str(tmp_path), "-q") == 2  # click's own check
+    assert spectrl("train", str(tiny_spec), "-o", str(tmp_path), "-q") == 1  # docs/cli.md: 1
     assert "is a directory" in capsys.readouterr().err
     from spectrl_dsl.cli.common import UserError, check_output_path
 
