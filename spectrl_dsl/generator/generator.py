@@ -517,6 +517,11 @@ class InstancePolicy:
         self.mean = torch.stack([generator.edges[k].mean for k in self.edges]).numpy()
         self.std = torch.stack([generator.edges[k].std for k in self.edges]).numpy()
         self.instance = generator.instance(index)
+        self._env = generator.policy_env()
+        # per edge, what its policy reads beside the state (made once: the instance never
+        # changes, and the same mapping lets the observation keep its constants, such as
+        # the detour graph, from one step to the next)
+        self._params = {k: generator.policy_params(index, k) for k in self.edges}
 
     def __repr__(self) -> str:
         return f"InstancePolicy(instance={self.index}, path={'->'.join(self.path)})"
@@ -525,8 +530,7 @@ class InstancePolicy:
         """What the path's ``edge``-th policy reads in environment ``states (B, state_dim)``
         (for a ``genrl-ir`` generator: built from the state and this instance's predicates)."""
         x = np.atleast_2d(np.asarray(states, dtype=np.float64))
-        key = self.edges[edge]
-        return self.generator.policy_env().observe(x, self.generator.policy_params(self.index, key))
+        return self._env.observe(x, self._params[self.edges[edge]])
 
     def act(self, states, edge: int = 0) -> np.ndarray:
         """The environment's own actions ``(B, action_dim)`` of the path's ``edge``-th
@@ -535,10 +539,8 @@ class InstancePolicy:
         environment's action."""
         x = np.atleast_2d(np.asarray(states, dtype=np.float64))
         actions = self(self.observe(x, edge=edge), edge=edge)
-        env = self.generator.policy_env()
-        if getattr(env, "transforms_actions", False):
-            key = self.edges[edge]
-            actions = env.native_actions(x, actions, self.generator.policy_params(self.index, key))
+        if getattr(self._env, "transforms_actions", False):
+            actions = self._env.native_actions(x, actions, self._params[self.edges[edge]])
         return actions
 
     def __call__(self, obs, edge: int = 0) -> np.ndarray:

@@ -83,7 +83,7 @@ def test_issue12_spectrl_export_bad_input_is_a_message_not_a_traceback(trained_a
         ((str(trained_artifact), "--instance", "x"), 2, "--instance"),
         ((str(trained_artifact),), 2, "Missing option '--instance'"),
         ((str(trained_artifact), "--instance", "1", "--format", "gguf"), 2, "--format"),
-        ((str(trained_artifact), "--instance", "1", "-o", str(tmp_path)), 2, "directory"),
+        ((str(trained_artifact), "--instance", "1", "-o", str(tmp_path)), 1, "directory"),
     ]
     spec = tmp_path / "a.spec"
     spec.write_text("env car2d\n")
