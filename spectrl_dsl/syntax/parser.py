@@ -9,6 +9,7 @@ so a grammar conflict is an error.  Syntax errors become diagnostics
 
 from __future__ import annotations
 
+import difflib
 import functools
 import re
 from importlib import resources
@@ -468,6 +469,28 @@ def _keyword_hint(tok: Token, source: str, accepts) -> str | None:
     return None
 
 
+_WORD_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)[ \t]*$")
+
+
+def _misspelled_keyword(tok: Token, source: str, accepts) -> str | None:
+    """``taks t { ... }`` or ``spec acheive goal``: the unexpected name, or the name just
+    before it, is a keyword misspelt. Only where it is close to a keyword (difflib's 0.75)
+    and the name itself is not one."""
+    words = sorted(RESERVED_WORDS)
+    if tok.type == "NAME" and str(tok) not in RESERVED_WORDS:
+        wanted = [w for w in words if f"'{w}'" in {_describe_terminal(a) for a in accepts or ()}]
+        close = difflib.get_close_matches(str(tok), wanted or words, n=1, cutoff=0.75)
+        if close:
+            return f"did you mean '{close[0]}'?"
+    before = _WORD_BEFORE.search(source[max(0, tok.start_pos - 80):tok.start_pos])
+    if before is not None and before.group(1) not in RESERVED_WORDS:
+        close = difflib.get_close_matches(before.group(1), words, n=1, cutoff=0.75)
+        if close:
+            return (f"did you mean '{close[0]}'? ('{before.group(1)}' just before is read as "
+                    f"a name)")
+    return None
+
+
 def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
     from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedToken
 
@@ -481,7 +504,7 @@ def _syntax_diagnostic(err: UnexpectedInput, source: str) -> Diagnostic:
                               notes=_unclosed_note(source, len(source), None))
         span = _tok_span(tok)
         notes = _unclosed_note(source, tok.start_pos, accepts)
-        hint = _keyword_hint(tok, source, accepts)
+        hint = _keyword_hint(tok, source, accepts) or _misspelled_keyword(tok, source, accepts)
         if str(tok) in RESERVED_WORDS and "NAME" in (accepts or ()):
             return Diagnostic("E001", f"unexpected keyword '{tok}'", span,
                               help=hint or f"'{tok}' is a reserved word and cannot be used as a "
