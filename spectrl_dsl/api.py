@@ -146,7 +146,12 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
     if resume and methods.resume_problem(method):
         raise ValueError(methods.resume_problem(method))
     effective = train_settings(ir, method, settings, seed)
-    if reuse and not resume and matching_artifact(path, ir, effective, method):
+    # ``resume`` after a training that finished (no checkpoint left, the artifact written):
+    # that artifact is the result, as a reused one
+    from spectrl_dsl.generator.generator import checkpoint_path, train_to_artifact  # torch
+
+    finished = resume and not checkpoint_path(path).exists()
+    if (reuse or finished) and matching_artifact(path, ir, effective, method):
         return TrainOutcome(path, None, False, 0.0, method, effective)
     if before_training is not None:
         before_training()
@@ -160,8 +165,6 @@ def train_artifact(ir, path: os.PathLike | str, *, method: str = DEFAULT_METHOD,
         progress = tee(progress, log)
     start = time.perf_counter()
     try:
-        from spectrl_dsl.generator.generator import train_to_artifact
-
         training, written = train_to_artifact(ir, path, effective, progress=progress,
                                               resume=resume, method=method, workers=workers)
     finally:

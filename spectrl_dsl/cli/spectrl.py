@@ -164,6 +164,7 @@ def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: b
     except SettingError as err:
         raise click.UsageError(str(err)) from None
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
+    made_log_dir = log_dir is not None and not Path(log_dir).exists()
     if log_dir is not None:
         # Before any training, like the output: a log that cannot be written must not cost the run.
         check_output_path(Path(log_dir) / "iterations.csv")
@@ -192,6 +193,11 @@ def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: b
     except TrainingError as err:
         raise UserError(f"training failed: {err}") from None
     if not outcome.trained:
+        if made_log_dir:   # the check above made it; nothing was written there
+            try:
+                Path(log_dir).rmdir()
+            except OSError:
+                pass
         say(f"reusing {path} (same spec, method, settings and seed; --retrain to train again)"
             + (f"; nothing trained, so no curves in {log_dir}" if log_dir is not None else ""))
         return path, {"trained": False, "seconds": 0.0, "method": method}
