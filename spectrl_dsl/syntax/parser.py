@@ -478,7 +478,8 @@ def _misspelled_keyword(tok: Token, source: str, accepts) -> str | None:
     and the name itself is not one."""
     words = sorted(RESERVED_WORDS)
     if tok.type == "NAME" and str(tok) not in RESERVED_WORDS:
-        wanted = [w for w in words if f"'{w}'" in {_describe_terminal(a) for a in accepts or ()}]
+        accepted = {_describe_terminal(a) for a in accepts or ()}
+        wanted = [w for w in words if f"'{w}'" in accepted]
         close = difflib.get_close_matches(str(tok), wanted or words, n=1, cutoff=0.75)
         if close:
             return f"did you mean '{close[0]}'?"

@@ -19,24 +19,13 @@ from pathlib import Path
 import pytest
 
 import spectrl_dsl
+from cli_helpers import TINY_SPEC  # noqa: I001 - tests/ on sys.path (conftest)
 from spectrl_dsl.api import METHODS
 
 pytestmark = pytest.mark.slow
 
-#: A one-edge car2d task like examples/reach_goal.spec (a goal moving per instance), with
-#: two training and two unseen instances and tiny learn settings: seconds per method.
-CAR2D_SPEC = """env car2d
-pred goal = reach((2, 1), 1)
-task tiny {
-    init normal((0, 0), 0.3)
-    spec achieve goal
-    update_pred goal shift (0.3, 0)
-}
-train 0..1
-test 2..3
-learn { iterations = 3  kappa_iterations = 2  edge_rollouts = 10  train_rollouts = 2
-        directions = 4  top_directions = 2  hidden = 6  rollouts = 20 }
-"""
+#: The CLI tests' two-step car2d task (tests/cli_helpers.py): seconds per method.
+CAR2D_SPEC = TINY_SPEC
 
 #: gymnasium's CartPole-v1 by id (discrete actions, the adapter's slow path), its pole
 #: growing per instance; reach: the cart stays left of x = 0.5 (component 0).

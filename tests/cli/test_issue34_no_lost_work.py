@@ -4,18 +4,9 @@ its artifact; ``--log-dir`` on a reused artifact leaves no empty folder behind."
 import subprocess
 import sys
 
-SPEC = """env car2d
-pred goal = reach((2, 1), 1)
-task tiny {
-    init normal((0, 0), 0.3)
-    spec achieve goal
-    update_pred goal shift (0.3, 0)
-}
-train 0..1
-test 2
-learn { iterations = 2  kappa_iterations = 1  edge_rollouts = 10  train_rollouts = 2
-        directions = 4  top_directions = 2  hidden = 4  rollouts = 10 }
-"""
+from cli_helpers import TINY_SPEC  # noqa: I001 - tests/ on sys.path (conftest)
+
+SPEC = TINY_SPEC
 
 
 def _spectrl(*args, cwd):
