@@ -221,4 +221,4 @@ def test_issue12_the_api_md_example_runs(choice, tmp_path, monkeypatch, capsys):
     gen, _, _ = choice
     assert "PolicyGenerator('choice'" in out and str(gen.path(7)) in out
     assert (tmp_path / "build" / "choice-7.pt").is_file()
-    assert (tmp_path / "build" / "choice-7.json").is_file()
+    assert (tmp_path / "build" / "choice-7.pt.json").is_file()

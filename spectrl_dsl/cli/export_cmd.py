@@ -4,10 +4,10 @@ outside spectrl_dsl (``generator/export.py``).
     spectrl export build/choice.genrl --instance 7 -o build/choice-7.pt
     spectrl export build/choice.genrl --instance 7 -o build/choice-7.onnx --format onnx
 
-Writes FILE (TorchScript, or ONNX with the ``onnx`` extra) and its JSON sidecar
-(FILE with suffix ``.json``: the path, each edge's switching predicate, the
-observation layout). Exit codes as every command's: 1 for an artifact or an
-instance that cannot be exported, 2 for a bad flag.
+Writes FILE (TorchScript, or float32 ONNX with the ``onnx`` extra) and its JSON
+sidecar (FILE.json, e.g. ``choice-7.pt.json``: the input dtype, the path, each edge's
+switching predicate, the observation layout). Exit codes as every command's: 1 for an
+artifact or an instance that cannot be exported, 2 for a bad flag.
 """
 
 from __future__ import annotations

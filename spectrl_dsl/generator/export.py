@@ -1,7 +1,7 @@
 """Export instance ``i``'s edge policies to run outside spectrl_dsl: TorchScript, ONNX, JSON.
 
     spectrl export build/choice.genrl --instance 7 -o build/choice-7.pt
-    # -> build/choice-7.pt (TorchScript) and build/choice-7.json (the sidecar)
+    # -> build/choice-7.pt (TorchScript) and build/choice-7.pt.json (the sidecar)
 
     model = torch.jit.load("build/choice-7.pt")
     actions = model(obs)          # (L, B, action_dim): every edge's action, in path order
@@ -20,7 +20,12 @@ path switches (the rule of ``generator/controller.py``) and lists each edge's
 target and safety predicates of instance ``i``.
 
 With the ``onnx`` extra installed, ``--format onnx`` writes the same module
-as ONNX (input ``obs``, output ``actions``).
+as ONNX (input ``obs`` float32, output ``actions`` float32), for onnxruntime: the
+float32 observation is cast to float64 inside and every step computes as above,
+except car2d's heading, whose ``atan2`` runs in float32 (onnxruntime has no
+float64 Atan). It matches the generator's actions on that observation to 1e-5.
+(All in float32, the waypoint choice between two near-equal detours could flip
+and change the action entirely.)
 """
 
 from __future__ import annotations
@@ -39,11 +44,16 @@ from spectrl_dsl.learn.observation import CLIP, GOAL, INDEX_PARAM, _box_names, d
 from spectrl_dsl.values import AndP, Atom, Ball, Box, OrP, TrueP
 
 __all__ = ["ExportError", "PathModule", "path_module", "sidecar", "export_instance",
-           "pred_json", "FORMATS", "SIDECAR_FORMAT"]
+           "pred_json", "FORMATS", "INPUT_DTYPES", "SIDECAR_FORMAT"]
 
 FORMATS = ("torchscript", "onnx")
+#: The model input's dtype per format (the sidecar's ``model.input.dtype``). TorchScript
+#: also accepts float32 (it computes in float64 from either); ONNX takes float32 only.
+INPUT_DTYPES = {"torchscript": "float64", "onnx": "float32"}
 SIDECAR_FORMAT = "spectrl-export"
 SIDECAR_VERSION = 1
+#: The ONNX opset written (onnxruntime >= 1.14 runs it).
+ONNX_OPSET = 18
 
 class ExportError(ValueError):
     """An instance whose policies cannot be exported (the message says why)."""
@@ -104,8 +114,9 @@ class _Edge(nn.Module):
 
     def __init__(self, kind: str, family: str, layers, mean, std, goal=None, clip=None,
                  boxes=None, constants=None, position=(0, 2), frame: str = "world",
-                 detour: float = 0.0, graph=None):
+                 detour: float = 0.0, graph=None, atan32: bool = False):
         super().__init__()
+        self.atan32 = bool(atan32)        # the heading's atan2 in float32 (ONNX)
         self.kind = kind                  # "plain", "relative"
         self.family = family
         self.n_layers = len(layers)
@@ -153,8 +164,10 @@ class _Edge(nn.Module):
         via = torch.where(_clear(pos_m, corners, p_lo, p_hi),
                           torch.linalg.vector_norm(corners - pos_m, dim=-1) + self.dist, inf)
         via = torch.where(torch.isnan(via), inf, via)
-        best = torch.argmin(via, dim=-1)
-        corner = corners[torch.arange(pos.shape[0]), best]
+        # Each row's best corner by gather: indexing by an arange exports to ONNX as an
+        # advanced index, which torch warns may be wrong.
+        best = torch.argmin(via, dim=-1, keepdim=True).unsqueeze(-1).expand(-1, 1, 2)
+        corner = torch.gather(corners, 1, best).squeeze(1)
         usable = ~direct & torch.isfinite(torch.amin(via, dim=-1))
         return torch.where(usable.unsqueeze(-1), corner, goal)
 
@@ -177,7 +190,7 @@ class _Edge(nn.Module):
             vector = vector * scale
             if self.goal_frame:
                 length = torch.linalg.vector_norm(vector, dim=-1, keepdim=True)
-                unit = torch.tensor([1.0, 0.0], dtype=torch.float64).expand(n, 2)
+                unit = torch.cat([torch.ones_like(length), torch.zeros_like(length)], dim=-1)
                 u = torch.where(length > 1e-9, vector / torch.clamp(length, min=1e-12), unit)
                 v = torch.stack([-u[:, 1], u[:, 0]], dim=-1)
                 parts.append(torch.stack([(vector * u).sum(-1), (vector * v).sum(-1)], dim=-1))
@@ -211,6 +224,9 @@ class _Edge(nn.Module):
         d = torch.clamp(act.to(torch.float64), -1.0, 1.0)
         disp = d[:, :1] * u + d[:, 1:] * v
         speed = torch.clamp(torch.linalg.vector_norm(disp, dim=-1), max=1.0)
+        if self.atan32:
+            heading = torch.atan2(disp[:, 1].to(torch.float32), disp[:, 0].to(torch.float32))
+            return torch.stack([(2.0 * speed - 1.0).to(torch.float32), heading / np.pi], dim=-1)
         return torch.stack([2.0 * speed - 1.0, torch.atan2(disp[:, 1], disp[:, 0]) / np.pi], dim=-1)
 
     def _policy(self, x: torch.Tensor) -> torch.Tensor:
@@ -239,16 +255,22 @@ class PathModule(nn.Module):
     """Every edge policy of one instance's path: ``forward(obs (B, obs_dim))`` returns
     ``(L, B, action_dim)``, edge ``z``'s actions at ``[z]`` (path order)."""
 
-    def __init__(self, edges):
+    def __init__(self, edges, out_dtype: torch.dtype | None = None):
         super().__init__()
         self.edges = nn.ModuleList(edges)
+        self.out_dtype = out_dtype        # None: as the edges compute (TorchScript)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.stack([edge(obs) for edge in self.edges])
+        actions = [edge(obs) for edge in self.edges]
+        if self.out_dtype is not None:
+            actions = [a.to(self.out_dtype) for a in actions]
+        return torch.stack(actions)
 
 
-def path_module(generator, i: int) -> PathModule:
-    """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced)."""
+def path_module(generator, i: int, onnx: bool = False) -> PathModule:
+    """Instance ``i``'s edge policies as a :class:`PathModule` (not yet traced). ``onnx``:
+    for an ONNX export, every operator in a dtype onnxruntime runs (the heading's atan2
+    in float32) and the actions float32."""
     policy = generator.policy(i)
     shape = generator.shape
     if shape.is_rule:
@@ -286,10 +308,10 @@ def path_module(generator, i: int) -> PathModule:
             edges.append(_Edge("relative", shape.family, layers, mean, std, goal=goal,
                                clip=seen[CLIP], boxes=boxes if boxes else None,
                                constants=constants, frame=layout.frame, detour=layout.detour,
-                               graph=graph))
+                               graph=graph, atan32=onnx))
         else:
             edges.append(_Edge("plain", shape.family, layers, mean, std, constants=constants))
-    module = PathModule(edges)
+    module = PathModule(edges, out_dtype=torch.float32 if onnx else None)
     module.eval()
     if layout is not None and layout.kind == "relative":
         _check_position(base, policy)
@@ -330,7 +352,7 @@ def sidecar(generator, i: int, model_file: str, fmt: str) -> dict:
         "format": SIDECAR_FORMAT, "version": SIDECAR_VERSION,
         "model": {"file": model_file, "format": fmt,
                   "input": {"name": "obs", "shape": ["B", int(base.obs_dim)],
-                            "dtype": "float64 (float32 accepted)",
+                            "dtype": INPUT_DTYPES[fmt],
                             "what": "the environment's observation (the gymnasium env's)"},
                   "output": {"name": "actions", "shape": [len(policy.edges), "B",
                                                           int(base.action_dim)],
@@ -370,38 +392,61 @@ def sidecar(generator, i: int, model_file: str, fmt: str) -> dict:
 def export_instance(generator, i: int, output: os.PathLike | str, fmt: str = "torchscript",
                     sidecar_path: os.PathLike | str | None = None) -> tuple[Path, Path]:
     """Write instance ``i``'s :class:`PathModule` to ``output`` as ``fmt`` (``torchscript``,
-    ``onnx``) and its sidecar (default: ``output`` with suffix ``.json``). Returns both
-    paths. ``ExportError`` for an unknown format, a missing ``onnx`` package, or an
-    instance whose policies cannot be exported."""
+    ``onnx``) and its sidecar (default: ``output``'s name + ``.json``, ``x.pt.json``,
+    ``x.onnx.json``, so two formats of one stem keep their own). Returns both paths.
+    ``ExportError`` for an unknown format, a missing ``onnx`` extra, or an instance whose
+    policies cannot be exported.
+
+    TorchScript takes float64 (or float32) observations; ONNX takes float32 (module
+    docstring)."""
     if fmt not in FORMATS:
         raise ExportError(f"unknown export format {fmt!r} (formats: {', '.join(FORMATS)})")
     output = Path(output)
-    sidecar_path = Path(sidecar_path) if sidecar_path is not None else output.with_suffix(".json")
+    default = output.with_name(output.name + ".json")
+    sidecar_path = Path(sidecar_path) if sidecar_path is not None else default
     if sidecar_path == output:
-        sidecar_path = output.with_name(output.name + ".json")
-    module = path_module(generator, i)
+        sidecar_path = default
+    if fmt == "onnx":
+        try:
+            import onnx  # noqa: F401
+        except ImportError:
+            raise ExportError("ONNX export needs the onnx package: "
+                              "pip install 'spectrl_dsl[onnx]'") from None
+    dtype = torch.float64 if fmt == "torchscript" else torch.float32
+    module = path_module(generator, i, onnx=fmt == "onnx")
     obs_dim = int(_base_env(generator.env).obs_dim)
-    example = torch.zeros(3, obs_dim, dtype=torch.float64)
-    with torch.no_grad(), warnings.catch_warnings():
-        # torch >= 2.10 calls TorchScript deprecated; it still loads everywhere torch does,
-        # without spectrl_dsl, which is what an export is for.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        if fmt == "torchscript":
+    example = torch.zeros(3, obs_dim, dtype=dtype)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    if fmt == "torchscript":
+        with torch.no_grad(), warnings.catch_warnings():
+            # torch >= 2.10 calls TorchScript deprecated; it still loads everywhere torch
+            # does, without spectrl_dsl, which is what an export is for.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
             traced = torch.jit.trace(module, example, check_trace=False)
-            output.parent.mkdir(parents=True, exist_ok=True)
             traced.save(str(output))
-        else:
-            try:
-                import onnx  # noqa: F401
-            except ImportError:
-                raise ExportError("ONNX export needs the onnx package: "
-                                  "pip install 'spectrl_dsl[onnx]'") from None
-            output.parent.mkdir(parents=True, exist_ok=True)
-            torch.onnx.export(module, (example,), str(output), input_names=["obs"],
-                              output_names=["actions"], dynamic_axes={"obs": {0: "B"},
-                                                                      "actions": {1: "B"}},
-                              dynamo=False)
+    else:
+        _export_onnx(module, example, output)
     doc = sidecar(generator, i, output.name, fmt)
     sidecar_path.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     return output, sidecar_path
+
+
+def _export_onnx(module: PathModule, example: torch.Tensor, output: Path) -> None:
+    """``module`` as ONNX: input ``obs (B, obs_dim)`` float32, batch axis dynamic, output
+    ``actions (L, B, action_dim)`` float32.
+
+    Through torch's TorchScript-based exporter (``dynamo=False``): it needs only the
+    ``onnx`` package and takes a second. torch >= 2.9 calls it deprecated (the
+    ``torch.export``-based one, the default there, needs onnxscript and, in torch 2.13,
+    warns from its own internals and takes some 5-20 s for this module); those two
+    deprecation notices are all that is ignored: any other warning (a TracerWarning, an
+    operator exported approximately) is the module's to fix."""
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="You are using the legacy TorchScript-based "
+                                "ONNX export", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", message="The feature will be removed",
+                                category=DeprecationWarning, module=r"torch\.onnx")
+        torch.onnx.export(module, (example,), str(output), input_names=["obs"],
+                          output_names=["actions"], opset_version=ONNX_OPSET,
+                          dynamic_axes={"obs": {0: "B"}, "actions": {1: "B"}}, dynamo=False)

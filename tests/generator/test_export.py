@@ -70,7 +70,7 @@ def test_issue12_onnx_export_reproduces_the_generator(trained_artifact, tmp_path
 def test_issue12_spectrl_export_command(trained_artifact, tmp_path, capsys):
     out = tmp_path / "exp" / "one-1.pt"
     assert spectrl("export", str(trained_artifact), "--instance", "1", "-o", str(out)) == 0
-    assert out.is_file() and out.with_suffix(".json").is_file()
+    assert out.is_file() and out.with_name(out.name + ".json").is_file()
     assert "wrote" in capsys.readouterr().out
     check_torchscript(load_generator(trained_artifact), 1, out)
 
