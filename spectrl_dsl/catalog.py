@@ -295,9 +295,11 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("step_size", 0.03, "number", "positive", "initial ARS learning rate"),
     L("final_step_size", 0.003, "number", "positive", "learning rate after step decay"),
     L("exploration_noise", 0.05, "number", "positive", "ARS perturbation scale nu"),
-    L("iterations", 200, "int", "int>=1", "ARS iterations for each base edge policy",
+    L("iterations", 200, "int", "int>=1",
+      "ARS iterations for each base edge policy, and the most any ARS run of an edge makes",
       maximum=1_000_000),
-    L("kappa_iterations", 200, "int", "int>=1", "ARS iterations for each edge's kappa",
+    L("kappa_iterations", 200, "int", "int>=1",
+      "ARS iterations for each edge's kappa (and genrl-ir's refinement), at most iterations",
       maximum=1_000_000),
     L("hidden", (30, 30), "ints", "int>=1", "hidden layer widths of each edge policy",
       maximum=4096),
@@ -369,6 +371,16 @@ LEARN_SETTINGS: dict[str, LearnSetting] = {s.name: s for s in (
     L("goal_clip", 0.0, "number", "nonnegative",
       "genrl-ir: the goal vector is clipped to this times the median start distance of "
       "instance 0 (0: never clipped)"),
+    # Chosen on benchmarks/heldout/dev (2 seeds, genrl-ir unseen medians; 0 / 12 / 24):
+    # car_box_up 99 / 99 / 99, inertia_left 50.5 / 104.5 / 104.5, inertia_park_up
+    # 67.5 / 68 / 69, inertia_wall_seq 3 / 41 / 81.5.
+    L("ir_samples", 24, "int", "int>=0",
+      "genrl-ir (ir_fit all or refine, environments with a position): also fit each edge "
+      "policy on this many instances at real indices sampled from the update rules' "
+      "closed forms over [0, ir_sample_span x the last training index], on test_horizon "
+      "steps (0: the training instances only)", maximum=10_000),
+    L("ir_sample_span", 10.0, "number", "positive",
+      "genrl-ir: the sampled indices (ir_samples) reach this times the last training index"),
     L("seed", 0, "int", "int>=0", "seed of every random choice", maximum=2**63 - 1),
 )}
 
@@ -437,3 +449,46 @@ def numeric_attributes(u) -> tuple[tuple[str, float], ...]:
 
 
 __all__ += ["numeric_attributes"]
+
+
+@dataclass(frozen=True)
+class GymExtras:
+    """What ``env gym("Id", ...)`` has besides the numeric attributes, for one unwrapped
+    gymnasium class: parameters that choose what the environment draws at reset (each
+    copy resets with its row's values; ``envs.gym_adapter`` applies and validates them)
+    and a ``position`` quantity, so that ``reach``, ``inside`` and ``avoid`` apply."""
+
+    reset_params: tuple[str, ...]
+    position_dim: int | None
+    position: str                 # what the position is, for messages and docs
+
+
+#: Per unwrapped gymnasium class name (the checker's ``check.gym_info`` and the backend's
+#: ``envs.gym_adapter`` read it, so a spec is checked as it is trained).
+GYM_EXTRAS: dict[str, GymExtras] = {
+    "ReacherEnv": GymExtras(("target_x", "target_y"), 2, "the fingertip's (x, y)"),
+    "PointMazeEnv": GymExtras(("goal_row", "goal_col", "reset_row", "reset_col"), 2,
+                              "the ball's (x, y), the achieved_goal"),
+}
+
+#: The packages whose gymnasium ids ``env gym("Id")`` may name without importing anything
+#: the spec names: when an id is not registered yet, each installed one is imported once
+#: (importing it registers its ids) and the id is looked up again.  A fixed list.
+GYM_PLUGINS = ("gymnasium_robotics",)
+
+
+def register_gym_plugins() -> None:
+    """Import the installed :data:`GYM_PLUGINS` (their notices on stderr are dropped)."""
+    import contextlib
+    import importlib
+    import io
+
+    for name in GYM_PLUGINS:
+        try:
+            with contextlib.redirect_stderr(io.StringIO()):
+                importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - a broken or absent plugin registers nothing
+            continue
+
+
+__all__ += ["GymExtras", "GYM_EXTRAS", "GYM_PLUGINS", "register_gym_plugins"]

@@ -30,7 +30,9 @@ policy generator (``spectrl_dsl.generator``).
 Success bars: one bar per instance, its success probability, the threshold
 line (the paper's delta = 0.9: success iff probability > delta). Training
 curves: reward (and success, when recorded) per ARS iteration, one line per
-edge, a column per phase (the base policy, then the kappa coefficients); the
+edge, a column per phase (the base policy, then the kappa coefficients, or what
+the artifact's method learned instead: ``genrl-ir``'s refinement on every
+training instance with the kappa template off, a baseline's one policy); the
 input format is :class:`CurvePoint` records per edge, and
 :func:`curves_from_manifest` reads them from an artifact's manifest.
 
@@ -50,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from spectrl_dsl import catalog
+from spectrl_dsl.learn.methods import REGISTRY   # the method registry imports nothing
 from spectrl_dsl.values import AndP, Atom, Ball, Box, Normal, OrP, TrueP, Uniform
 
 __all__ = [
@@ -58,6 +61,7 @@ __all__ = [
     "PlotError",
     "Trajectories",
     "CurvePoint",
+    "PHASE_TITLES",
     "scene_atoms",
     "plot_trajectories",
     "plot_success",
@@ -125,7 +129,9 @@ class Trajectories:
 @dataclass(frozen=True)
 class CurvePoint:
     """One ARS iteration of one edge: ``reward`` of the current parameters and,
-    when measured, the ``success`` probability; ``phase`` ``base`` or ``kappa``."""
+    when measured, the ``success`` probability; ``phase``: what was learned
+    (:data:`PHASE_TITLES`: ``base``, ``kappa``, ``refine``, ``all`` or a baseline's
+    name; another name is drawn under its own name)."""
 
     iteration: int
     reward: float | None
@@ -679,8 +685,20 @@ def _num(x) -> float | None:
     return v if math.isfinite(v) else None
 
 
-_PHASE_TITLES = {"base": "base policy (ARS on instance 0)",
-                 "kappa": "kappa coefficients (softmin over instances)"}
+#: The column title of each training phase (:attr:`CurvePoint.phase`), named as ``spectrl
+#: run`` names what the method learned: ``base`` and ``kappa`` (GenRL's base policy and
+#: kappa coefficients), ``refine`` (``genrl-ir``'s refinement of the edge policy on every
+#: training instance: its kappa template is off, the run says ``kappa template off``),
+#: ``all`` (``genrl-ir`` with ``ir_fit = all``: one policy fitted on every training
+#: instance from the start) and the baselines' one policy per edge.
+PHASE_TITLES = {"base": "base policy (ARS on instance 0)",
+                "kappa": "kappa coefficients (softmin over instances)",
+                "refine": "refinement on every training instance (softmin; kappa template off)",
+                "all": "one policy on every training instance (softmin; kappa template off)",
+                "base1": "base1: one policy per edge, updated per instance in turn",
+                "base2": "base2: one policy per edge, on the softmin over instances",
+                "base3": "base3: base2 with the instance index as an input"}
+_PHASE_ORDER = ("base", "all", "kappa", "refine")
 
 
 def plot_training_curves(metrics: Mapping[str, Sequence], out_path=None, title: str | None = None):
@@ -688,15 +706,16 @@ def plot_training_curves(metrics: Mapping[str, Sequence], out_path=None, title: 
 
     ``metrics``: edge id (e.g. ``"v0->v1"``) -> :class:`CurvePoint` records or
     dicts ``{"iteration", "reward", "success"?, "phase"?}``. One column per
-    phase present (``base`` first, then ``kappa``), a reward row and, when any
-    record has a success value, a success row.
+    phase present (``base``, ``all``, ``kappa``, ``refine``, then any other, each titled
+    as :data:`PHASE_TITLES` says), a reward row and, when any record has a success
+    value, a success row.
     """
     Figure, patches, Line2D = _mpl()
     curves = {edge: _coerce_points(edge, recs) for edge, recs in metrics.items()}
     curves = {e: pts for e, pts in curves.items() if pts}
     if not curves:
         raise PlotError("no training curves to draw")
-    phases = [p for p in ("base", "kappa") if any(pt.phase == p for pts in curves.values() for pt in pts)]
+    phases = [p for p in _PHASE_ORDER if any(pt.phase == p for pts in curves.values() for pt in pts)]
     phases += sorted({pt.phase for pts in curves.values() for pt in pts} - set(phases))
     has_success = any(pt.success is not None for pts in curves.values() for pt in pts)
     rows = 2 if has_success else 1
@@ -723,7 +742,7 @@ def plot_training_curves(metrics: Mapping[str, Sequence], out_path=None, title: 
         ax.grid(True, lw=0.3, alpha=0.5)
         ax.tick_params(labelsize=7)
         if r == 0:
-            ax.set_title(_PHASE_TITLES.get(phase, phase), fontsize=9)
+            ax.set_title(PHASE_TITLES.get(phase, phase), fontsize=9)
             ax.set_ylabel("reward", fontsize=8)
         else:
             ax.set_ylabel("success probability", fontsize=8)
@@ -743,20 +762,36 @@ def plot_training_curves(metrics: Mapping[str, Sequence], out_path=None, title: 
     return fig
 
 
+def _phase_names(method, training: Mapping) -> dict[str, str]:
+    """The phases of an edge's ``base_curve`` and ``kappa_curve``, named after what its
+    method learned (:data:`PHASE_TITLES`): a baseline's one policy under its name;
+    ``ir_fit = all``'s one policy as ``all``; a second curve with the kappa template off
+    (``genrl-ir``'s refinement on every training instance) as ``refine``."""
+    entry = REGISTRY.get(method) if isinstance(method, str) else None
+    if entry is not None and entry.family == "baseline":
+        return {"base": entry.name, "kappa": "kappa"}
+    off = training.get("template") == "off"
+    return {"base": "all" if off and training.get("fit") == "all" else "base",
+            "kappa": "refine" if off else "kappa"}
+
+
 def curves_from_manifest(manifest: Mapping) -> dict[str, list[CurvePoint]]:
     """The training curves recorded in an artifact's manifest (``edges[*].training``:
     ``base_curve`` and ``kappa_curve``, the reward of theta per ARS iteration, and
-    ``base_success``/``kappa_success`` when recorded)."""
+    ``base_success``/``kappa_success`` when recorded), each point's phase named after
+    what the artifact's ``method`` learned (:func:`_phase_names`, :data:`PHASE_TITLES`)."""
     out: dict[str, list[CurvePoint]] = {}
+    method = manifest.get("method", "genrl")
     for entry in manifest.get("edges", []):
         edge = entry.get("id") or f"{entry.get('source')}->{entry.get('dest')}"
         training = entry.get("training") or {}
+        names = _phase_names(method, training)
         points = []
         for phase in ("base", "kappa"):
             rewards = training.get(f"{phase}_curve") or []
             success = training.get(f"{phase}_success") or [None] * len(rewards)
             for k, (rew, suc) in enumerate(zip(rewards, success)):
-                points.append(CurvePoint(k, _num(rew), _num(suc), phase))
+                points.append(CurvePoint(k, _num(rew), _num(suc), names[phase]))
         out[edge] = points
     return out
 

@@ -41,6 +41,7 @@ import os
 import pickle
 import queue as queue_module
 import signal
+import time
 from collections.abc import Callable, Iterable, Iterator
 
 from spectrl_dsl import interrupts
@@ -201,15 +202,20 @@ class Pool:
             self._tasks.put((task, fn, args))
         return task
 
-    def get(self) -> tuple[str, int, object]:
+    def get(self, timeout: float | None = None) -> tuple[str, int, object]:
         """The next message: ``("event", task, payload)`` (:func:`emit`) or ``("done",
         task, result)``. A task's exception is raised here; :class:`WorkerDied` when a
-        worker ended without its result."""
+        worker ended without its result (that task is then no longer running);
+        ``TimeoutError`` when ``timeout`` seconds pass without a message."""
+        deadline = None if timeout is None else time.monotonic() + max(0.0, float(timeout))
         while True:
+            wait = POLL if deadline is None else max(0.0, min(POLL, deadline - time.monotonic()))
             try:
-                kind, task, payload = self._messages.get(timeout=POLL)
+                kind, task, payload = self._messages.get(timeout=wait)
             except queue_module.Empty:
                 self._check_alive()
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise TimeoutError(f"no message from the workers in {timeout} s") from None
                 continue
             if kind == "event":
                 return kind, task, payload
@@ -224,9 +230,20 @@ class Pool:
         for key, process in self._processes.items():
             code = process.exitcode
             if self.fresh and code not in (None, 0):
+                self._processes.pop(key)
+                self._open.discard(key)
                 raise WorkerDied(key, code)
             if not self.fresh and code is not None:
                 raise WorkerDied(None, code)
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` to the worker of every running task (a fresh pool's; each worker
+        decides what it means, e.g. ``learn/parallel.py``: send back your state)."""
+        for task, process in self._processes.items():
+            if self.fresh and task in self._open and process.pid is not None \
+                    and process.exitcode is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(process.pid, signum)
 
     def imap(self, fn: Callable, arguments: Iterable[tuple]) -> Iterator:
         """``fn(*args)`` for each of ``arguments``, all submitted now, the results in

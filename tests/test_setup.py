@@ -53,7 +53,10 @@ def test_ray_is_an_extra_the_default_install_does_not_need():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     assert not any(d.lower().startswith("ray") for d in project["dependencies"])
     assert any(d.startswith("ray") for d in project["optional-dependencies"]["ray"])
-    assert "SPECTRL_EXTRAS=test,ray bash .ci/setup" in CI_RUN  # CI runs the Ray test too
+    # CI installs every optional extra so that the tests needing one run too.
+    extras = re.search(r"SPECTRL_EXTRAS=(\S+) bash \.ci/setup", CI_RUN)
+    assert extras is not None
+    assert set(extras.group(1).split(",")) == {"test", *project["optional-dependencies"]} - {"tensorboard"}
 
 
 _FAKE_PYTHON = """#!/bin/bash

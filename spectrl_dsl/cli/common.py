@@ -220,10 +220,30 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
-def output_file(ctx, param, value: str | None) -> Path | None:
-    """A click callback for ``-o FILE``: a trailing slash or an existing directory names no
-    file, exit 1 before any work (``Path`` would drop the slash: a training then wrote a
-    file called like the directory meant)."""
+#: How a policy-generator artifact (and a checkpoint) begins: a zip archive whose first
+#: member is ``manifest.json`` (``generator/artifact.py``).
+_ARTIFACT_HEAD = b"PK\x03\x04"
+_ARTIFACT_FIRST_MEMBER = b"manifest.json"
+
+
+def holds_artifact(path: Path) -> bool:
+    """Whether ``path`` is a file that begins as a policy-generator artifact (or a training
+    checkpoint) does: a zip archive whose first member is ``manifest.json``. Reads 64
+    bytes; nothing is verified (``generator.read_artifact`` does that)."""
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as handle:
+            head = handle.read(64)
+    except OSError:
+        return False
+    if len(head) < 30 or not head.startswith(_ARTIFACT_HEAD):
+        return False
+    name_length = int.from_bytes(head[26:28], "little")
+    return head[30:30 + name_length] == _ARTIFACT_FIRST_MEMBER
+
+
+def _output_path(value: str | None) -> Path | None:
     if value is None:
         return None
     if value in ("", "."):
@@ -239,6 +259,28 @@ def output_file(ctx, param, value: str | None) -> Path | None:
     if is_dir:
         raise UserError(f"{value} is a directory; give a file name for the output")
     return path
+
+
+def output_file(ctx, param, value: str | None) -> Path | None:
+    """A click callback for ``-o FILE`` of a command that writes something other than an
+    artifact (``spectrl export``'s model, ``spectrl plot``'s image): a trailing slash or an
+    existing directory names no file, exit 1 before any work (``Path`` would drop the
+    slash: a training then wrote a file called like the directory meant); an existing
+    policy-generator artifact or checkpoint (:func:`holds_artifact`) is refused too, exit
+    1: such a command never writes over trained work."""
+    path = _output_path(value)
+    if path is not None and holds_artifact(path):
+        command = ctx.command_path if ctx is not None else "this command"
+        raise UserError(f"{value} is a policy-generator artifact (or a training checkpoint); "
+                        f"`{command}` does not write over one: give another file name")
+    return path
+
+
+def artifact_output_file(ctx, param, value: str | None) -> Path | None:
+    """A click callback for the artifact's ``-o FILE`` (``spectrl run``, ``train``): the
+    checks of :func:`output_file` but the last; whether an existing FILE may be
+    overwritten depends on the spec and settings, so the command decides it (``--force``)."""
+    return _output_path(value)
 
 
 def check_output_path(path: Path, *siblings: str) -> None:

@@ -70,7 +70,8 @@ class ProgressUI:
     steps (the instances of an evaluation) the same way.
     """
 
-    _NAMES = {"base": "base policy", "kappa": "kappa", "measure": "edge success",
+    _NAMES = {"base": "base policy", "kappa": "kappa", "refine": "refinement",
+              "measure": "edge success",
               "guards": "guards", "evaluate": "evaluate"}
 
     def __init__(self, mode: str | bool | None, stream=None):

@@ -28,8 +28,8 @@ from ..learn.settings import SettingError
 from ..learn.training import TrainingError, TrainingInterrupted
 from ..pool import default_workers, usable_cpus
 from .bench_cmd import bench_command
-from .common import (EXIT_OK, EXIT_SPEC, UserError, check_output_path, output_file, interrupted_exit,
-                     main_shell, run, set_option, traceback_option)
+from .common import (EXIT_OK, EXIT_SPEC, UserError, artifact_output_file, check_output_path,
+                     interrupted_exit, main_shell, run, set_option, traceback_option)
 from .export_cmd import export_command
 from .instances import Ranges, parse_instances
 from .plot_cmd import plot_command
@@ -118,8 +118,11 @@ def _train_workers(jobs: int | None) -> int:
 def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool, resume: bool,
            quiet: bool, as_json: bool, reuse: bool, method: str = DEFAULT_METHOD,
            log_dir: Path | None = None, show_guards: bool = True,
-           jobs: int | None = None) -> tuple[Path, dict]:
-    """``api.train_artifact`` with progress bars, notes on stderr and CLI errors."""
+           jobs: int | None = None, force: bool = False) -> tuple[Path, dict]:
+    """``api.train_artifact`` with progress bars, notes on stderr and CLI errors. An
+    ``output`` (``-o``) that holds anything but an artifact of this spec, method and
+    settings is refused before any training unless ``force`` (:func:`_overwrite_problem`);
+    the default path is replaced as it always was."""
     from ..pipeline import compile_file
 
     _refuse_artifact_as_spec(spec_file)
@@ -129,7 +132,8 @@ def _train(spec_file: Path, output: Path | None, seed, overrides, retrain: bool,
     path = _default_artifact(spec_file, method) if output is None else output
     workers = _train_workers(jobs)
     return _train_compiled(ir, spec_file, path, seed, overrides, retrain, resume, quiet,
-                           as_json, reuse, method, log_dir, show_guards, workers)
+                           as_json, reuse, method, log_dir, show_guards, workers,
+                           guard_output=output is not None, force=force)
 
 
 def _is_file(path: Path) -> bool:
@@ -137,6 +141,58 @@ def _is_file(path: Path) -> bool:
         return path.is_file()
     except OSError:   # e.g. a name too long: the output check says so
         return False
+
+
+def _json_value(value) -> str:
+    return json.dumps(list(value) if isinstance(value, tuple) else value)
+
+
+def _overwrite_problem(path: Path, ir, settings: dict, method: str) -> str | None:
+    """Why ``-o PATH`` is not overwritten without ``--force``, as the rest of a sentence
+    that begins with PATH; None when it may be: PATH does not exist, is empty, or holds the
+    artifact of the same spec text, method and settings (seed included: what ``run``
+    reuses). Reads PATH as hostile (``generator.read_artifact``)."""
+    from ..generator.artifact import ArtifactError, read_artifact, sha256_text
+
+    try:
+        if not path.is_file() or path.stat().st_size == 0:
+            return None
+    except OSError:   # e.g. a name too long: check_output_path says so
+        return None
+    try:
+        manifest, _ = read_artifact(path)
+    except ArtifactError as err:
+        return (f"is {err.problem}" if err.problem.startswith("not a policy-generator artifact")
+                else f"is not a policy-generator artifact spectrl can read ({err.problem})")
+    except OSError as err:
+        return f"cannot be read ({err.strerror or err})"
+    if manifest.get("kind") == "checkpoint":
+        return "is a training checkpoint, not a policy generator"
+    spec = manifest.get("spec") if isinstance(manifest.get("spec"), dict) else {}
+    problems = []
+    if spec.get("sha256") != sha256_text(ir.source or ""):
+        theirs, ours = spec.get("filename"), Path(ir.filename or "").name
+        problems.append(f"another version of {ours}" if theirs == ours and ours else
+                        f"another spec ({theirs})" if isinstance(theirs, str) and theirs else
+                        "another spec")
+    trained_with = manifest.get("method", "genrl")
+    if trained_with != method:
+        problems.append(f"method {trained_with} (this run: {method})")
+    if not problems:
+        recorded = manifest.get("hyperparameters")
+        recorded = recorded if isinstance(recorded, dict) else {}
+        changed = [k for k in sorted(set(recorded) | set(settings))
+                   if k not in recorded or k not in settings
+                   or _json_value(recorded[k]) != _json_value(settings[k])]
+        shown = [f"{k} = {_json_value(recorded[k]) if k in recorded else '(unset)'} "
+                 f"(this run: {_json_value(settings[k]) if k in settings else '(unset)'})"
+                 for k in changed[:3]]
+        if changed:
+            problems.append("other settings: " + ", ".join(shown)
+                            + (f" and {len(changed) - 3} more" if len(changed) > 3 else ""))
+    if not problems:
+        return None
+    return "holds the policy generator of " + "; ".join(problems)
 
 
 def _with_warnings(ui, quiet: bool):
@@ -153,16 +209,26 @@ def _with_warnings(ui, quiet: bool):
 
 def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: bool,
                     resume: bool, quiet: bool, as_json: bool, reuse: bool, method: str,
-                    log_dir: Path | None, show_guards: bool, workers: int) -> tuple[Path, dict]:
+                    log_dir: Path | None, show_guards: bool, workers: int,
+                    guard_output: bool = False, force: bool = False) -> tuple[Path, dict]:
     # torch's import, cut half-way by a signal, can abort the interpreter (cli/entry.py)
     with interrupts.shielded():
         import spectrl_dsl.generator.artifact  # noqa: F401 - torch, numpy, safetensors
 
     genrl_like = methods.get(method).family == "genrl"
     try:
-        _api.train_settings(ir, method, overrides, seed)
+        effective = _api.train_settings(ir, method, overrides, seed)
     except SettingError as err:
         raise click.UsageError(str(err)) from None
+    if guard_output:
+        # Before anything is created or trained: -o must not replace another spec's (or
+        # settings') artifact, or a file that is no artifact, unless --force says so.
+        problem = _overwrite_problem(path, ir, effective, method)
+        if problem is not None:
+            if not force:
+                raise UserError(f"{path} {problem}; --force overwrites it (or give -o "
+                                f"another file)")
+            reuse = False   # nothing there to reuse: train, then replace it
     say = (lambda *a: None) if quiet or as_json else (lambda m: click.echo(m, err=True))
     made_log_dir = log_dir is not None and not Path(log_dir).exists()
     if log_dir is not None:
@@ -187,8 +253,10 @@ def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: b
             click.echo(f"interrupted after {len(stop.completed)} finished edge(s); no checkpoint "
                        f"(a baseline is trained again)", err=True)
         else:
-            click.echo(f"interrupted after {len(stop.completed)} finished edge(s); checkpoint "
-                       f"saved to {ckpt}; continue with --resume", err=True)
+            partial = getattr(stop, "partial", {}) or {}
+            within = (f" and {len(partial)} edge(s) in progress" if partial else "")
+            click.echo(f"interrupted after {len(stop.completed)} finished edge(s){within}; "
+                       f"checkpoint saved to {ckpt}; continue with --resume", err=True)
         raise click.exceptions.Exit(interrupted_exit()) from None
     except TrainingError as err:
         raise UserError(f"training failed: {err}") from None
@@ -243,7 +311,8 @@ def _train_compiled(ir, spec_file: Path, path: Path, seed, overrides, retrain: b
 
 
 def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: bool,
-              as_json: bool, info: dict | None = None, rollout_all: bool = False) -> int:
+              as_json: bool, info: dict | None = None, rollout_all: bool = False,
+              summary_form: bool | None = None) -> int:
     from ..generator.generator import evaluate_instances, load_generator
     from ..generator.validate import rollout_budget_error
 
@@ -294,7 +363,8 @@ def _evaluate(artifact: Path, instances: Ranges | None, rollouts, seed, quiet: b
         click.echo(json.dumps(doc, indent=2, sort_keys=True))
     else:
         _print_table(results, guards, summary, generator,
-                     rollouts or generator.settings["rollouts"])
+                     rollouts or generator.settings["rollouts"],
+                     len(results) > SUMMARY_ROWS if summary_form is None else summary_form)
     # An instance asked for by name (a closed range) that does not exist is an error;
     # an open range simply ends there.
     return EXIT_SPEC if missing else EXIT_OK
@@ -333,9 +403,47 @@ def _method_text(generator) -> str:
     return f"method {method}, {note}" if note else f"method {method}"
 
 
-def _print_table(results, guards, summary, generator, rollouts: int) -> None:
+#: ``run`` and ``eval`` print a summary instead of the table above this many rows
+#: (``--summary``/``--no-summary`` choose).
+SUMMARY_ROWS = 30
+
+
+def _longest_run(ranges: Ranges) -> tuple[int, int] | None:
+    """The longest of ``ranges`` (the first of equal ones); None for none."""
+    return max(ranges, key=lambda r: r[1] - r[0], default=None)
+
+
+def _summary_lines(results) -> list[str]:
+    """The summary form of the table: counts, the first failure, the longest run of
+    passes and the instances that passed and failed, as ranges (``0..57, 59..61``)."""
+    existing = [r for r in results if r.error is None]
+    passed = _runs(r.index for r in existing if r.passed)
+    failed = [r for r in existing if not r.passed]
+    n_passed = len(existing) - len(failed)
+    train = sum(r.train for r in existing)
+    lines = [f"{len(existing)} instance{'s' if len(existing) != 1 else ''} tried ({train} train, "
+             f"{len(existing) - train} unseen): {n_passed} passed, {len(failed)} failed"]
+    if failed:
+        first = min(failed, key=lambda r: r.index)
+        lines.append(f"first failure: instance {first.index} "
+                     f"({'train' if first.train else 'unseen'}, success {first.success:.3f}"
+                     + (", out of reach" if first.out_of_reach else "") + ")")
+    else:
+        lines.append("first failure: none")
+    longest = _longest_run(passed)
+    lines.append("longest run of passes: " + (
+        f"{_ranges_text((longest,))} ({longest[1] - longest[0] + 1} "
+        f"instance{'s' if longest[1] != longest[0] else ''})" if longest else "none"))
+    lines.append(f"passed: {_ranges_text(passed) if passed else 'none'}")
+    lines.append(f"failed: {_ranges_text(_runs(r.index for r in failed)) if failed else 'none'}")
+    for label, path in _group_paths({r.index: tuple(r.path) for r in existing}):
+        lines.append(f"path {' -> '.join(path)}: {label}")
+    return lines
+
+
+def _print_table(results, guards, summary, generator, rollouts: int,
+                 summary_form: bool = False) -> None:
     from rich.console import Console
-    from rich.table import Table
 
     console = Console(file=sys.stdout, highlight=False)
     for u, text in guards.items():
@@ -344,6 +452,19 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
     console.print(f"{generator.ir.name} ({_method_text(generator)}): success over {rollouts} rollouts of "
                   f"{generator.settings['test_horizon']} steps (pass iff > "
                   f"{generator.settings['threshold']})", soft_wrap=True)
+    if summary_form:
+        for line in _summary_lines(results):
+            console.print(line, soft_wrap=True)
+        console.print("(a summary of the table; --no-summary prints one row per instance)",
+                      soft_wrap=True)
+    else:
+        _print_rows(console, results)
+    _print_totals(console, summary, generator)
+
+
+def _print_rows(console, results) -> None:
+    from rich.table import Table
+
     table = Table()
     for column, justify in (("instance", "right"), ("kind", "left"), ("path", "left"),
                             ("success", "right"), ("result", "left")):
@@ -357,6 +478,9 @@ def _print_table(results, guards, summary, generator, rollouts: int) -> None:
                       f"{r.success:.3f}" + ("*" if r.out_of_reach else ""),
                       "[green]pass[/]" if r.passed else "[red]fail[/]")
     console.print(table)
+
+
+def _print_totals(console, summary, generator) -> None:
     console.print(f"successful train {summary['train_passed']}/{summary['train_total']}, "
                   f"unseen {summary['unseen_passed']}"
                   + (f" (of {summary['unseen_total']} tried)" if summary["unseen_total"] else "")
@@ -398,9 +522,20 @@ _jobs = click.option("--jobs", type=click.IntRange(min=1, max=256), default=None
                      help="Worker processes that train independent edges at once (the edges "
                      "out of the vertices of one level of the graph; default: one per usable "
                      "CPU, or $SPECTRL_TRAIN_WORKERS). The artifact is the same for any N.")
-_output = click.option("-o", "--output", type=click.Path(path_type=str), callback=output_file,
-                       default=None, help="Artifact path (default: build/STEM.genrl; "
-                       "build/STEM.METHOD.genrl for a method other than the default).")
+_output = click.option("-o", "--output", type=click.Path(path_type=str),
+                       callback=artifact_output_file, default=None,
+                       help="Artifact path (default: build/STEM.genrl; build/STEM.METHOD.genrl "
+                       "for a method other than the default). An existing file that is not an "
+                       "artifact of this spec, method and settings is an error before any "
+                       "training (--force overwrites it).")
+_force = click.option("--force", is_flag=True,
+                      help="Overwrite the -o file even if it holds another spec's or other "
+                      "settings' artifact, or is no artifact at all.")
+_summary = click.option("--summary/--no-summary", "summary", default=None,
+                        help="A summary of the results (counts, first failure, longest run of "
+                        "passes, the instances that passed and failed as ranges) instead of "
+                        "one row per instance; --no-summary prints every row. Default: the "
+                        f"summary when the table would have more than {SUMMARY_ROWS} rows.")
 _resume = click.option("--resume", is_flag=True,
                        help="Continue an interrupted training from its checkpoint.")
 _log_dir = click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -428,6 +563,7 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_spec_arg
 @_instances
 @_output
+@_force
 @click.option("--retrain", is_flag=True, help="Train even if a matching artifact exists.")
 @_method
 @_resume
@@ -437,22 +573,24 @@ _spec_arg = click.argument("spec_file", metavar="FILE", type=click.Path(path_typ
 @_rollout_all
 @_jobs
 @_log_dir
+@_summary
 @_json
 @_quiet
 @traceback_option
-def run_command(spec_file, instances, output, retrain, method, resume, seed, overrides, rollouts,
-                rollout_all, jobs, log_dir, as_json, quiet) -> int:
+def run_command(spec_file, instances, output, force, retrain, method, resume, seed, overrides,
+                rollouts, rollout_all, jobs, log_dir, summary, as_json, quiet) -> int:
     """Train FILE (or reuse its matching artifact), then evaluate the instances."""
     artifact, info = _train(spec_file, output, seed, overrides, retrain, resume, quiet, as_json,
                             reuse=True, method=method, log_dir=log_dir, show_guards=False,
-                            jobs=jobs)
+                            jobs=jobs, force=force)
     return _evaluate(artifact, instances, rollouts, None if seed is None else seed, quiet,
-                     as_json, info, rollout_all=rollout_all)
+                     as_json, info, rollout_all=rollout_all, summary_form=summary)
 
 
 @cli.command("train")
 @_spec_arg
 @_output
+@_force
 @_method
 @_resume
 @_seed
@@ -462,11 +600,11 @@ def run_command(spec_file, instances, output, retrain, method, resume, seed, ove
 @_json
 @_quiet
 @traceback_option
-def train_command(spec_file, output, method, resume, seed, overrides, jobs, log_dir, as_json,
-                  quiet) -> int:
+def train_command(spec_file, output, force, method, resume, seed, overrides, jobs, log_dir,
+                  as_json, quiet) -> int:
     """Train FILE's policy generator and write its artifact."""
     artifact, info = _train(spec_file, output, seed, overrides, True, resume, quiet, as_json,
-                            reuse=False, method=method, log_dir=log_dir, jobs=jobs)
+                            reuse=False, method=method, log_dir=log_dir, jobs=jobs, force=force)
     if as_json:
         click.echo(json.dumps({"artifact": str(artifact), **info}, indent=2, sort_keys=True))
     return EXIT_OK
@@ -478,13 +616,15 @@ def train_command(spec_file, output, method, resume, seed, overrides, jobs, log_
 @_rollouts
 @_rollout_all
 @_seed
+@_summary
 @_json
 @_quiet
 @traceback_option
-def eval_command(artifact, instances, rollouts, rollout_all, seed, as_json, quiet) -> int:
+def eval_command(artifact, instances, rollouts, rollout_all, seed, summary, as_json,
+                 quiet) -> int:
     """Evaluate the policy generator ARTIFACT on instances."""
     return _evaluate(artifact, instances, rollouts, seed, quiet, as_json,
-                     rollout_all=rollout_all)
+                     rollout_all=rollout_all, summary_form=summary)
 
 
 def _render_instances_option(ctx, param, value):

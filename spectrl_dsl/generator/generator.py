@@ -53,6 +53,7 @@ from spectrl_dsl.generator.validate import validate_checkpoint, validate_generat
 from spectrl_dsl.ir.instantiate import instantiate
 from spectrl_dsl.ir.serialize import dump_json
 from spectrl_dsl.learn import genrl, methods
+from spectrl_dsl.learn.ars import ARSState, IterationRecord
 from spectrl_dsl.learn.features import instance_features
 from spectrl_dsl.learn.guards import Guard, route
 from spectrl_dsl.learn.kappa import KappaTemplate
@@ -73,6 +74,7 @@ __all__ = [
     "checkpoint_path",
     "write_checkpoint",
     "read_checkpoint",
+    "read_checkpoint_state",
     "train_to_artifact",
     "evaluate_instances",
     "UnrollDiverged",
@@ -188,8 +190,11 @@ def checkpoint_path(artifact: os.PathLike | str) -> Path:
 
 
 def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object], completed,
-                     source: str, filename: str) -> Path:
-    """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``)."""
+                     source: str, filename: str, partial=None) -> Path:
+    """The finished edges of an interrupted run, in the artifact format (``kind: checkpoint``),
+    and, in its section ``in_progress``, the ARS runs of each edge in progress
+    (``partial``: ``key -> [learn.ars.ARSState]``, :func:`_in_progress_section`). Should those
+    not encode (a value no artifact holds), the checkpoint keeps the finished edges."""
     entries, tensors = [], {}
     for key in sorted(completed):
         result = completed[key]
@@ -220,7 +225,78 @@ def write_checkpoint(path: os.PathLike | str, ir, settings: Mapping[str, object]
                 "ir": _ir_json(ir), "hyperparameters": _settings_json(settings),
                 "seeds": {"seed": int(settings["seed"])}, "edges": entries, "guards": {},
                 "metrics": {}}
+    partial = {key: runs for key, runs in (partial or {}).items() if runs and key not in completed}
+    if partial:
+        progress, progress_tensors = _in_progress_section(partial)
+        try:
+            return write_artifact(path, dict(manifest, in_progress=progress),
+                                  dict(tensors, **progress_tensors))
+        except ArtifactError:
+            pass
     return write_artifact(path, manifest, tensors)
+
+
+#: The columns of an in-progress ARS run's ``history`` tensor (``learn.ars.IterationRecord``).
+_HISTORY = ("reward", "best_reward", "lr", "max_candidate", "sigma_r", "nonfinite")
+
+
+def _bits(values) -> torch.Tensor:
+    """float64 values as their int64 bit patterns: exact, infinities and NaN included (an
+    artifact's float tensors must be finite)."""
+    return torch.as_tensor(values, dtype=torch.float64).contiguous().view(torch.int64)
+
+
+def _unbits(t: torch.Tensor) -> torch.Tensor:
+    return t.contiguous().view(torch.float64)
+
+
+def _in_progress_section(partial) -> tuple[list, dict]:
+    """The checkpoint's ``in_progress`` entries and tensors: per edge, each ARS run's
+    ``learn.ars.ARSState`` (its loop's numbers in JSON, its vectors, the torch generator's
+    state and the history as tensors; the objective's numpy generator state in JSON, its
+    normalisers as tensors)."""
+    entries, tensors = [], {}
+    for key in sorted(partial):
+        runs = []
+        for n, st in enumerate(partial[key]):
+            history = list(st.history[:st.iteration])
+            prefix = f"progress.{key[0]}.{key[1]}.{n}"
+            names = {w: f"{prefix}.{w}" for w in ("theta", "best_params", "generator", "history")}
+            tensors[names["theta"]] = st.theta
+            tensors[names["best_params"]] = st.best_params
+            tensors[names["generator"]] = st.generator
+            tensors[names["history"]] = _bits([[getattr(r, f) for f in _HISTORY] for r in history]
+                                              ).reshape(len(history), len(_HISTORY))
+            widths = {len(r.instance_rewards) for r in history if r.instance_rewards is not None}
+            if history and all(r.instance_rewards is not None for r in history) \
+                    and len(widths) == 1 and widths != {0}:
+                names["instance_rewards"] = f"{prefix}.instance_rewards"
+                tensors[names["instance_rewards"]] = _bits([list(r.instance_rewards)
+                                                            for r in history])
+            run = {"key": st.key, "iteration": int(st.iteration), "done": bool(st.done),
+                   "stopped": st.stopped, "lr": float(st.lr),
+                   "best_reward": _json_float(st.best_reward),
+                   "best_iteration": int(st.best_iteration),
+                   "since_improvement": int(st.since_improvement),
+                   "evaluations": int(st.evaluations), "tensors": names, "objective": None}
+            if st.objective is not None:
+                objective = dict(st.objective)
+                run["objective"] = out = {"rng": objective["rng"]}
+                for field in ("norm", "best_norm"):
+                    if field in objective:
+                        norm = objective[field]
+                        state = norm.state_dict()
+                        where = {w: f"{prefix}.{field}.{w}" for w in ("count", "mean", "m2")}
+                        tensors[where["count"]] = state["count"].reshape(1)
+                        tensors[where["mean"]] = state["mean"]
+                        tensors[where["m2"]] = state["m2"]
+                        out[field] = {"tensors": where, "centered": bool(norm.centered)}
+                if "best_reward" in objective:
+                    out["best_reward"] = _json_float(objective["best_reward"])
+                    out["seen"] = bool(objective["seen"])
+            runs.append(run)
+        entries.append({"id": edge_id(key), "source": key[0], "dest": key[1], "runs": runs})
+    return entries, tensors
 
 
 def _json_float(x):
@@ -238,6 +314,12 @@ def _from_json_float(x):
 
 def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str, object]):
     """The finished edges of a checkpoint that matches ``source`` and ``settings``."""
+    return read_checkpoint_state(path, source, settings)[0]
+
+
+def read_checkpoint_state(path: os.PathLike | str, source: str, settings: Mapping[str, object]):
+    """``(finished edges, edges in progress)`` of a checkpoint that matches ``source`` and
+    ``settings``: ``{key: EdgeResult}`` and ``{key: [learn.ars.ARSState]}``."""
     manifest, tensors = read_artifact(path)
     if manifest.get("kind") != "checkpoint":
         raise ArtifactError(path, "not a training checkpoint")
@@ -266,7 +348,52 @@ def read_checkpoint(path: os.PathLike | str, source: str, settings: Mapping[str,
             safety_fallback=r.get("safety_fallback"), template=str(r.get("template", "full")),
             template_fallback=r.get("template_fallback"), observation=r.get("observation"),
             fit=str(r.get("fit", "base")), kappa_noise=r.get("kappa_noise"))
-    return completed
+    return completed, _read_in_progress(manifest, tensors)
+
+
+def _read_norm(entry: dict, tensors) -> ObsNormalizer:
+    names = entry["tensors"]
+    return ObsNormalizer.from_state_dict({"count": tensors[names["count"]][0],
+                                          "mean": tensors[names["mean"]],
+                                          "m2": tensors[names["m2"]]},
+                                         centered=bool(entry["centered"]))
+
+
+def _read_in_progress(manifest: dict, tensors) -> dict:
+    """The checkpoint's edges in progress (validated: ``validate_checkpoint``)."""
+    partial = {}
+    for entry in manifest.get("in_progress", ()):
+        runs = []
+        for run in entry["runs"]:
+            names = run["tensors"]
+            history = _unbits(tensors[names["history"]]).tolist()
+            inst = (_unbits(tensors[names["instance_rewards"]]).tolist()
+                    if names.get("instance_rewards") else None)
+            records = tuple(IterationRecord(
+                iteration=k, reward=row[0], best_reward=row[1], lr=row[2], max_candidate=row[3],
+                sigma_r=row[4], nonfinite=int(row[5]),
+                instance_rewards=None if inst is None else tuple(inst[k]))
+                for k, row in enumerate(history))
+            objective = None
+            if run["objective"] is not None:
+                raw = run["objective"]
+                objective = {"rng": raw["rng"]}
+                for field in ("norm", "best_norm"):
+                    if field in raw:
+                        objective[field] = _read_norm(raw[field], tensors)
+                if "best_reward" in raw:
+                    objective["best_reward"] = _from_json_float(raw["best_reward"])
+                    objective["seen"] = bool(raw["seen"])
+            runs.append(ARSState(
+                key=run["key"], iteration=run["iteration"], theta=tensors[names["theta"]],
+                lr=float(run["lr"]), best_params=tensors[names["best_params"]],
+                best_reward=_from_json_float(run["best_reward"]),
+                best_iteration=run["best_iteration"], since_improvement=run["since_improvement"],
+                history=records, evaluations=run["evaluations"],
+                generator=tensors[names["generator"]], objective=objective,
+                stopped=run["stopped"], done=run["done"]))
+        partial[(entry["source"], entry["dest"])] = runs
+    return partial
 
 
 def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, object] | None = None,
@@ -295,16 +422,19 @@ def train_to_artifact(ir, path: os.PathLike | str, overrides: Mapping[str, objec
         if not ckpt.exists():
             raise ArtifactError(ckpt, "no checkpoint to resume from (it is written when training "
                                       "is interrupted with Ctrl-C)")
-        completed = read_checkpoint(ckpt, source, settings)
+        completed, partial = read_checkpoint_state(ckpt, source, settings)
+    else:
+        partial = None
     try:
         training = genrl.train(ir, settings, progress=progress, completed=completed,
-                               method=method, workers=workers)
+                               method=method, workers=workers, partial=partial)
     except TrainingInterrupted as stop:
         stop.checkpoint = None
         if spec.checkpoints:
             # a second Ctrl-C / SIGTERM waits until the checkpoint is on disk
             with interrupts.deferred():
-                write_checkpoint(ckpt, ir, settings, stop.completed, source, filename)
+                write_checkpoint(ckpt, ir, settings, stop.completed, source, filename,
+                                 partial=getattr(stop, "partial", None))
             stop.checkpoint = ckpt
         raise
     written = save_training(training, path, source, filename)
@@ -410,13 +540,17 @@ class PolicyGenerator:
         stable-baselines3's ``predict``), switching edges as the evaluation does."""
         return PathController(self, i)
 
-    def make_env(self, i: int, horizon: int | None = None, stop_at_final: bool = False):
+    def make_env(self, i: int, horizon: int | None = None, stop_at_final: bool = False,
+                 reward: str = "sparse"):
         """Instance ``i`` as a ``gymnasium.Env``
         (:class:`~spectrl_dsl.generator.instance_env.InstanceEnv`): its initial
         distribution and parameters, reward and termination from the spec, truncated
-        at ``horizon`` steps (default: the ``test_horizon`` learn setting)."""
+        at ``horizon`` steps (default: the ``test_horizon`` learn setting). ``reward``:
+        ``"sparse"`` (1.0 on success) or ``"robustness"`` (dense, from the current edge's
+        target and safety robustness; ``instance_env``'s module doc); another name is a
+        ``ValueError``."""
         return InstanceEnv(self.ir, i, int(horizon or self.settings["test_horizon"]),
-                           stop_at_final=stop_at_final)
+                           stop_at_final=stop_at_final, reward=reward)
 
     # -- instances and paths
 

@@ -29,12 +29,36 @@ reading of the paper: the trajectory ends there). It is not the evaluation's
 verdict: a run that then leaves the final vertex's safe set counts as a
 success here and as a failure in ``spectrl eval``.
 
-Reward: 1.0 on the step that ends a satisfied episode, else 0.0, so the
-return of an episode is its success and the mean return a success estimate.
-``info`` carries ``is_success`` (on the last step: the verdict; before it
+Reward, by ``reward=`` (:data:`REWARDS`; an unknown name is a ``ValueError``):
+
+* ``"sparse"`` (default): 1.0 on the step that ends a satisfied episode, else
+  0.0, so the return of an episode is its success and the mean return a
+  success estimate;
+* ``"robustness"``: dense, from SPECTRL's quantitative semantics (the
+  robustness of ``envs/predicates.py``, which the edge rewards of training
+  read too). The *stage* after a step is the most edges completed on a path
+  still alive (-1 when none is), and ``rho`` the largest target robustness of
+  the current edge of the alive paths at that stage (None where those paths
+  have completed every edge). The step's reward is the sum of
+
+  - ``clip(rho_t - rho_{t-1}, -1, 1)`` when the stage is unchanged and both
+    are defined (potential-based shaping: moving toward the target pays,
+    moving away costs);
+  - ``+EDGE_BONUS`` (1.0) per edge completed when the stage rises;
+  - ``-SAFETY_PENALTY`` (1.0) when the stage falls or no path is left: the
+    safety robustness of the edge (or of the final vertex's safety) being
+    followed dropped to <= 0, which the path monitor reads as a violation;
+  - the sparse reward: +1.0 on the step that ends a satisfied episode.
+
+  Unclipped, the shaping steps of one stage sum to the robustness gained in
+  it, so an episode's return grows with every edge completed and with the
+  distance closed toward the current target.
+
+Whatever the reward, ``info`` carries ``is_success`` (on the last step: the verdict; before it
 False), ``progress`` (the most edges completed on a path still alive),
 ``final_reached_at`` (the step at which a path first reached its final
-vertex, None before), ``state`` (the simulator state) and ``t`` (steps taken).
+vertex, None before), ``target_robustness`` (``rho`` above, None where
+undefined), ``state`` (the simulator state) and ``t`` (steps taken).
 
 :func:`evaluate` runs a controller (``generator.controller(i)``) in this
 environment, episode after episode, the way a reinforcement-learning user
@@ -58,10 +82,26 @@ from spectrl_dsl.generator.evaluation import check_instance_index
 from spectrl_dsl.ir.instantiate import instantiate
 from spectrl_dsl.values import Pred, TrueP
 
-__all__ = ["InstanceEnv", "SpecTracker", "instance_paths", "EpisodeEvaluation", "evaluate"]
+__all__ = ["InstanceEnv", "SpecTracker", "instance_paths", "EpisodeEvaluation", "evaluate",
+           "REWARDS", "check_reward"]
 
 #: The most paths of an abstract graph an :class:`InstanceEnv` tracks.
 MAX_PATHS = 4096
+
+#: The rewards an :class:`InstanceEnv` gives (see the module doc).
+REWARDS = ("sparse", "robustness")
+#: ``"robustness"``: the reward of each edge completed, and of breaking the safety followed.
+EDGE_BONUS = 1.0
+SAFETY_PENALTY = 1.0
+#: ``"robustness"``: the largest change of target robustness one step is paid for.
+DELTA_CLIP = 1.0
+
+
+def check_reward(reward) -> str:
+    """``reward`` if it names one of :data:`REWARDS`, else ``ValueError``."""
+    if not isinstance(reward, str) or reward not in REWARDS:
+        raise ValueError(f"unknown reward {reward!r}; choose one of: {', '.join(REWARDS)}")
+    return reward
 
 
 def instance_paths(inst, limit: int = MAX_PATHS) -> list[tuple[str, ...]]:
@@ -164,16 +204,21 @@ class SpecTracker:
         self.window = max(predicates.history_needed(p) for p in self.preds)
         self.t = -1
         self.final_reached_at: int | None = None
+        self.robustness: dict[Pred, float] = {}
 
     def reset(self) -> None:
         self.t = -1
         self.final_reached_at = None
+        self.robustness = {}
         for s in self._states:
             s.reset()
 
     def step(self, quantities) -> None:
         self.t += 1
-        verdict = {p: bool(predicates.holds(p, quantities)[0, -1]) for p in self.preds}
+        # holds = robustness > 0 (envs/predicates.py); the values are kept for the reward
+        self.robustness = {p: float(predicates.robustness(p, quantities)[0, -1])
+                           for p in self.preds}
+        verdict = {p: r > 0 for p, r in self.robustness.items()}
         for s in self._states:
             s.advance(self.t, verdict)
         if self.final_reached_at is None and self.satisfied:
@@ -198,20 +243,36 @@ class SpecTracker:
     def progress(self) -> int:
         return max((s.z for s in self._states if s.alive), default=0)
 
+    @property
+    def stage(self) -> int:
+        """The most edges completed on a path still alive; -1 when none is."""
+        return max((s.z for s in self._states if s.alive), default=-1)
+
+    @property
+    def target_robustness(self) -> float | None:
+        """The largest robustness, at the latest state, of the current edge's target over
+        the alive paths at :attr:`stage` that have an edge left; None where there is none."""
+        stage = self.stage
+        values = [self.robustness[s.targets[s.z]] for s in self._states
+                  if s.alive and s.z == stage and s.z < len(s.targets)]
+        return max(values, default=None)
+
 
 class InstanceEnv(gym.Env):
     """Instance ``index`` of a task as a gymnasium environment (see the module doc).
 
     ``ir``: the task's IR (``compile_file``, or ``generator.ir``); ``horizon``:
     the steps of an episode (``generator.make_env`` passes the ``test_horizon``
-    learn setting); ``stop_at_final``: see the module doc. Spaces: actions ``Box(-1, 1, (action_dim,), float32)``,
+    learn setting); ``stop_at_final`` and ``reward`` (one of :data:`REWARDS`): see the
+    module doc. Spaces: actions ``Box(-1, 1, (action_dim,), float32)``,
     observations ``Box(-inf, inf, (obs_dim,), float64)``.
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, ir, index: int, horizon: int, stop_at_final: bool = False,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, reward: str = "sparse"):
+        self.reward = check_reward(reward)
         self.ir = ir
         self.index = check_instance_index(index)
         self.instance = instantiate(ir, self.index)
@@ -230,12 +291,14 @@ class InstanceEnv(gym.Env):
         self._state: np.ndarray | None = None
         self._t = 0
         self._over = False
+        self._stage, self._rho = 0, None
 
     def __repr__(self) -> str:
         return (f"InstanceEnv({self.ir.name!r}, instance={self.index}, env={self.ir.env.name}"
                 f"{'(' + self.ir.env.gym_id + ')' if self.ir.env.gym_id else ''}, "
                 f"horizon={self.horizon}, paths={len(self.tracker.paths)}"
-                f"{', stop_at_final=True' if self.stop_at_final else ''})")
+                f"{', stop_at_final=True' if self.stop_at_final else ''}"
+                f"{'' if self.reward == 'sparse' else ', reward=' + repr(self.reward)})")
 
     __str__ = __repr__
 
@@ -257,8 +320,24 @@ class InstanceEnv(gym.Env):
     def _info(self, final: bool) -> dict:
         return {"is_success": bool(final and self.tracker.satisfied),
                 "progress": self.tracker.progress,
-                "final_reached_at": self.tracker.final_reached_at, "state": self.state,
+                "final_reached_at": self.tracker.final_reached_at,
+                "target_robustness": self.tracker.target_robustness, "state": self.state,
                 "t": self._t}
+
+    def _shaped(self, rho: float | None) -> float:
+        """The ``"robustness"`` reward of the latest step, less the success (module doc);
+        ``rho``: the tracker's ``target_robustness`` now."""
+        stage = self.tracker.stage
+        if stage < 0 or stage < self._stage:
+            r = -SAFETY_PENALTY
+        elif stage > self._stage:
+            r = EDGE_BONUS * (stage - self._stage)
+        elif rho is not None and self._rho is not None:
+            r = min(max(rho - self._rho, -DELTA_CLIP), DELTA_CLIP)
+        else:
+            r = 0.0
+        self._stage, self._rho = stage, rho
+        return r
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -269,6 +348,7 @@ class InstanceEnv(gym.Env):
         self._t = 0
         self._over = False
         self._judge()
+        self._stage, self._rho = self.tracker.stage, self.tracker.target_robustness
         return self._observe(), self._info(False)
 
     def step(self, action):
@@ -286,6 +366,8 @@ class InstanceEnv(gym.Env):
         self._over = terminated or truncated
         info = self._info(self._over)
         reward = 1.0 if info["is_success"] else 0.0
+        if self.reward == "robustness":
+            reward += self._shaped(info["target_robustness"])
         return self._observe(), reward, terminated, truncated, info
 
     def close(self) -> None:

@@ -457,3 +457,129 @@ def validate_checkpoint(manifest: dict, tensors: Mapping[str, torch.Tensor], set
         fallback = r.get("safety_fallback")
         if fallback is not None:
             c.dict(fallback, f"{label} safety_fallback")
+    if "in_progress" in manifest:
+        _in_progress(c, manifest["in_progress"], tensors, seen)
+
+
+#: ARS runs one edge makes at most (base, DiRL retrain, two kappa fits per template, refine).
+_MAX_RUNS = 64
+
+
+def _bits_tensor(c: _Check, tensors, name, rows: int, what: str) -> int:
+    """An int64 ``(rows, n)`` tensor (float64 bit patterns); its ``n``."""
+    if not isinstance(name, str) or name not in tensors:
+        c.fail(f"{what}: no tensor {_brief(name)} in the checkpoint")
+    t = tensors[name]
+    if t.dtype != torch.int64 or t.dim() != 2 or t.shape[0] != rows or not 1 <= t.shape[1] <= 4096:
+        c.fail(f"{what}: tensor {name!r} must be int64 of shape [{rows}, n], found "
+               f"{str(t.dtype).removeprefix('torch.')} {list(t.shape)}")
+    return t.shape[1]
+
+
+def _numpy_state(c: _Check, raw, what: str) -> None:
+    """A numpy generator's state, as ``bit_generator.state`` gives it (that generator's kind)."""
+    import numpy as np
+
+    bits = np.random.default_rng(0).bit_generator
+    state = c.dict(raw, what)
+    if state.get("bit_generator") != type(bits).__name__:
+        c.fail(f"{what}: not a {type(bits).__name__} generator state")
+    try:
+        bits.state = state
+    except (TypeError, ValueError, KeyError, OverflowError) as exc:
+        c.fail(f"{what} is not a generator state ({_brief(str(exc))})")
+
+
+def _normaliser(c: _Check, raw, tensors, what: str) -> None:
+    entry = c.dict(raw, what)
+    if not isinstance(entry.get("centered"), bool):
+        c.fail(f"{what}: 'centered' must be true or false")
+    names = c.dict(c.key(entry, "tensors", what), f"{what} 'tensors'")
+    mean = names.get("mean")
+    if not isinstance(mean, str) or mean not in tensors or tensors[mean].dim() != 1 \
+            or not 1 <= tensors[mean].shape[0] <= 4096:
+        c.fail(f"{what}: no normaliser mean vector")
+    dim = tensors[mean].shape[0]
+    _tensor(c, tensors, names.get("count"), (1,), f"{what} count", nonnegative=True)
+    _tensor(c, tensors, mean, (dim,), f"{what} mean")
+    _tensor(c, tensors, names.get("m2"), (dim,), f"{what} m2", nonnegative=True)
+
+
+def _in_progress(c: _Check, raw, tensors, finished) -> None:
+    """The checkpoint's edges in progress: per edge, its ARS runs' states (``learn.ars.ARSState``,
+    written by ``generator._in_progress_section``), every field checked."""
+    entries = c.list(raw, "the checkpoint's 'in_progress'")
+    generator_size = torch.Generator().get_state().numel()
+    seen: set = set()
+    for n, entry in enumerate(entries):
+        c.dict(entry, f"checkpoint edge in progress {n}")
+        where = f"checkpoint edge in progress {n}"
+        key = (c.str(c.key(entry, "source", where), "an edge's source"),
+               c.str(c.key(entry, "dest", where), "an edge's dest"))
+        label = f"checkpoint edge {key[0]}->{key[1]} (in progress)"
+        if key in seen or key in finished:
+            c.fail(f"{label} appears twice")
+        seen.add(key)
+        runs = c.list(c.key(entry, "runs", label), f"{label} 'runs'")
+        if not 1 <= len(runs) <= _MAX_RUNS:
+            c.fail(f"{label} must hold 1 to {_MAX_RUNS} ARS runs, found {len(runs)}")
+        for k, run in enumerate(runs):
+            what = f"{label} ARS run {k + 1}"
+            c.dict(run, what)
+            key_text = c.str(c.key(run, "key", what), f"{what} key")
+            if not re.fullmatch(r"[0-9a-f]{32}", key_text):
+                c.fail(f"{what}: key {_brief(key_text)} is not a run fingerprint")
+            iteration = c.int(c.key(run, "iteration", what), f"{what} iteration", 0,
+                              catalog.LEARN_SETTINGS["iterations"].maximum)
+            done = c.key(run, "done", what)
+            if not isinstance(done, bool):
+                c.fail(f"{what}: 'done' must be true or false")
+            if not done and k != len(runs) - 1:
+                c.fail(f"{what} is not done, but a later run follows it")
+            if c.key(run, "stopped", what) not in (None, "target", "plateau"):
+                c.fail(f"{what}: 'stopped' must be null, \"target\" or \"plateau\"")
+            if not c.number(c.key(run, "lr", what), f"{what} lr") > 0:
+                c.fail(f"{what}: lr must be positive")
+            _float_or_none(c, c.key(run, "best_reward", what), f"{what} best_reward")
+            if run["best_reward"] is None:
+                c.fail(f"{what}: best_reward must be a number")
+            c.int(c.key(run, "best_iteration", what), f"{what} best_iteration", -1,
+                  max(iteration - 1, -1))
+            c.int(c.key(run, "since_improvement", what), f"{what} since_improvement", 0)
+            c.int(c.key(run, "evaluations", what), f"{what} evaluations", 0)
+            names = c.dict(c.key(run, "tensors", what), f"{what} 'tensors'")
+            theta = names.get("theta")
+            if not isinstance(theta, str) or theta not in tensors or tensors[theta].dim() != 1 \
+                    or not 1 <= tensors[theta].shape[0] <= 100_000_000:
+                c.fail(f"{what}: no parameter vector")
+            size = tensors[theta].shape[0]
+            _tensor(c, tensors, theta, (size,), f"{what} theta")
+            _tensor(c, tensors, names.get("best_params"), (size,), f"{what} best_params")
+            gen = names.get("generator")
+            if not isinstance(gen, str) or gen not in tensors or tensors[gen].dtype != torch.uint8 \
+                    or tuple(tensors[gen].shape) != (generator_size,):
+                c.fail(f"{what}: no torch generator state (uint8, {generator_size} bytes)")
+            try:
+                torch.Generator().set_state(tensors[gen])
+            except (RuntimeError, ValueError, TypeError) as exc:
+                c.fail(f"{what}: its torch generator state is refused ({_brief(str(exc))})")
+            if _bits_tensor(c, tensors, names.get("history"), iteration, f"{what} history") != 6:
+                c.fail(f"{what}: its history must have 6 columns")
+            if names.get("instance_rewards") is not None:
+                _bits_tensor(c, tensors, names["instance_rewards"], iteration,
+                             f"{what} instance_rewards")
+            objective = c.key(run, "objective", what)
+            if objective is None:
+                continue
+            c.dict(objective, f"{what} objective")
+            _numpy_state(c, c.key(objective, "rng", what), f"{what} objective rng")
+            for field in ("norm", "best_norm"):
+                if field in objective:
+                    _normaliser(c, objective[field], tensors, f"{what} objective {field}")
+            if ("norm" in objective) != ("best_norm" in objective) or \
+                    ("norm" in objective) != ("best_reward" in objective):
+                c.fail(f"{what} objective: norm, best_norm and best_reward go together")
+            if "best_reward" in objective:
+                _float_or_none(c, objective["best_reward"], f"{what} objective best_reward")
+                if objective["best_reward"] is None or not isinstance(objective.get("seen"), bool):
+                    c.fail(f"{what} objective: best_reward must be a number and seen true or false")

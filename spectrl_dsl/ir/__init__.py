@@ -6,11 +6,11 @@ Public surface: ``build_ir`` (checked AST -> ``TaskIR``), ``instantiate`` (``Tas
 
 from .build import build_ir
 from .graph import Edge, EnvIR, EnvParam, InstanceCheck, InstanceSet, LearnSetup, TaskIR, Vertex
-from .instantiate import Instance, InstanceEdge, InstanceVertex, instantiate
+from .instantiate import Instance, InstanceEdge, InstanceVertex, instantiate, instantiate_at
 from .serialize import IRFormatError, dump_json, dump_text, load_json
 
 __all__ = [
-    "build_ir", "instantiate", "dump_json", "load_json", "dump_text", "IRFormatError",
+    "build_ir", "instantiate", "instantiate_at", "dump_json", "load_json", "dump_text", "IRFormatError",
     "TaskIR", "Vertex", "Edge", "EnvIR", "EnvParam", "InstanceSet", "LearnSetup",
     "InstanceCheck", "Instance", "InstanceVertex", "InstanceEdge",
 ]

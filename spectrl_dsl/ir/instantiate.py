@@ -20,6 +20,7 @@ initial_state(ir)))`` is what the tests check the closed forms against.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterator, Mapping
 
@@ -32,7 +33,7 @@ from .terms import (DNormal, DUniform, PAnd, PAtom, POr, PRef, PTrue, SAchieve, 
                     SEnsuring, SSeq, atoms, dist_exprs, value_exprs)
 
 __all__ = [
-    "Instance", "InstanceVertex", "InstanceEdge", "instantiate", "UpdateState",
+    "Instance", "InstanceVertex", "InstanceEdge", "instantiate", "instantiate_at", "UpdateState",
     "initial_state", "apply_updates_once", "instance_from_state", "ir_iterates",
     "check_instance", "instance_exprs",
 ]
@@ -242,7 +243,7 @@ def _run_checks(ev: _Eval) -> None:
 
 def _range_help(ev: _Eval, c) -> str:
     """Say which instances are valid, when the first failure is cheap to find."""
-    if ev.known is None and ev.i <= 10_000:
+    if ev.known is None and isinstance(ev.i, int) and ev.i <= 10_000:
         for k in range(ev.i + 1):
             try:
                 value = sym.evaluate(c.expr, {INSTANCE: k}, "closed")
@@ -289,6 +290,18 @@ def instantiate(ir: TaskIR, i: int, mode: str = "closed") -> Instance:
     if mode not in ("closed", "iterate"):
         raise ValueError(f"mode is 'closed' or 'iterate', got {mode!r}")
     return _build(_Eval(ir, _check_index(i), mode))
+
+
+def instantiate_at(ir: TaskIR, x: float) -> Instance:
+    """The task at a real-valued index ``x >= 0``: every closed form of the update rules
+    evaluated at ``x`` (at an integer ``x``, instance ``x``'s values). Training samples
+    geometry between and beyond the integer instances this way (genrl-ir's
+    ``ir_samples``). A :class:`SpecError` (E604) where a rule has no closed form, or a
+    value is out of range there."""
+    x = float(x)
+    if not (x >= 0.0 and math.isfinite(x)):
+        raise ValueError(f"a real instance index is a finite number >= 0, got {x!r}")
+    return _build(_Eval(ir, x, "real"))
 
 
 def instance_exprs(ir: TaskIR) -> tuple[Expr, ...]:

@@ -20,7 +20,9 @@ read exactly (``0.4`` is ``2/5``), so closed forms and i-fold iteration agree
 exactly unless a math function, ``pi`` or a huge power forces a float.
 
 Evaluation (:func:`evaluate`) takes ``mode="closed"`` (closed forms; the
-cost does not depend on ``i``) or ``mode="iterate"`` (every :class:`Iterate`
+cost does not depend on ``i``), ``mode="real"`` (closed forms at a real-valued count:
+an instance between integer ones; an Iterate without a closed form has no value
+there) or ``mode="iterate"`` (every :class:`Iterate`
 runs its step ``i`` times: the law the closed forms are tested against; cost
 linear in ``i``).  A non-affine rule has no closed form and is always
 iterated: evaluating it at instance ``i`` costs ``i`` evaluations of its step
@@ -591,11 +593,20 @@ def _evaluate_iterate(e: Iterate, env: Mapping[str, Number], mode: str,
     # ``memo`` is for ``env``: the count and init only (the step and the closed form are
     # evaluated in their own environments, without it)
     count = evaluate(e.count, env, mode, memo)
+    if mode == "real" and count != int(count):
+        # A real-valued count (an instance between two integer ones): only a closed form,
+        # a function of the count, has a value there.
+        if e.closed is None or count < 0:
+            raise SymbolicError(f"no closed form to evaluate {count} iterations at")
+        init = tuple(evaluate(x, env, mode, memo) for x in e.init)
+        local = dict(zip(e.vars, init))
+        local[COUNT] = count
+        return evaluate(e.closed[e.component], local, mode)
     if count != int(count) or count < 0:
         raise SymbolicError(f"iteration count must be an integer >= 0, got {count}")
     count = int(count)
     init = tuple(evaluate(x, env, mode, memo) for x in e.init)
-    if mode == "closed" and e.closed is not None:
+    if mode in ("closed", "real") and e.closed is not None:
         local = dict(zip(e.vars, init))
         local[COUNT] = count
         return evaluate(e.closed[e.component], local, mode)

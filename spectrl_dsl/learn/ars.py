@@ -28,19 +28,32 @@ Non-finite rewards (a diverging kappa unroll gives ``-inf``; NaN is read as
 ``-inf``) are replaced by the worst finite reward of the iteration before
 ranking and updating, so one bad candidate never turns ``theta`` into NaN; an
 iteration where every perturbed reward is non-finite makes no update.
+
+Resuming (issue 34): inside :func:`recording` a :class:`Journal` keeps, for each
+:func:`ars` run made, in order, an :class:`ARSState` after every iteration (the loop's
+variables, the torch generator's state and the objective's own, e.g. its numpy
+generator and observation normaliser, through ``objective_state``): references and
+small copies, no I/O. A journal built from saved states replays the runs that were done
+(their result, without one evaluation) and continues the one in progress from its last
+iteration, so an interrupted edge resumed this way gives the same result as an
+uninterrupted one.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import torch
 
 from spectrl_dsl import catalog
+from spectrl_dsl.learn.training import TrainingError
 
-__all__ = ["ARSConfig", "StepDecay", "IterationRecord", "ARSResult", "ars", "ars_step"]
+__all__ = ["ARSConfig", "StepDecay", "IterationRecord", "ARSResult", "ARSState", "Journal",
+           "recording", "ars", "ars_step"]
 
 Objective = Callable[[torch.Tensor], torch.Tensor]
 Aggregator = Callable[[torch.Tensor], torch.Tensor]
@@ -125,15 +138,18 @@ class ARSConfig:
     def from_settings(cls, settings: Mapping[str, object], iterations_key: str = "iterations",
                       **overrides) -> "ARSConfig":
         """From ``learn { }`` settings (keys of ``catalog.LEARN_SETTINGS``; missing keys
-        take the catalogue's defaults)."""
+        take the catalogue's defaults). ``iterations`` bounds every phase: a phase with a
+        setting of its own (``kappa_iterations``) runs at most ``iterations`` iterations
+        too (issue 34: ``iterations = 20`` left kappa's runs at their 200)."""
         def get(key):
             return settings.get(key, catalog.LEARN_SETTINGS[key].default)
 
         schedule = StepDecay(step_size=float(get("step_size")),
                              final_step_size=float(get("final_step_size")))
+        iterations = min(int(get(iterations_key)), int(get("iterations")))
         config = cls(directions=int(get("directions")), top_directions=int(get("top_directions")),
                      exploration_noise=float(get("exploration_noise")),
-                     iterations=int(get(iterations_key)), schedule=schedule)
+                     iterations=iterations, schedule=schedule)
         return replace(config, **overrides) if overrides else config
 
 
@@ -147,6 +163,7 @@ class IterationRecord:
     sigma_r: float         # std of the 2b kept rewards (0: no update)
     nonfinite: int         # perturbed candidates whose reward was not finite
     instance_rewards: tuple[float, ...] | None = None  # theta's per-instance rewards
+    resumed: bool = False  # replayed from a checkpoint (run before the interrupt), not run now
 
 
 @dataclass
@@ -160,6 +177,84 @@ class ARSResult:
     stopped_early: str | None     # None, "target" or "plateau"
     evaluations: int              # calls of the objective
     seconds: float
+
+
+@dataclass(frozen=True)
+class ARSState:
+    """Everything :func:`ars` needs to go on after ``iteration`` iterations of a run (or,
+    ``done``, to return its result without running): what a checkpoint keeps of an ARS
+    run in progress. ``key`` fingerprints the run's start (``theta0``, the configuration),
+    so a state is never applied to another run; ``generator``: the torch generator's
+    state (``Generator.get_state``); ``objective``: the objective's own state
+    (``objective_state``), or None."""
+
+    key: str
+    iteration: int
+    theta: torch.Tensor
+    lr: float
+    best_params: torch.Tensor
+    best_reward: float
+    best_iteration: int
+    since_improvement: int
+    history: Sequence[IterationRecord]   # its first ``iteration`` records are this state's
+    evaluations: int
+    generator: torch.Tensor
+    objective: object = None
+    stopped: str | None = None
+    done: bool = False
+
+
+class Journal:
+    """The :func:`ars` runs of one unit of work (an edge), in the order they are made:
+    ``runs[k]`` is the latest :class:`ARSState` of the ``k``-th run. Built from saved
+    states (a checkpoint), the runs replay them (see the module docstring)."""
+
+    def __init__(self, runs: Sequence[ARSState] = (), label: str = ""):
+        self.runs: list[ARSState] = list(runs)
+        self.label = label
+        self._next = 0
+
+    def open(self, key: str) -> tuple[int, ARSState | None]:
+        """The next run's slot, and its saved state (None: none)."""
+        slot, self._next = self._next, self._next + 1
+        saved = self.runs[slot] if slot < len(self.runs) else None
+        if saved is not None and saved.key != key:
+            self.refuse(slot)
+        return slot, saved
+
+    def refuse(self, slot: int):
+        """A saved state that does not fit its run: ``TrainingError``."""
+        where = f" of edge {self.label}" if self.label else ""
+        raise TrainingError(f"the checkpoint's ARS run {slot + 1}{where} does not fit this "
+                            f"training (made by another version?); train again without "
+                            f"--resume")
+
+    def record(self, slot: int, state: ARSState) -> None:
+        """``state`` is now run ``slot``'s (one store: an interrupt never leaves half a state)."""
+        if slot < len(self.runs):
+            self.runs[slot] = state
+        else:
+            self.runs.append(state)
+
+
+_JOURNALS: list[Journal | None] = []
+
+
+@contextlib.contextmanager
+def recording(journal: Journal | None) -> Iterator[Journal | None]:
+    """The :func:`ars` runs made inside record themselves in ``journal`` (None: nowhere)."""
+    _JOURNALS.append(journal)
+    try:
+        yield journal
+    finally:
+        _JOURNALS.pop()
+
+
+def _run_key(theta0: torch.Tensor, config: "ARSConfig", candidates: int) -> str:
+    digest = hashlib.sha256(repr((config, candidates, str(theta0.dtype),
+                                  tuple(theta0.shape))).encode())
+    digest.update(theta0.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:32]
 
 
 def _aggregate(rewards: torch.Tensor, aggregate: Aggregator | None, expected: int) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -210,13 +305,19 @@ def ars_step(theta: torch.Tensor, deltas: torch.Tensor, r_plus: torch.Tensor, r_
 def ars(evaluate: Objective, theta0: torch.Tensor, config: ARSConfig = ARSConfig(), *,
         generator: torch.Generator | None = None, seed: int | None = None,
         aggregate: Aggregator | None = None,
-        callback: Callable[[IterationRecord], None] | None = None) -> ARSResult:
+        callback: Callable[[IterationRecord], None] | None = None,
+        objective_state: tuple[Callable[[], object], Callable[[object], None]] | None = None
+        ) -> ARSResult:
     """Maximise ``evaluate`` from ``theta0 (P,)`` by ARS; see the module docstring.
 
     Randomness comes only from ``generator`` (or a fresh one seeded with
     ``seed``, default 0), so a run is reproducible. ``callback`` is called with
     every :class:`IterationRecord` (progress bars, checkpoints; an exception
     raised there, e.g. KeyboardInterrupt, propagates after the record is kept).
+    ``objective_state``: ``(get, set)`` of the objective's own state (what ``evaluate``
+    changes besides its result: its numpy generator, a normaliser), for a
+    :class:`Journal` (:func:`recording`); a run replayed from a saved state calls
+    ``callback`` with its records first (``resumed=True``).
     """
     if generator is None:
         generator = torch.Generator().manual_seed(0 if seed is None else int(seed))
@@ -236,8 +337,37 @@ def ars(evaluate: Objective, theta0: torch.Tensor, config: ARSConfig = ARSConfig
     stopped = None
     evaluations = 0
     start = time.perf_counter()
+    first = 0
 
-    for iteration in range(config.iterations):
+    journal = _JOURNALS[-1] if _JOURNALS else None
+    slot = None
+    if journal is not None:
+        key = _run_key(theta, config, n_candidates)
+        slot, saved = journal.open(key)
+        if saved is not None:
+            if saved.theta.shape != theta.shape or saved.best_params.shape != theta.shape \
+                    or len(saved.history) < saved.iteration:
+                journal.refuse(slot)
+            theta, lr = saved.theta.to(theta.dtype).clone(), saved.lr
+            best_params, best_reward = saved.best_params.to(theta.dtype).clone(), saved.best_reward
+            best_iteration, since_improvement = saved.best_iteration, saved.since_improvement
+            history = list(saved.history[:saved.iteration])
+            evaluations, stopped = saved.evaluations, saved.stopped
+            first = saved.iteration
+            generator.set_state(saved.generator)
+            if objective_state is not None and saved.objective is not None:
+                objective_state[1](saved.objective)
+            if callback is not None:
+                for record in history:
+                    callback(replace(record, resumed=True))
+            if saved.done:
+                return ARSResult(best_params=best_params.clone(), best_reward=best_reward,
+                                 best_iteration=best_iteration, final_params=theta.clone(),
+                                 history=history, iterations_run=len(history),
+                                 stopped_early=stopped, evaluations=evaluations,
+                                 seconds=time.perf_counter() - start)
+
+    for iteration in range(first, config.iterations):
         deltas = torch.randn(n, theta.shape[0], generator=generator, dtype=theta.dtype)
         scaled = nu * deltas
         parts = [theta + scaled, theta - scaled]
@@ -285,13 +415,21 @@ def ars(evaluate: Objective, theta0: torch.Tensor, config: ARSConfig = ARSConfig
             max_candidate=max_candidate, sigma_r=sigma,
             nonfinite=int((~torch.isfinite(rewards[:2 * n])).sum()), instance_rewards=inst)
         history.append(record)
-        if callback is not None:
-            callback(record)
         if target_hit:
             stopped = "target"
-            break
-        if plateau_stop:
+        elif plateau_stop:
             stopped = "plateau"
+        if journal is not None:
+            journal.record(slot, ARSState(
+                key=key, iteration=iteration + 1, theta=theta, lr=lr, best_params=best_params,
+                best_reward=best_reward, best_iteration=best_iteration,
+                since_improvement=since_improvement, history=history,   # (appended to only)
+                evaluations=evaluations, generator=generator.get_state(),
+                objective=None if objective_state is None else objective_state[0](),
+                stopped=stopped, done=stopped is not None or iteration + 1 == config.iterations))
+        if callback is not None:
+            callback(record)
+        if stopped is not None:
             break
 
     return ARSResult(best_params=best_params.clone(), best_reward=best_reward,

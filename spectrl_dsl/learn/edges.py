@@ -22,6 +22,7 @@ from spectrl_dsl.learn.ars import ARSConfig, ARSResult, IterationRecord, ars
 from spectrl_dsl.learn.kappa import KappaTemplate, kappa_objective, softmin
 from spectrl_dsl.learn.policy import ObsNormalizer, PolicyShape
 from spectrl_dsl.learn.rollout import RowParams, StackedPred, StartPool, rollout_edge
+from spectrl_dsl.learn.training import TrainingError
 
 __all__ = ["EdgeProblem", "SuccessEstimate", "train_base_policy", "train_kappa", "train_aggregate",
            "estimate_success"]
@@ -81,11 +82,12 @@ def train_base_policy(problem: EdgeProblem, config: ARSConfig, theta0: torch.Ten
     run). The returned normaliser is the one ARS's best parameters (the centre
     row of their iteration) were evaluated with, so the pair is consistent.
     """
-    norm = ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
-    best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
+    live = {"norm": ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)}
+    best = {"reward": float("-inf"), "norm": live["norm"].copy(), "seen": False}
 
     def evaluate(candidates: torch.Tensor) -> torch.Tensor:
         C = candidates.shape[0]
+        norm = live["norm"]
         before = norm.copy()
         mean, std = (t.numpy() for t in before.frozen())
         out = problem.run(candidates, np.zeros(C, dtype=np.int64), rollouts, rng, mean, std,
@@ -98,7 +100,8 @@ def train_base_policy(problem: EdgeProblem, config: ARSConfig, theta0: torch.Ten
             best.update(reward=centre, norm=before, seen=True)
         return torch.from_numpy(rewards)
 
-    result = ars(evaluate, theta0, config, generator=generator, callback=callback)
+    result = ars(evaluate, theta0, config, generator=generator, callback=callback,
+                 objective_state=_objective_state(rng, live, best))
     return result, best["norm"]
 
 
@@ -126,7 +129,8 @@ def train_kappa(problem: EdgeProblem, template: KappaTemplate, base: torch.Tenso
     objective = kappa_objective(template, base, instances, evaluate_params, regularization)
     theta0 = template.flatten(template.identity() if kappa0 is None else kappa0)
     return ars(objective, theta0, config, generator=generator,
-               aggregate=functools.partial(softmin, temperature=temperature), callback=callback)
+               aggregate=functools.partial(softmin, temperature=temperature), callback=callback,
+               objective_state=_objective_state(rng))
 
 
 def train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tensor, rollouts: int,
@@ -139,13 +143,14 @@ def train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tenso
     was trained with). Returns ``(best params, their normaliser, curve, ARSResult)``."""
     positions = np.arange(len(problem.instances), dtype=np.int64)
     m = len(positions)
-    norm = (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
-            if norm0 is None else norm0.copy())
-    best = {"reward": float("-inf"), "norm": norm.copy(), "seen": False}
+    live = {"norm": (ObsNormalizer(problem.shape.obs_dim, centered=problem.shape.centered_inputs)
+                     if norm0 is None else norm0.copy())}
+    best = {"reward": float("-inf"), "norm": live["norm"].copy(), "seen": False}
     aggregate = functools.partial(softmin, temperature=temperature)
 
     def evaluate(candidates: torch.Tensor) -> torch.Tensor:
         C = candidates.shape[0]
+        norm = live["norm"]
         before = norm.copy()
         mean, std = (t.numpy() for t in before.frozen())
         # candidate-major: each candidate on every position's rows (one policy, m groups)
@@ -159,8 +164,34 @@ def train_aggregate(problem: EdgeProblem, config: ARSConfig, theta0: torch.Tenso
         return rewards
 
     result = ars(evaluate, theta0, config, generator=generator, aggregate=aggregate,
-                 callback=callback)
+                 callback=callback, objective_state=_objective_state(rng, live, best))
     return result.best_params, best["norm"], tuple(r.reward for r in result.history), result
+
+
+def _objective_state(rng: np.random.Generator, live: dict | None = None, best: dict | None = None):
+    """``(get, set)`` of what an objective above changes besides its result (``ars``'s
+    ``objective_state``, for a checkpoint within an edge): its numpy generator's state and,
+    where it learns one, the live normaliser and the best reward's normaliser."""
+    def get() -> dict:
+        state = {"rng": rng.bit_generator.state}
+        if live is not None:
+            state.update(norm=live["norm"].copy(), best_norm=best["norm"],
+                         best_reward=best["reward"], seen=best["seen"])
+        return state
+
+    def set_(state: dict) -> None:
+        if live is not None and not all(
+                isinstance(state.get(k), ObsNormalizer) and state[k].dim == live["norm"].dim
+                and state[k].centered == live["norm"].centered
+                for k in ("norm", "best_norm")):
+            raise TrainingError("the checkpoint's normaliser of an ARS run does not fit this "
+                                "training; train again without --resume")
+        rng.bit_generator.state = state["rng"]
+        if live is not None:
+            live["norm"] = state["norm"].copy()
+            best.update(norm=state["best_norm"], reward=float(state["best_reward"]),
+                        seen=bool(state["seen"]))
+    return get, set_
 
 
 @dataclass

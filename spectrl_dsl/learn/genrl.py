@@ -38,10 +38,11 @@ Determinism: every random choice comes from generators seeded by
 start pool of instance ``i``), so an edge's result depends only on the seed,
 the settings and its start states. Resuming with ``completed`` (the
 :class:`EdgeResult` of finished edges, e.g. from a checkpoint) skips their
-training and replays the measurements, which gives the same result as an
-uninterrupted run. A ``KeyboardInterrupt`` (Ctrl-C, or raised by the
-progress callback) becomes :class:`TrainingInterrupted` carrying the finished
-edges.
+training and replays the measurements, and ``partial`` (the ARS runs of edges in
+progress, ``learn.ars.ARSState`` s) continues those edges from their last iteration,
+which gives the same result as an uninterrupted run. A ``KeyboardInterrupt`` (Ctrl-C, or
+raised by the progress callback) becomes :class:`TrainingInterrupted` carrying the
+finished edges and, for a method that keeps checkpoints, the edges in progress.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ import numpy as np
 from spectrl_dsl.ir.instantiate import Instance, instantiate
 from spectrl_dsl.ir.terms import pred_str
 from spectrl_dsl.learn import methods
+from spectrl_dsl.learn.ars import Journal
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success
 from spectrl_dsl.learn.features import feature_names, instance_features
 from spectrl_dsl.learn.guards import import_learner, learn_guards
@@ -138,17 +140,20 @@ def visit_vertex(ir, table, u: str, train_ids: tuple[int, ...], pools: dict, rea
 def train(ir, overrides: Mapping[str, object] | None = None, seed: int | None = None,
           progress: Progress | None = None,
           completed: Mapping[Key, EdgeResult] | None = None,
-          method: EdgeMethod | str | None = None, workers: int | None = None) -> Training:
+          method: EdgeMethod | str | None = None, workers: int | None = None,
+          partial: Mapping[Key, Sequence] | None = None) -> Training:
     """Algorithm 1 (see the module docstring) with ``method`` learning the edges
     (a name of ``learn.methods.REGISTRY``, default ``genrl``, or an
     :class:`EdgeMethod`; :func:`edge_method`).
     Raises :class:`TrainingError` or :class:`TrainingInterrupted`. Runs with one torch
     thread (``rollout.torch_threads``). ``workers``: processes that learn edges at
     once, each as soon as its start states exist (``learn/parallel.py``; default
-    ``$SPECTRL_TRAIN_WORKERS``, else 1); the result is the same for any number."""
+    ``$SPECTRL_TRAIN_WORKERS``, else 1); the result is the same for any number.
+    ``partial``: per edge in progress, its ARS runs (``learn.ars.ARSState``, in order)."""
     workers = default_workers() if workers is None else max(1, int(workers))
     with torch_threads():
-        return _train(ir, overrides, seed, progress, completed, edge_method(method), workers)
+        return _train(ir, overrides, seed, progress, completed, edge_method(method), workers,
+                      partial)
 
 
 def edge_method(method: EdgeMethod | str | None) -> EdgeMethod:
@@ -173,7 +178,7 @@ def vertex_levels(order: Sequence[str], graph) -> list[list[str]]:
 
 
 def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
-           workers: int = 1) -> Training:
+           workers: int = 1, partial=None) -> Training:
     start_time = time.perf_counter()
     settings = effective_settings(ir, overrides, seed)
     seed = int(settings["seed"])
@@ -206,6 +211,14 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
             raise TrainingError(f"the checkpoint's edge {edge_id(key)} does not fit this "
                                 f"training ({method.name}: {method.shape.num_params} parameters "
                                 f"per policy); train again without --resume")
+    for key in partial or {}:
+        if key not in graph.edges or key in done:
+            raise TrainingError(f"the checkpoint's edge {edge_id(key)} in progress does not fit "
+                                f"this training; train again without --resume")
+    # per edge, its ARS runs' states (learn/ars.py), for a method that keeps checkpoints
+    keeps = getattr(methods.REGISTRY.get(method.name), "checkpoints", False)
+    journals = ({key: Journal(runs, label=edge_id(key)) for key, runs in (partial or {}).items()}
+                if keeps else None)
     results: dict[Key, EdgeResult] = {}
     edge_success: dict[Key, dict[int, float]] = {}
     edge_steps: dict[Key, dict[int, float]] = {}
@@ -263,12 +276,14 @@ def _train(ir, overrides, seed, progress, completed, method: EdgeMethod,
     try:
         first = [job for u in (levels[0] if levels else ()) for job in visit(u)]
         train_edges(method, first, seed, report, workers, trained, idle=prefetch, more=measure,
-                    rank=rank.__getitem__)
+                    rank=rank.__getitem__, journals=journals)
     except KeyboardInterrupt:
         merged = dict(done)
         merged.update(results)
         merged.update(trained)
-        raise TrainingInterrupted(merged) from None
+        unfinished = {key: list(journal.runs) for key, journal in (journals or {}).items()
+                      if key not in merged and journal.runs}
+        raise TrainingInterrupted(merged, unfinished) from None
     # the records in the order of the levels (the order they had when levels were learned
     # one after the other), whatever order the edges finished in
     for records, order in ((edge_success, rank), (edge_steps, rank), (edge_score, rank),

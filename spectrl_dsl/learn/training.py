@@ -42,17 +42,21 @@ class MethodNotApplicable(TrainingError):
 
 
 class TrainingInterrupted(KeyboardInterrupt):
-    """Ctrl-C during training; ``completed`` holds the edges finished so far."""
+    """Ctrl-C during training; ``completed`` holds the edges finished so far, ``partial``
+    the ARS runs of each edge in progress (``learn.ars.ARSState`` s, in order)."""
 
-    def __init__(self, completed: Mapping[Key, "EdgeResult"]):
+    def __init__(self, completed: Mapping[Key, "EdgeResult"],
+                 partial: Mapping[Key, list] | None = None):
         super().__init__(f"training interrupted after {len(completed)} edge(s)")
         self.completed = dict(completed)
+        self.partial = dict(partial or {})
 
 
 @dataclass(frozen=True)
 class ProgressEvent:
     """A progress report. ``kind``: ``start`` (``total`` known), ``advance`` (one step),
-    ``end``; ``phase``: ``base``, ``kappa``, ``measure``, ``edge``, ``guards``;
+    ``end``; ``phase``: ``base``, ``kappa`` (genrl-ir: ``refine``), ``measure``, ``edge``,
+    ``guards``;
     ``label``: e.g. ``v0->v1``; ``info``: phase-specific numbers."""
 
     kind: str
@@ -81,9 +85,11 @@ def ars_reporter(report: Progress, phase: str, label: str, total: int):
     report(ProgressEvent("start", phase, label, total=total))
 
     def callback(record) -> None:
-        report(ProgressEvent("advance", phase, label, total=total,
-                             info={"reward": record.reward, "best": record.best_reward, "lr": record.lr,
-                                   "max_candidate": record.max_candidate, "sigma_r": record.sigma_r}))
+        info = {"reward": record.reward, "best": record.best_reward, "lr": record.lr,
+                "max_candidate": record.max_candidate, "sigma_r": record.sigma_r}
+        if getattr(record, "resumed", False):   # replayed from a checkpoint, not run again
+            info["resumed"] = True
+        report(ProgressEvent("advance", phase, label, total=total, info=info))
     return callback
 
 

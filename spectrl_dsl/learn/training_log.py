@@ -10,12 +10,13 @@ prints nothing and knows nothing of files. Files in the log directory:
 
 ``iterations.csv``
     one row per ARS iteration: ``edge`` (``v0->v1``), ``phase`` (``base``: the
-    base policy on instance 0; ``kappa``: the kappa coefficients; for the ``genrl-ir``
-    method, whose edges keep identity coefficients, the refinement on every
-    training instance when it runs), ``run`` (the run's label, e.g.
+    base policy on instance 0; ``kappa``: the kappa coefficients; ``refine``: the
+    ``genrl-ir`` method's refinement on every training instance, its edges keeping
+    identity coefficients), ``run`` (the run's label, e.g.
     ``v0->v1 (again)`` for the second kappa fit), ``iteration`` (0-based, per run),
     ``reward`` (ARS's reward of the current parameters: the edge reward,
-    ``learn/rollout.py``, for ``base``; the softmin over instances for ``kappa``),
+    ``learn/rollout.py``, for ``base``; the softmin over instances for ``kappa`` and
+    ``refine``),
     ``best_reward`` (the best so far in this run), ``max_candidate`` (the best
     perturbed candidate's), ``step_size`` (the learning rate of this iteration's
     update), ``sigma_r`` (the standard deviation of the kept rewards), and

@@ -48,16 +48,18 @@ def test_reuse_keys_on_the_method(spec, capsys):
     # a GenRL artifact at the same path is not a base3 artifact: trained again
     out = "same.genrl"
     assert spectrl("train", str(spec), "-o", out, "-q") == 0
-    assert spectrl("run", str(spec), "-o", out, "--method", "base3", "--json", "-q") == 0
+    assert spectrl("run", str(spec), "-o", out, "--method", "base3", "--json", "-q") == 1
+    assert "--force" in capsys.readouterr().err    # another method's artifact is not overwritten
+    assert spectrl("run", str(spec), "-o", out, "--method", "base3", "--force", "--json", "-q") == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["training"]["trained"] and doc["training"]["method"] == "base3"
     assert read_artifact(spec.parent / out)[0]["method"] == "base3"
     # and the default (genrl-ir) run does not reuse the base3 artifact either
-    assert spectrl("run", str(spec), "-o", out, "--json", "-q") == 0
+    assert spectrl("run", str(spec), "-o", out, "--force", "--json", "-q") == 0
     assert json.loads(capsys.readouterr().out)["training"]["method"] == "genrl-ir"
     assert read_artifact(spec.parent / out)[0]["method"] == "genrl-ir"
     # nor does the paper's GenRL reuse the genrl-ir artifact; its manifest names no method
-    assert spectrl("run", str(spec), "-o", out, "--method", "genrl", "--json", "-q") == 0
+    assert spectrl("run", str(spec), "-o", out, "--method", "genrl", "--force", "--json", "-q") == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["training"]["trained"] and doc["training"]["method"] == "genrl"
     assert "method" not in read_artifact(spec.parent / out)[0]

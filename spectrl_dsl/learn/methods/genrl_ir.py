@@ -52,16 +52,19 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from spectrl_dsl.diagnostics import SpecError
+from spectrl_dsl.ir import instantiate_at
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_aggregate
 from spectrl_dsl.learn.features import varying_env_params
 from spectrl_dsl.learn.kappa import KappaTemplate
 from spectrl_dsl.learn.methods import genrl
-from spectrl_dsl.learn.methods.protocol import ars_config, generators
+from spectrl_dsl.learn.methods.protocol import ars_config, edge_problem, generators
 from spectrl_dsl.learn.observation import (ObservedEnv, edge_features, goal_clip, narrowings,
                                            plan_layout)
 from spectrl_dsl.learn.policy import PolicyShape
 from spectrl_dsl.learn.rollout import RowParams
-from spectrl_dsl.learn.training import EdgeResult, ProgressEvent, ars_reporter, edge_id
+from spectrl_dsl.learn.training import (EdgeResult, ProgressEvent, ars_reporter, derive_seed,
+                                        edge_id)
 
 __all__ = ["IRInformed", "edge_row_params", "create"]
 
@@ -110,6 +113,11 @@ class IRInformed(genrl.GenRL):
         self.structure = "full" if self.kappa_off else kappa
         self.clip_factor = float(settings["goal_clip"])
         self._clips: dict = {}
+        self.samples = int(settings["ir_samples"]) if relative and self.fit != "base" else 0
+        self.sample_span = float(settings["ir_sample_span"])
+        #: per edge: the problem over the training and the sampled instances (None: the
+        #: training problem), and what was sampled (recorded in the edge's result)
+        self._sampled: dict = {}
 
     def problem(self, ir, instances, reachable, key, pool, horizon) -> EdgeProblem:
         problem = super().problem(ir, instances, reachable, key, pool, horizon)
@@ -117,36 +125,87 @@ class IRInformed(genrl.GenRL):
                          self.clip_factor)
         self._clips[key] = clip
         rows = edge_row_params(self.layout, [instances[i] for i in problem.instances], key, clip)
-        return replace(problem, row_params=rows)
+        problem = replace(problem, row_params=rows)
+        if self.samples:
+            self._sampled[key] = self._sampled_problem(ir, instances, problem, key, pool, clip)
+        return problem
+
+    def _sampled_problem(self, ir, instances, problem: EdgeProblem, key, pool, clip):
+        """The training problem widened by ``ir_samples`` instances at real indices drawn
+        uniformly from ``[0, ir_sample_span * last training index]``, every predicate and
+        the initial distribution at its closed form there (``ir.instantiate_at``), on
+        episodes of ``test_horizon`` steps (a far sample needs more than an edge's
+        ``horizon``). Edges out of the initial vertex start from the sample's own initial
+        distribution; the others from the start pool of the nearest training instance.
+        Indices where a rule has no closed form or a value is out of range are skipped.
+        ``(problem, record)``; ``(None, record)`` when no index could be sampled."""
+        train = problem.instances
+        top = self.sample_span * max(max(instances), 1)
+        rng = np.random.default_rng(derive_seed(int(self.settings["seed"]),
+                                                f"ir-sample:{edge_id(key)}"))
+        xs = np.sort(rng.uniform(0.0, top, size=self.samples))
+        sampled, starts, skipped = [], [], 0
+        rows = len(pool[train[0]])
+        for x in xs:
+            try:
+                inst = instantiate_at(ir, float(x))
+            except SpecError:
+                skipped += 1
+                continue
+            sampled.append(inst)
+            if key[0] == ir.initial:
+                starts.append(self.raw_env.reset(rng, inst.init, n=rows, params=inst.params))
+            else:
+                nearest = min(train, key=lambda j: (abs(j - x), j))
+                starts.append(pool[nearest])
+        record = {"count": len(sampled), "span": [0.0, float(top)], "skipped": skipped}
+        if not sampled:
+            return None, record
+        every = {i: instances[i] for i in train}
+        every.update({-(k + 1): inst for k, inst in enumerate(sampled)})
+        order = train + tuple(-(k + 1) for k in range(len(sampled)))
+        pools = {i: pool[i] for i in train}
+        pools.update({-(k + 1): p for k, p in enumerate(starts)})
+        horizon = max(problem.horizon, int(self.settings["test_horizon"]))
+        wide = edge_problem(ir, self.env, self.shape, every, order, key, pools, horizon,
+                            float(self.settings["safety_penalty"]))
+        rows_params = edge_row_params(self.layout, [every[i] for i in order], key, clip)
+        return replace(wide, row_params=rows_params, hold=problem.hold), record
 
     def train_edge(self, problem: EdgeProblem, key, seed: int, report) -> EdgeResult:
         clip = self._clips[key]
         observation = {"clip": clip if np.isfinite(clip) else None}
+        wide, record = self._sampled.get(key, (None, None))
+        if record is not None:
+            observation["samples"] = record
         if self.fit == "all":
-            result = self._train_all(problem, key, seed, report)
+            result = self._train_all(problem, key, seed, report, wide=wide)
         else:
             result = genrl._train_edge(problem, key, self.structure, self.degree, self.settings,
                                        seed, report, kappa_off=self.kappa_off,
                                        stop_base=self.stop_base)
-            if self.fit == "refine" and len(problem.instances) > 1:
-                result = self._train_all(problem, key, seed, report, start=result)
+            if self.fit == "refine" and (len(problem.instances) > 1 or wide is not None):
+                result = self._train_all(problem, key, seed, report, start=result, wide=wide)
         return replace(result, observation=observation, fit=self.fit)
 
     def _train_all(self, problem: EdgeProblem, key, seed: int, report,
-                   start: EdgeResult | None = None) -> EdgeResult:
+                   start: EdgeResult | None = None, wide: EdgeProblem | None = None
+                   ) -> EdgeResult:
         """One parameter vector by ARS on the softmin over every reachable training
-        instance (from a fresh start, or from ``start``'s base policy and normaliser);
-        kept only if its worst training success is not below ``start``'s."""
+        instance and, with ``wide`` (``ir_samples``), the sampled ones (from a fresh start,
+        or from ``start``'s base policy and normaliser); kept only if its worst training
+        success is not below ``start``'s."""
+        fit = problem if wide is None else wide
         label = edge_id(key)
         config = ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
         if self.stop_softmin:
             config = replace(config, early_stopping=True)
         rng, gen = generators(seed, f"ir-{'all' if start is None else 'refine'}:{label}")
         theta0 = problem.shape.init_params(gen) if start is None else start.base
-        phase = "base" if start is None else "kappa"
+        phase = "base" if start is None else "refine"
         callback = ars_reporter(report, phase, label if start is None else f"{label} (all instances)",
                                        config.iterations)
-        theta, norm, curve, res = train_aggregate(problem, config, theta0,
+        theta, norm, curve, res = train_aggregate(fit, config, theta0,
                                                    int(self.settings["train_rollouts"]),
                                                    float(self.settings["temperature"]), rng, gen,
                                                    callback, norm0=None if start is None else start.norm)
@@ -166,12 +225,14 @@ class IRInformed(genrl.GenRL):
             return refined
         return replace(start, kappa_curve=start.kappa_curve + curve)
 
-    def _worst(self, problem, key, result: EdgeResult, seed: int) -> float:
+    def _worst(self, problem, key, result: EdgeResult, seed: int) -> tuple[float, float]:
+        """The worst and the mean training success (compared in that order)."""
         rng, _ = generators(seed, f"ir-check:{edge_id(key)}")
         params = self.instance_params(result, problem.instances)
         estimate = estimate_success(problem, params, result.norm,
                                           int(self.settings["edge_rollouts"]), rng)
-        return min(estimate.success.get(i, 0.0) for i in problem.instances)
+        success = [estimate.success.get(i, 0.0) for i in problem.instances]
+        return min(success), float(np.mean(success))
 
 
 def create(name: str = "genrl-ir") -> IRInformed:
