@@ -48,6 +48,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from spectrl_dsl import protocols
 from spectrl_dsl.diagnostics import SpecError
 from spectrl_dsl.learn import methods
 from spectrl_dsl.paper_results import PAPER_RESULTS, PaperResult, paper_result
@@ -99,6 +100,11 @@ class Job:
     overrides: tuple[tuple[str, object], ...] = ()
     max_unseen: int | None = None   # stop trying unseen instances after this many
     threads: int = 1
+    # ``spectrl_dsl.protocols``: "ours" (the spec as written) or "paper" (``train``: the
+    # training rounds, the rest of the spec's instances unseen; ``budget``: the iterations)
+    protocol: str = "ours"
+    train: tuple[int, ...] | None = None
+    budget: int | None = None
 
     @property
     def benchmark(self) -> str:
@@ -106,12 +112,20 @@ class Job:
 
     @property
     def label(self) -> str:
-        return f"{self.benchmark}/{self.method}/seed {self.seed}"
+        budget = "" if self.budget is None else f"/{self.budget} it."
+        return f"{self.benchmark}/{self.method}/seed {self.seed}{budget}"
+
+    @property
+    def tag(self) -> str:
+        """What tells this job's artifact from the other budgets' ("" for protocol ours)."""
+        return "" if self.protocol == "ours" else f"-{self.protocol}-it{self.budget}"
 
     def to_dict(self) -> dict:
         return {"spec": self.spec, "benchmark": self.benchmark, "method": self.method,
                 "seed": self.seed, "overrides": {k: _jsonable(v) for k, v in self.overrides},
-                "max_unseen": self.max_unseen, "threads": self.threads}
+                "max_unseen": self.max_unseen, "threads": self.threads,
+                "protocol": self.protocol,
+                "train": None if self.train is None else list(self.train), "budget": self.budget}
 
 
 @dataclass(frozen=True)
@@ -282,6 +296,8 @@ def run_job(job: Job) -> JobResult:
         if job.method not in METHODS:
             raise SuiteError(f"unknown method {job.method!r}; available: {', '.join(METHODS)}")
         ir = compile_file(job.spec)
+        if job.train is not None:   # the paper protocol's training rounds
+            ir = protocols.with_training(ir, job.train)
         with tempfile.TemporaryDirectory(prefix="spectrl-bench-") as tmp:
             generator, path, dropped = METHODS[job.method](ir, dict(job.overrides), int(job.seed), Path(tmp))
             blob = Path(path).read_bytes()
@@ -436,6 +452,18 @@ class Summary:
     seconds: tuple[float, ...]
     errors: tuple[str, ...]
     paper: PaperResult | None
+    # protocol "paper" (``spectrl_dsl.protocols``): the counts above are those of the best
+    # budget (``best_budget``, by the median over seeds of each budget: ``budget_medians``);
+    # ``seed_best``: (seed, its own best budget, its unseen count there) per seed
+    protocol: str = "ours"
+    best_budget: int | None = None
+    budget_medians: tuple[tuple[int, float | None], ...] = ()
+    seed_best: tuple[tuple[int, int, int], ...] = ()
+
+    @property
+    def seed_best_median(self) -> float | None:
+        """The median over seeds of each seed's best budget (protocol paper), or None."""
+        return statistics.median(u for _, _, u in self.seed_best) if self.seed_best else None
 
     @property
     def ok_seeds(self) -> int:
@@ -461,7 +489,11 @@ class Summary:
                 "seconds": [round(s, 3) for s in self.seconds],
                 "seconds_median": None if self.seconds_median is None else round(self.seconds_median, 3),
                 "errors": list(self.errors),
-                "paper": self.paper.to_dict() if self.paper else None}
+                "paper": self.paper.to_dict() if self.paper else None,
+                "protocol": self.protocol, "best_budget": self.best_budget,
+                "budget_medians": [list(bm) for bm in self.budget_medians],
+                "seed_best": [{"seed": k, "budget": b, "unseen": u} for k, b, u in self.seed_best],
+                "seed_best_median": self.seed_best_median}
 
 
 #: The paper's method each method is measured against (``learn.methods.Method.paper``):
@@ -471,16 +503,25 @@ PAPER_COUNTERPART = {name: m.paper for name, m in methods.REGISTRY.items()}
 
 
 def aggregate(results: Sequence[JobResult]) -> list[Summary]:
-    """Per benchmark and method (in the order they first appear): medians over the seeds
-    that ran without error; failed seeds are listed in ``errors``."""
-    groups: dict[tuple[str, str], list[JobResult]] = {}
+    """Per benchmark, method and protocol (in the order they first appear): medians over the
+    seeds that ran without error; failed seeds are listed in ``errors``. Protocol ``paper``:
+    those of the best budget (``protocols.best_budget``), with each seed's own best beside."""
+    groups: dict[tuple[str, str, str], list[JobResult]] = {}
     for r in results:
-        groups.setdefault((r.job.benchmark, r.job.method), []).append(r)
+        groups.setdefault((r.job.benchmark, r.job.method, r.job.protocol), []).append(r)
     out = []
-    for (bench, method), rs in groups.items():
+    for (bench, method, protocol), rs in groups.items():
+        extra: dict = {}
+        if protocol == "paper":
+            budget, chosen = protocols.best_budget(rs)
+            extra = {"protocol": protocol, "best_budget": budget,
+                     "budget_medians": tuple(protocols.budget_medians(rs)),
+                     "seed_best": tuple((r.job.seed, r.job.budget, r.unseen_success)
+                                        for r in protocols.best_per_seed(rs) if r.error is None)}
+            rs = chosen or protocols.best_per_seed(rs)
         good = [r for r in rs if r.error is None]
         total = max((r.train_total for r in good), default=0)
-        out.append(Summary(
+        out.append(Summary(**extra,
             benchmark=bench, method=method, seeds=tuple(r.job.seed for r in rs), train_total=total,
             train_success=tuple(r.train_success for r in good),
             unseen_success=tuple(r.unseen_success for r in good),
@@ -520,10 +561,11 @@ def _time(seconds: float | None) -> str:
 
 
 def markdown_table(summaries: Sequence[Summary]) -> str:
-    """The results table: measured medians beside the paper's numbers."""
+    """The results table: measured medians beside the paper's numbers; the protocol of each
+    row (``protocols.protocol_cell``: for ``paper``, the best budget and each budget's median)."""
     lines = ["| Benchmark | Method | Seeds | Train (median) | Unseen (median) | Unseen per seed "
-             "| Paper train | Paper unseen | Paper source | Wall time (median) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| Protocol | Paper train | Paper unseen | Paper source | Wall time (median) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
         paper = s.paper
         per_seed = ", ".join(str(u) for u in s.unseen_success) or "-"
@@ -535,7 +577,7 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
             paper.train_text + (f" (of {paper.train_size})" if paper.train_size != s.train_total else ""))
         lines.append("| " + " | ".join([
             s.benchmark, s.method, str(len(s.seeds)), _train_cell(s), _num(s.unseen_median), per_seed,
-            paper_train, "-" if paper is None else str(paper.unseen),
+            protocols.protocol_cell(s), paper_train, "-" if paper is None else str(paper.unseen),
             "-" if paper is None else paper.source, _time(s.seconds_median)]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -569,7 +611,7 @@ def write_report(results: Sequence[JobResult], summaries: Sequence[Summary],
         for r in results:
             if r.artifact is not None:
                 folder.mkdir(exist_ok=True)
-                path = folder / f"{r.job.benchmark}-{r.job.method}-seed{r.job.seed}.genrl"
+                path = folder / f"{r.job.benchmark}-{r.job.method}-seed{r.job.seed}{r.job.tag}.genrl"
                 path.write_bytes(r.artifact)
                 written[f"artifact:{r.job.label}"] = path
     doc = {"meta": meta, "summaries": [s.to_dict() for s in summaries],

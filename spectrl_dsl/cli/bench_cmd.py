@@ -4,6 +4,9 @@
     spectrl bench --quick                          # the CI suite (a few minutes on 2 cores)
     spectrl bench --suite examples/choice.spec --methods genrl --seeds 3 --jobs 2
     spectrl bench --backend ray --address ray://head:10001 -o build/bench
+    spectrl bench --suite examples/reach_goal.spec --methods genrl-ir,sb3 --seeds 1
+                                                   # + PPO/SAC per unseen instance (sb3_baseline.py)
+    spectrl bench --protocol paper --methods genrl --seeds 3 --budgets 200,600,1000 --dry-run
 
 A thin shell over ``spectrl_dsl.suite``: the jobs (benchmark x method x seed)
 run on the local process pool (``--jobs N``) or on Ray (``--backend ray``);
@@ -27,6 +30,10 @@ import click
 from ..learn.methods import REGISTRY
 from ..suite import (METHODS, SuiteError, aggregate, default_suite, machine_info, markdown_table,
                      quick_suite, run_suite, suite_of, write_report)
+from ..protocols import BUDGET_SETTINGS, DEFAULT_PROTOCOL, PROTOCOLS, describe_jobs, paper_jobs
+from ..sb3_baseline import (ALGOS, BASELINES, DEFAULT_INSTANCES, DEFAULT_MAX_STEPS, Sb3Result,
+                            bench_sb3_jobs, require_sb3, run_bench_job, sb3_table,
+                            write_sb3_report)
 from .common import EXIT_OK, EXIT_SPEC, UserError, set_option, traceback_option
 
 __all__ = ["bench_command"]
@@ -36,11 +43,33 @@ def _methods_option(ctx, param, value: str):
     names = tuple(m.strip() for m in value.split(",") if m.strip())
     if not names:
         raise click.BadParameter("no method given; e.g. --methods genrl", ctx=ctx, param=param)
-    unknown = [m for m in names if m not in METHODS]
+    unknown = [m for m in names if m not in METHODS and m not in BASELINES]
     if unknown:
         raise click.BadParameter(f"unknown method(s) {', '.join(unknown)}; available: "
-                                 f"{', '.join(METHODS)}", ctx=ctx, param=param)
+                                 f"{', '.join((*METHODS, *BASELINES))}", ctx=ctx, param=param)
     return tuple(dict.fromkeys(names))
+
+
+def _algos_option(ctx, param, value: str):
+    names = tuple(dict.fromkeys(a.strip() for a in value.split(",") if a.strip()))
+    unknown = [a for a in names if a not in ALGOS]
+    if unknown or not names:
+        raise click.BadParameter(f"unknown sb3 algorithm(s) {', '.join(unknown) or '(none)'}; "
+                                 f"available: {', '.join(ALGOS)}", ctx=ctx, param=param)
+    return names
+
+
+def _budgets_option(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        budgets = tuple(int(b) for b in value.split(",") if b.strip())
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated iteration counts, got {value!r}",
+                                 ctx=ctx, param=param) from None
+    if not budgets or min(budgets) < 1:
+        raise click.BadParameter("budgets are iteration counts of at least 1", ctx=ctx, param=param)
+    return tuple(dict.fromkeys(budgets))
 
 
 def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, ctx):
@@ -79,7 +108,8 @@ def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, c
                    ".spec files; repeatable. Default: default.")
 @click.option("--quick", is_flag=True, help="Run the quick suite (same as --suite quick).")
 @click.option("--methods", default="genrl", callback=_methods_option, show_default=True,
-              help=f"Comma-separated methods ({', '.join(REGISTRY)}).")
+              help=f"Comma-separated methods ({', '.join(REGISTRY)}) and baselines "
+                   f"({', '.join(BASELINES)}: stable-baselines3 per unseen instance).")
 @click.option("--seeds", type=click.IntRange(min=1), default=None,
               help="Seeds 0..N-1 per benchmark and method (default 5, the paper's; 1 for --quick).")
 @click.option("--jobs", "workers", type=click.IntRange(min=1), default=None,
@@ -96,14 +126,62 @@ def _jobs_for(suites: tuple[str, ...], quick: bool, methods, seeds, overrides, c
               help="Where results.json, results.md and the artifacts go.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summaries as JSON on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="No per-job lines on stderr.")
+@click.option("--protocol", type=click.Choice(PROTOCOLS), default=DEFAULT_PROTOCOL, show_default=True,
+              help="ours: each spec's own train/test sets and settings; paper: the GenRL paper's "
+                   "training rounds (0, 1, 3, 5, ...) and the best of its iteration budgets "
+                   "(spectrl_dsl/protocols.py).")
+@click.option("--budgets", callback=_budgets_option, default=None, metavar="N,N,...",
+              help="With --protocol paper: the iteration budgets (iterations and "
+                   "kappa_iterations) to try (default: the paper's per row, 200-1000 or 100-500).")
+@click.option("--dry-run", is_flag=True, help="List the jobs (training and unseen sets, "
+              "overrides) and exit without running them.")
+@click.option("--sb3-instances", type=click.IntRange(min=1), default=DEFAULT_INSTANCES,
+              show_default=True, help="With --methods sb3: the first K unseen instances per benchmark.")
+@click.option("--sb3-steps", type=click.IntRange(min=1), default=DEFAULT_MAX_STEPS,
+              show_default=True, help="With --methods sb3: the env-step budget of each run.")
+@click.option("--sb3-algos", default=",".join(ALGOS), callback=_algos_option, show_default=True,
+              help="With --methods sb3: the stable-baselines3 algorithms.")
 @traceback_option
 def bench_command(suites, quick, methods, seeds, workers, backend, address, overrides, output_dir,
-                  as_json, quiet) -> int:
+                  as_json, quiet, protocol, budgets, dry_run, sb3_instances, sb3_steps,
+                  sb3_algos) -> int:
     """Train and evaluate benchmarks for each method and seed; the medians beside the paper's."""
     ctx = click.get_current_context()
     if address and backend != "ray":
         raise click.BadParameter("--address needs --backend ray", ctx=ctx, param_hint="'--address'")
-    jobs = _jobs_for(tuple(suites), quick, methods, seeds, overrides, ctx)
+    if budgets and protocol != "paper":
+        raise click.BadParameter("--budgets needs --protocol paper", ctx=ctx, param_hint="'--budgets'")
+    fixed = sorted(k for k in overrides if k in BUDGET_SETTINGS)
+    if protocol == "paper" and fixed:
+        raise click.BadParameter(f"--protocol paper sets {' and '.join(BUDGET_SETTINGS)} per budget; "
+                                 f"use --budgets instead of --set {fixed[0]}", ctx=ctx,
+                                 param_hint="'--set'")
+    trainers = tuple(m for m in methods if m in METHODS)
+    if "sb3" in methods and protocol != "ours":
+        raise click.BadParameter("the sb3 baseline runs with --protocol ours (the spec's own "
+                                 "unseen instances)", ctx=ctx, param_hint="'--methods'")
+    jobs = _jobs_for(tuple(suites), quick, trainers, seeds, overrides, ctx) if trainers else []
+    if protocol == "paper":
+        jobs = paper_jobs(jobs, budgets)
+    sb3 = []
+    if "sb3" in methods:
+        try:
+            require_sb3()
+            sb3 = bench_sb3_jobs(jobs or _jobs_for(tuple(suites), quick, tuple(METHODS)[:1], seeds,
+                                                   overrides, ctx),
+                                 sb3_instances, sb3_algos, sb3_steps)
+        except SuiteError as err:
+            raise UserError(str(err)) from None
+    if dry_run:
+        try:
+            click.echo(describe_jobs(jobs), nl=False)
+        except SuiteError as err:
+            raise UserError(str(err)) from None
+        for job in sb3:
+            click.echo(f"{job.label}: {job.algo} from scratch, at most {job.max_steps} steps")
+        click.echo(f"{len(jobs) + len(sb3)} job(s), protocol {protocol} (dry run: nothing ran)")
+        return EXIT_OK
+    jobs = jobs + sb3
     workers = workers or os.cpu_count() or 1
     if not quiet:
         click.echo(f"{len(jobs)} job(s) on the {backend} backend"
@@ -112,32 +190,45 @@ def bench_command(suites, quick, methods, seeds, workers, backend, address, over
     def progress(done: int, total: int, result) -> None:
         if quiet:
             return
-        what = (f"error: {result.error}" if result.error else
+        what = (result.describe() if isinstance(result, Sb3Result) else
+                f"error: {result.error}" if result.error else
                 f"train {result.train_success}/{result.train_total}, unseen {result.unseen_success}")
         click.echo(f"[{done}/{total}] {result.job.label}: {what} ({result.seconds:.0f} s)", err=True)
 
     start = time.perf_counter()
     try:
-        results = run_suite(jobs, backend=backend, workers=workers, address=address, progress=progress)
+        # the baseline's jobs share the pool: run_bench_job runs either kind
+        results = run_suite(jobs, **({"job_fn": run_bench_job} if sb3 else {}), backend=backend,
+                            workers=workers, address=address, progress=progress)
     except SuiteError as err:
         raise UserError(str(err)) from None
     wall = time.perf_counter() - start
+    sb3_results = [r for r in results if isinstance(r, Sb3Result)]
+    results = [r for r in results if not isinstance(r, Sb3Result)]
     summaries = aggregate(results)
     meta = {"command": "spectrl " + " ".join(sys.argv[1:]) if sys.argv[1:] else "spectrl bench",
-            "backend": backend, "jobs_at_once": workers, "address": address,
+            "protocol": protocol, "backend": backend, "jobs_at_once": workers, "address": address,
             "wall_seconds": round(wall, 1), "jobs": len(jobs), **machine_info()}
     try:
         written = write_report(results, summaries, output_dir, meta)
+        if sb3:
+            written.update(write_sb3_report(sb3_results, results, output_dir))
     except (SuiteError, OSError) as err:
         raise UserError(f"cannot write the report: {err}") from None
     if as_json:
-        click.echo(json.dumps({"meta": meta, "summaries": [s.to_dict() for s in summaries]}, indent=2))
+        doc = {"meta": meta, "summaries": [s.to_dict() for s in summaries]}
+        if sb3:
+            doc["sb3"] = [r.to_dict() for r in sb3_results]
+        click.echo(json.dumps(doc, indent=2))
     else:
-        click.echo(markdown_table(summaries), nl=False)
+        if results:
+            click.echo(markdown_table(summaries), nl=False)
+        if sb3:
+            click.echo(("\n" if results else "") + sb3_table(sb3_results, results), nl=False)
         click.echo(f"\n{len(jobs)} job(s) in {wall:.0f} s ({backend} backend)")
     if not quiet:
         click.echo(f"wrote {written['markdown']} and {written['json']}", err=True)
-    failed = [r for r in results if r.error is not None]
+    failed = [r for r in (*results, *sb3_results) if r.error is not None]
     if failed:
         for r in failed:
             click.echo(f"error: {r.job.label}: {r.error}", err=True)
