@@ -307,6 +307,24 @@ def narrowings(layout: ObservationLayout, env, instances: Sequence, keys) -> tup
                         say(f"{name}: avoid(ball) is observed as the ball's bounding box")
                     if under_or:
                         say(f"{name}: avoid(a) or avoid(b) is observed as avoiding both")
+    if layout.detour:
+        for inst in instances:
+            for key in keys:
+                edge = inst.edge(*key)
+                boxes = avoided_boxes(edge.safety, edge.target)
+                point = target_point(edge.target)
+                if not boxes or point is None:
+                    continue
+                lo = np.array([b.lo for b in boxes], dtype=np.float64)
+                hi = np.array([b.hi for b in boxes], dtype=np.float64)
+                _, dist = detour_graph(np.asarray(point, dtype=np.float64), lo, hi,
+                                       layout.detour)
+                if not np.isfinite(dist).any():
+                    say(f"edge {key[0]}->{key[1]} (instance {inst.index}): no path round its "
+                        f"avoided boxes (grown by the detour margin {layout.detour:g}) reaches "
+                        f"the target; where the straight line is blocked the waypoint is the "
+                        f"target itself, through the boxes (lower ir_detour, or "
+                        f"--set ir_detour=0 to observe the boxes instead)")
     return tuple(out)
 
 

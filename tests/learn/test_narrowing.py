@@ -35,6 +35,11 @@ CASES = {
     "avoid or avoid": ("achieve g1 ensuring (avoid(wall) or avoid(ball((-3, 4), 1)))",
                        "avoid(a) or avoid(b) is observed as avoiding both"),
     "no centre": ("achieve above(1, 5)", "its target has no centre to observe"),
+    # the goal caged by four boxes: no corner of the grown boxes sees it
+    "no detour": ("achieve g1 ensuring (avoid(box((2, 6), (2.5, 10))) and "
+                  "avoid(box((6.5, 6), (7, 10))) and avoid(box((2, 6), (7, 6.5))) and "
+                  "avoid(box((2, 9.5), (7, 10))))",
+                  "no path round its avoided boxes (grown by the detour margin 0.5) reaches"),
 }
 
 
