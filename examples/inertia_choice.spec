@@ -31,7 +31,8 @@
 # through instance 60 (counted along straight legs: turning at g2 with speed costs
 # more).
 #
-# Measured here: not yet.
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 

@@ -22,10 +22,8 @@
 # episode; braking from full speed takes 5 steps and 1.6.  The distance to the goal's
 # disc is 8.4-9.7 in training and stays under 55.4 through instance 102.
 #
-# Measured here (seed 0, train / unseen; docs/environments.md, "The car with inertia"):
-# genrl, the paper's algorithm, All / 1; genrl-ir, the default method, 0/6 / 0 (success
-# 0.27-0.53): its edge policies observe the vector to the goal but not the velocity, so
-# they cannot tell when to brake.
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 

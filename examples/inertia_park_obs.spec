@@ -25,7 +25,8 @@
 # instance 19 on the straight line from the origin to the goal passes below the
 # obstacle, and it stays under 55.4 through instance 102.
 #
-# Measured here: not yet.
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 

@@ -20,7 +20,8 @@
 # the 15 steps of a training edge): 8.4-9.8 left to the goal's disc in every instance;
 # start and goal never touch the obstacle.
 #
-# Measured here: not yet.
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 

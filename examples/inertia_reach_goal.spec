@@ -22,9 +22,8 @@
 # disc is 8.4-9.7 in training and stays under 57.8 through instance 107 (goal at
 # (57.5, 8)).
 #
-# Measured here (seed 0, train / unseen; docs/environments.md, "The car with inertia"):
-# genrl-ir, the default method, All / 4; genrl, the paper's algorithm, All / 4; base2
-# 4/6 / 0.  (car2d's reach_goal: genrl-ir All / 107, genrl All / 5.)
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 

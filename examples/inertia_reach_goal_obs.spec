@@ -22,7 +22,8 @@
 # origin to the goal passes below the obstacle, and it stays under 57.8 through
 # instance 107.
 #
-# Measured here: not yet.
+# Results (planner, genrl-ir and genrl, 3 seeds): docs/results.md, "The car with
+# inertia".
 
 env inertia_car
 
