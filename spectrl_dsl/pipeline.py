@@ -252,7 +252,10 @@ def environment_problem(ir, instances, steps: int, rows: int = 8, seed: int = 0)
             except EnvError:
                 return None  # training reports it, with its own message
         with np.errstate(all="ignore"):
-            states = env.reset(rng, inst.init, n=rows, params=inst.params)
+            try:  # a gym environment validates an instance's reset parameters here
+                states = env.reset(rng, inst.init, n=rows, params=inst.params)
+            except EnvError as err:
+                return f"instance {i}: {err}"
             for t in range(steps + 1):
                 obs = env.observe(states, inst.params)
                 if not (np.isfinite(states).all() and np.isfinite(obs).all()

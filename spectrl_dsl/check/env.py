@@ -37,8 +37,10 @@ class EnvMixin:
         if decl.name == catalog.GYM_ENV:
             gym_id = _gym_id(decl)
             info = gym_info(gym_id) if gym_id is not None else None
-            self.env = EnvInfo("gym", None, ("obs",), None, None,
-                               info.obs_dim if info is not None else None, info, gym_id)
+            position = info.position_dim if info is not None else None
+            self.env = EnvInfo("gym", None, ("obs", "position") if position else ("obs",),
+                               None, position, info.obs_dim if info is not None else None,
+                               info, gym_id)
         elif decl.name in catalog.ENVIRONMENTS:
             sig = catalog.ENVIRONMENTS[decl.name]
             self.env = EnvInfo(sig.name, sig, sig.quantities, sig.init_dim,
@@ -138,8 +140,8 @@ class EnvMixin:
             space = (f"observation space {info.obs_space}" if info.obs_dim is None
                      else f"action space {info.action_space}")
             self.error("E511", f"gym(\"{gym_id}\") has an unsupported {space}", decl.span,
-                       help="spectrl trains on a Box observation space and a Box or Discrete "
-                            "action space")
+                       help="spectrl trains on a Box observation space (or a Dict of Boxes) "
+                            "and a Box or Discrete action space")
 
     def env_label(self) -> str:
         """``car2d`` or ``gym("MountainCarContinuous-v0")``."""

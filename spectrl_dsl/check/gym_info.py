@@ -5,7 +5,9 @@ and action spaces and the names and values of its numeric attributes (the
 parameters ``env gym("Id", name = value)`` and ``update_env name ...`` may set;
 ``catalog.numeric_attributes``, the rule ``envs.gym_adapter`` follows too: public
 attributes of ``env.unwrapped`` that are real numbers, an upper-case attribute also by
-its lower-case name).
+its lower-case name), plus the reset parameters and the ``position`` quantity of
+``catalog.GYM_EXTRAS`` (PointMaze's goal cell, Reacher's target).  A ``Dict`` observation
+of ``Box`` parts counts as their concatenation (the adapter flattens it).
 
 Only an id already in gymnasium's registry is made, and never one with a
 ``module:`` part: checking a spec imports no module the spec names.  Anything
@@ -19,7 +21,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-from ..catalog import numeric_attributes
+from ..catalog import GYM_EXTRAS, numeric_attributes, register_gym_plugins
 
 __all__ = ["GymInfo", "gym_info", "gym_id_known", "registered_ids"]
 
@@ -34,10 +36,12 @@ class GymInfo:
     action_dim: int | None           # None: neither Box nor Discrete
     action_space: str
     params: tuple[tuple[str, float], ...]  # (attribute name, value), sorted by name
+    reset_params: tuple[str, ...] = ()     # set at reset (catalog.GYM_EXTRAS); no default
+    position_dim: int | None = None        # a ``position`` quantity of this dimension
 
     @property
     def param_names(self) -> tuple[str, ...]:
-        return tuple(name for name, _ in self.params)
+        return tuple(name for name, _ in self.params) + self.reset_params
 
     def resolve(self, name: str) -> str | None:
         """The attribute a parameter name sets (``m`` or ``LINK_MASS_1``), None when none."""
@@ -50,7 +54,7 @@ class GymInfo:
 
     def value(self, name: str) -> float | None:
         attr = self.resolve(name)
-        return dict(self.params)[attr] if attr is not None else None
+        return dict(self.params).get(attr) if attr is not None else None
 
 
 def gym_id_known(gym_id: str) -> bool | None:
@@ -62,6 +66,8 @@ def gym_id_known(gym_id: str) -> bool | None:
         import gymnasium
     except ImportError:  # pragma: no cover - gymnasium is a dependency
         return None
+    if gym_id not in gymnasium.registry:
+        register_gym_plugins()
     return gym_id in gymnasium.registry
 
 
@@ -86,14 +92,20 @@ def gym_info(gym_id: str) -> GymInfo | None:
     try:
         obs, act = env.observation_space, env.action_space
         obs_dim = (int(_prod(obs.shape)) if isinstance(obs, gymnasium.spaces.Box) else None)
+        if isinstance(obs, gymnasium.spaces.Dict) and obs.spaces and all(
+                isinstance(part, gymnasium.spaces.Box) for part in obs.spaces.values()):
+            obs_dim = sum(int(_prod(part.shape)) for part in obs.spaces.values())
         if isinstance(act, gymnasium.spaces.Box):
             action_dim: int | None = int(_prod(act.shape))
         elif isinstance(act, gymnasium.spaces.Discrete):
             action_dim = 1
         else:
             action_dim = None
+        extras = GYM_EXTRAS.get(type(env.unwrapped).__name__)
         return GymInfo(gym_id, obs_dim, str(obs), action_dim, str(act),
-                       numeric_attributes(env.unwrapped))
+                       numeric_attributes(env.unwrapped),
+                       extras.reset_params if extras else (),
+                       extras.position_dim if extras else None)
     finally:
         env.close()
 
