@@ -40,6 +40,7 @@ from spectrl_dsl import interrupts
 from spectrl_dsl.catalog import MAX_INSTANCE_INDEX
 from spectrl_dsl.diagnostics import SpecError
 from spectrl_dsl.envs import make_env
+from spectrl_dsl.envs.base import EnvError
 from spectrl_dsl.envs.reach import out_of_reach
 from spectrl_dsl.generator import batched
 from spectrl_dsl.generator.artifact import (ArtifactError, read_artifact, sha256_text,
@@ -627,7 +628,11 @@ class PolicyGenerator:
             # The generator has no policy for this instance: it fails (success 0), and
             # an open range goes on counting consecutive failures.
             return Evaluation(int(i), path, 0.0, rollouts, False, train)
-        states = policy.rollout(rollouts, seed=seed, horizon=horizon, bound=bound)
+        try:
+            states = policy.rollout(rollouts, seed=seed, horizon=horizon, bound=bound)
+        except EnvError as err:   # the environment refuses this instance's parameters
+            return Evaluation(int(i), policy.path, 0.0, 0, False, train,
+                              error=f"instance {int(i)}: {err}")
         if states is None:
             return Evaluation(int(i), policy.path, 0.0, rollouts, False, train, out_of_reach=True)
         p = float(policy.successes(states).mean())

@@ -27,11 +27,12 @@ from spectrl_dsl.ir.serialize import dump_json, dump_text, load_json, to_json_ob
 from spectrl_dsl.ir.terms import dist_str, pred_str, ref_str, refs
 from spectrl_dsl.pipeline import compile_file, compile_source
 from spectrl_dsl.render import to_pydot
+from example_extras import usable_examples
 
 # the module (``spectrl_dsl.ir`` exports the function ``instantiate`` under its name)
 instantiate_module = importlib.import_module("spectrl_dsl.ir.instantiate")
 ROOT = Path(__file__).parents[2]
-EXAMPLES = sorted((ROOT / "examples").glob("*.spec"))
+EXAMPLES = usable_examples()
 
 GROW = """env car2d
 pred a[k] = reach((k, 1), 0.5)

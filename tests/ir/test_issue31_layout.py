@@ -27,10 +27,11 @@ from spectrl_dsl.ir.graph import Edge, Vertex, vertex_index
 from spectrl_dsl.ir.terms import TRUE
 from spectrl_dsl.pipeline import compile_file
 from spectrl_dsl.syntax.parser import parse
+from example_extras import usable_examples
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "spectrl_dsl" / "ir"
-EXAMPLES = sorted((ROOT / "examples").glob("*.spec"))
+EXAMPLES = usable_examples()   # those this install can compile (tests/example_extras.py)
 
 
 def _networkx_validation(initial, vertices, edges, finals) -> str | None:

@@ -53,6 +53,7 @@ import numpy as np
 import torch
 
 from spectrl_dsl.diagnostics import SpecError
+from spectrl_dsl.envs.base import EnvError
 from spectrl_dsl.ir import instantiate_at
 from spectrl_dsl.learn.edges import EdgeProblem, estimate_success, train_aggregate
 from spectrl_dsl.learn.features import varying_env_params
@@ -149,12 +150,16 @@ class IRInformed(genrl.GenRL):
         for x in xs:
             try:
                 inst = instantiate_at(ir, float(x))
-            except SpecError:
+                # the environment's own checks of the parameters there (a gym env's reset
+                # cell must be a whole number): a sample it refuses is skipped
+                start = self.raw_env.reset(rng, inst.init, n=rows if key[0] == ir.initial
+                                           else 1, params=inst.params)
+            except (SpecError, EnvError):
                 skipped += 1
                 continue
             sampled.append(inst)
             if key[0] == ir.initial:
-                starts.append(self.raw_env.reset(rng, inst.init, n=rows, params=inst.params))
+                starts.append(start)
             else:
                 nearest = min(train, key=lambda j: (abs(j - x), j))
                 starts.append(pool[nearest])
