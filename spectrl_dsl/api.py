@@ -215,12 +215,14 @@ def train(spec, *, output: os.PathLike | str | None = None, method: str = DEFAUL
 
 
 def evaluate(generator, index: int, n_episodes: int = 100, seed: int = 0,
-             horizon: int | None = None):
+             horizon: int | None = None, batched: bool = True):
     """Instance ``index``'s success over ``n_episodes`` episodes of its gymnasium env
     (``generator.make_env``) driven by its controller (``generator.controller``):
     an ``EpisodeEvaluation`` (``success``, ``stderr``, ``mean_return``, ...), like
-    stable-baselines3's ``evaluate_policy``. ``spectrl eval`` estimates the same
-    probability from batched rollouts."""
+    stable-baselines3's ``evaluate_policy``. The episodes run as one batch (``batched``,
+    the default; ``batched=False``: one gymnasium episode at a time);
+    ``generator/instance_env.py``'s ``evaluate`` says how."""
     from spectrl_dsl.generator.instance_env import evaluate as run_episodes
 
-    return run_episodes(generator, index, n_episodes, seed=seed, horizon=horizon)
+    return run_episodes(generator, index, n_episodes, seed=seed, horizon=horizon,
+                        batched=batched)

@@ -131,7 +131,8 @@ def _uncertain_case(gen):
     within a step or two of the same time), else an instance at the edge of what the
     generator solves."""
     full = int(gen.settings["test_horizon"])
-    cases = [(7, h) for h in range(1, full + 1)] + [(i, full) for i in range(30, 200)]
+    cases = ([(i, h) for i in (7, 20, 35) for h in range(1, full + 1)]
+             + [(i, full) for i in range(30, 200)])
     best, case = 1.0, None
     for i, horizon in cases:
         p = gen.evaluate(i, rollouts=200, seed=9, horizon=horizon).success
@@ -145,7 +146,9 @@ def _uncertain_case(gen):
 def test_issue12_evaluate_agrees_with_spectrl_eval_within_sampling_error(choice, capsys):
     gen, artifact, _ = choice
     i, horizon = _uncertain_case(gen)
-    episodes = spectrl_dsl.evaluate(gen, i, n_episodes=300, seed=0, horizon=horizon)
+    # one gymnasium episode at a time (the batched default rolls out what spectrl eval does)
+    episodes = spectrl_dsl.evaluate(gen, i, n_episodes=300, seed=0, horizon=horizon,
+                                    batched=False)
     batched = gen.evaluate(i, rollouts=1000, seed=0, horizon=horizon)   # spectrl eval's estimator
     p_eval, n_eval = batched.success, batched.rollouts
     p_ep, n_ep = episodes.success, episodes.episodes

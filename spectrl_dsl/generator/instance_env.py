@@ -214,10 +214,15 @@ class SpecTracker:
             s.reset()
 
     def step(self, quantities) -> None:
-        self.t += 1
         # holds = robustness > 0 (envs/predicates.py); the values are kept for the reward
-        self.robustness = {p: float(predicates.robustness(p, quantities)[0, -1])
-                           for p in self.preds}
+        self.advance({p: float(predicates.robustness(p, quantities)[0, -1])
+                      for p in self.preds})
+
+    def advance(self, robustness: Mapping[Pred, float]) -> None:
+        """One state on: ``robustness`` of every predicate of :attr:`preds` there (what
+        :meth:`step` computes from the window of states)."""
+        self.t += 1
+        self.robustness = dict(robustness)
         verdict = {p: r > 0 for p, r in self.robustness.items()}
         for s in self._states:
             s.advance(self.t, verdict)
@@ -408,13 +413,24 @@ class EpisodeEvaluation:
 
 
 def evaluate(generator, index: int, n_episodes: int = 100, seed: int = 0,
-             horizon: int | None = None) -> EpisodeEvaluation:
-    """Run ``generator.controller(index)`` in ``generator.make_env(index)`` for
-    ``n_episodes`` episodes (the first reset seeded with ``seed``) and count the
-    successes (``info["is_success"]`` on each episode's last step)."""
+             horizon: int | None = None, batched: bool = True) -> EpisodeEvaluation:
+    """The episodes of ``generator.make_env(index)`` driven by ``generator.controller(index)``:
+    their successes (``info["is_success"]`` on each episode's last step), mean return
+    (the sparse reward) and mean length.
+
+    ``batched`` (default): the ``n_episodes`` episodes are rolled out at once by the
+    instance's path policy (the controller's policies and edge switching on the batched
+    environment, ``PolicyGenerator.policy(index).rollout``, seeded by ``seed``) and each
+    trajectory is judged by this module's :class:`SpecTracker` state by state, as the
+    environment judges an episode: its length is the step at which the verdict was decided,
+    else the horizon. ``batched=False``: one gymnasium episode at a time through the
+    controller (the first reset seeded with ``seed``); the same distribution of outcomes
+    from other random numbers."""
     n = int(n_episodes)
     if n < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes!r}")
+    if batched:
+        return _evaluate_batched(generator, index, n, seed, horizon)
     env = generator.make_env(index, horizon=horizon)
     controller = generator.controller(index)
     successes, total_return, total_length = 0, 0.0, 0
@@ -433,3 +449,30 @@ def evaluate(generator, index: int, n_episodes: int = 100, seed: int = 0,
         env.close()
     return EpisodeEvaluation(int(index), controller.path, n, successes, total_return / n,
                              total_length / n)
+
+
+def _evaluate_batched(generator, index: int, n: int, seed: int,
+                      horizon: int | None) -> EpisodeEvaluation:
+    index = check_instance_index(index)
+    horizon = int(horizon or generator.settings["test_horizon"])
+    if horizon < 1:
+        raise ValueError(f"the horizon is a number of steps >= 1, got {horizon!r}")
+    policy = generator.policy(index)
+    states = policy.rollout(n, seed=int(seed), horizon=horizon)     # (n, horizon + 1, sd)
+    inst = policy.instance
+    tracker = SpecTracker(inst)
+    q = generator.env.quantities(states, inst.params)
+    robustness = {p: np.asarray(predicates.robustness(p, q), dtype=np.float64)
+                  for p in tracker.preds}                          # each (n, horizon + 1)
+    successes, total_length = 0, 0
+    for row in range(n):
+        tracker.reset()
+        length = horizon
+        for t in range(horizon + 1):   # state t is judged after step t (t = 0: reset)
+            tracker.advance({p: float(r[row, t]) for p, r in robustness.items()})
+            if t >= 1 and tracker.decided:     # the environment ends the episode there
+                length = t
+                break
+        successes += bool(tracker.satisfied)
+        total_length += length
+    return EpisodeEvaluation(index, policy.path, n, successes, successes / n, total_length / n)
