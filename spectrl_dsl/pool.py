@@ -172,7 +172,7 @@ class Pool:
         self._closed = False
         if not fresh:
             for k in range(self.workers):
-                self._processes[k] = self._start(_serve, (self._tasks, self._messages))
+                self._start(k, _serve, (self._tasks, self._messages))
 
     def __enter__(self) -> "Pool":
         return self
@@ -180,11 +180,14 @@ class Pool:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _start(self, target, args):
+    def _start(self, key, target, args) -> None:
+        """Start a worker and register it under ``key``, with SIGINT and SIGTERM held until
+        it is registered: a signal let through between the two would leave a worker the pool
+        does not know, which it would never end, and the exit would wait for it."""
         process = self._ctx.Process(target=target, args=args, daemon=self.daemon)
         with _blocked():
             process.start()
-        return process
+            self._processes[key] = process
 
     @property
     def running(self) -> int:
@@ -197,7 +200,7 @@ class Pool:
         self._next += 1
         self._open.add(task)
         if self.fresh:
-            self._processes[task] = self._start(_one_task, (task, fn, args, self._messages))
+            self._start(task, _one_task, (task, fn, args, self._messages))
         else:
             self._tasks.put((task, fn, args))
         return task

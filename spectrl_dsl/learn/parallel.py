@@ -184,12 +184,13 @@ def _collect(pool, keys, finished, journals, ask) -> None:
             return
         except Exception:  # noqa: BLE001 - a worker's error or death ends only its own answer
             continue
-        if kind == "event":
+        key = keys.get(task)   # (None: the interrupt came between its start and its record)
+        if kind == "event" or key is None:
             continue
         if isinstance(payload, _Unfinished):
-            journals[keys[task]] = Journal(payload.runs, label=edge_id(keys[task]))
+            journals[key] = Journal(payload.runs, label=edge_id(key))
         else:
-            finished[keys[task]] = payload
+            finished[key] = payload
 
 
 class _Unfinished:
