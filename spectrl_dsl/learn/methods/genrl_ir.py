@@ -27,6 +27,11 @@ Per edge (one :class:`~spectrl_dsl.learn.training.EdgeResult`, as for GenRL):
 * ``ir_kappa``: ``off`` (default: every instance runs the same parameters on
   its own observation), or a kappa template on top (``full``, ``io_biases``,
   ``biases``; the ``odd`` family has no biases, so only ``full`` applies);
+* ``ir_samples`` (default 24) and ``ir_sample_span`` (10): the fit over every instance
+  (``all``, ``refine``) also runs on that many instances at real indices drawn from
+  ``[0, span x the last training index]``, each predicate at its closed form there
+  (``ir.instantiate_at``), on ``test_horizon`` steps; recorded per edge as
+  ``observation.samples``;
 * ``ir_detour`` (default 0.5): on edges whose safety constraint avoids boxes,
   the policy reads the vector to the next waypoint of the shortest path around
   them (grown by this margin) instead of the goal vector and the boxes;
@@ -199,7 +204,7 @@ class IRInformed(genrl.GenRL):
         """One parameter vector by ARS on the softmin over every reachable training
         instance and, with ``wide`` (``ir_samples``), the sampled ones (from a fresh start,
         or from ``start``'s base policy and normaliser); kept only if its worst training
-        success is not below ``start``'s."""
+        success, then its mean one, is not below ``start``'s."""
         fit = problem if wide is None else wide
         label = edge_id(key)
         config = ars_config(self.settings, "iterations" if start is None else "kappa_iterations")
