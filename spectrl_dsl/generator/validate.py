@@ -490,16 +490,21 @@ def _numpy_state(c: _Check, raw, what: str) -> None:
         c.fail(f"{what} is not a generator state ({_brief(str(exc))})")
 
 
+def _vector_length(c: _Check, tensors, name, limit: int, missing: str) -> int:
+    """The length of the 1-D tensor ``name`` (1 to ``limit`` entries); ``missing`` fails."""
+    if not isinstance(name, str) or name not in tensors or tensors[name].dim() != 1 \
+            or not 1 <= tensors[name].shape[0] <= limit:
+        c.fail(missing)
+    return tensors[name].shape[0]
+
+
 def _normaliser(c: _Check, raw, tensors, what: str) -> None:
     entry = c.dict(raw, what)
     if not isinstance(entry.get("centered"), bool):
         c.fail(f"{what}: 'centered' must be true or false")
     names = c.dict(c.key(entry, "tensors", what), f"{what} 'tensors'")
     mean = names.get("mean")
-    if not isinstance(mean, str) or mean not in tensors or tensors[mean].dim() != 1 \
-            or not 1 <= tensors[mean].shape[0] <= 4096:
-        c.fail(f"{what}: no normaliser mean vector")
-    dim = tensors[mean].shape[0]
+    dim = _vector_length(c, tensors, mean, 4096, f"{what}: no normaliser mean vector")
     _tensor(c, tensors, names.get("count"), (1,), f"{what} count", nonnegative=True)
     _tensor(c, tensors, mean, (dim,), f"{what} mean")
     _tensor(c, tensors, names.get("m2"), (dim,), f"{what} m2", nonnegative=True)
@@ -549,10 +554,7 @@ def _in_progress(c: _Check, raw, tensors, finished) -> None:
             c.int(c.key(run, "evaluations", what), f"{what} evaluations", 0)
             names = c.dict(c.key(run, "tensors", what), f"{what} 'tensors'")
             theta = names.get("theta")
-            if not isinstance(theta, str) or theta not in tensors or tensors[theta].dim() != 1 \
-                    or not 1 <= tensors[theta].shape[0] <= 100_000_000:
-                c.fail(f"{what}: no parameter vector")
-            size = tensors[theta].shape[0]
+            size = _vector_length(c, tensors, theta, 100_000_000, f"{what}: no parameter vector")
             _tensor(c, tensors, theta, (size,), f"{what} theta")
             _tensor(c, tensors, names.get("best_params"), (size,), f"{what} best_params")
             gen = names.get("generator")

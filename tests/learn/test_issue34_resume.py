@@ -25,39 +25,24 @@ from spectrl_dsl.learn import genrl
 from spectrl_dsl.learn.ars import ARSConfig
 from spectrl_dsl.learn.training import TrainingError, TrainingInterrupted
 from spectrl_dsl.pipeline import compile_source
+from cli_helpers import TINY_SPEC
+from test_parallel import BRANCHES as PARALLEL_BRANCHES
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: two edges in a chain (each trained in the main process)
-CHAIN = """env car2d
-pred a = reach((2, 0), 1)
-pred b = reach((2, 2), 1)
-task tiny {
-    init normal((0, 0), 0.3)
-    spec achieve a; achieve b
-    update_init shift (0.2, 0)
-}
-train 0..1
-test 2..3
-learn { iterations = ITER  kappa_iterations = KAPPA  edge_rollouts = 20  train_rollouts = 2
-        directions = 4  top_directions = 2  hidden = 6  rollouts = 30 }
-"""
+
+def _with_budget_slots(spec: str, learn_line: str) -> str:
+    """``spec`` with ``learn_line``'s iteration counts made the slots ``_spec`` fills."""
+    assert learn_line in spec
+    return spec.replace(learn_line, "iterations = ITER  kappa_iterations = KAPPA")
+
+
+#: two edges in a chain (each trained in the main process): the CLI tests' tiny spec
+CHAIN = _with_budget_slots(TINY_SPEC, "iterations = 4  kappa_iterations = 3")
 
 #: v0->v1 and v0->v2 at once (worker processes with two workers), then v1->v3 and v2->v3
-BRANCHES = """env car2d
-pred a = reach((1.5, 1), 1)
-pred b = reach((1.5, -1), 1)
-pred c = reach((2.5, 0), 1.2)
-task branches {
-    init normal((0, 0), 0.3)
-    spec (achieve a or achieve b); achieve c
-    update_pred c shift (0.2, 0)
-}
-train 0..2
-test 3..4
-learn { iterations = ITER  kappa_iterations = KAPPA  edge_rollouts = 12  train_rollouts = 2
-        directions = 4  top_directions = 2  hidden = 6  rollouts = 20 }
-"""
+BRANCHES = _with_budget_slots(PARALLEL_BRANCHES.replace("test 3..\n", "test 3..4\n"),
+                              "iterations = 8  kappa_iterations = 2")
 
 
 def _spec(text: str, iterations: int, kappa: int | None) -> str:
